@@ -1,0 +1,22 @@
+"""mtlmilp: optimal controller synthesis from Metric Temporal Logic with MILP.
+
+Implements Saha & Julius, "An MILP Approach for Real-time Optimal Controller
+Synthesis with Metric Temporal Logic Specifications" (ACC 2016), and goes
+beyond it with an exact lazy branch-and-bound.
+"""
+
+from .errors import (
+    EncodingError, MtlMilpError, ParseError, RegionError, ScenarioError, SolverError, SpecError,
+    SystemModelError, TrajectoryError, UnknownRegionError,
+)
+from .geometry import Polytope
+from .logic import Monitor, RobustnessResult, horizon, nnf, parse, polarity, robustness
+from .status import Status
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "EncodingError", "Monitor", "MtlMilpError", "ParseError", "Polytope", "RegionError", "RobustnessResult",
+    "ScenarioError", "SolverError", "SpecError", "Status", "SystemModelError", "TrajectoryError",
+    "UnknownRegionError", "horizon", "nnf", "parse", "polarity", "robustness", "__version__",
+]

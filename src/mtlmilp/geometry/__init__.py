@@ -1,0 +1,5 @@
+"""Convex polytopes in H-representation."""
+
+from .polytope import Polytope
+
+__all__ = ["Polytope"]

@@ -1,0 +1,254 @@
+"""Convex polytopes ``{y : A y <= b}`` with unit-length rows.
+
+The paper (section 2) assumes every predicate set is such a polytope with the
+rows of ``A`` normalised, so that ``b_i - a_i . y`` is the Euclidean distance
+from ``y`` to the i-th face's hyperplane.  Two robustness measures follow:
+
+* the **margin** ``m(y) = min_i (b_i - a_i . y)``: the exact signed distance
+  inside, and outside a lower bound ``-max_i(a_i . y - b_i) >= -dist(y, P)``
+  that is linear per face (what the MILP encodings use);
+* the exact **signed Euclidean distance** (S-TaLiRo's): the margin inside,
+  ``-dist(y, P)`` outside, which can be larger in magnitude near corners.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ..errors import RegionError
+
+_ROW_TOL = 1e-12
+
+
+@dataclass(frozen=True, eq=False)
+class Polytope:
+    """``{y : A y <= b}``; rows of ``A`` are rescaled to unit length at construction.
+
+    Parameters
+    ----------
+    A : array_like, shape (f, d)
+        One row per face; a zero row is an error.
+    b : array_like, shape (f,)
+    name : str, optional
+        Used in error messages only.
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+    name: str = ""
+
+    def __init__(self, A, b, name: str = ""):
+        A = np.array(A, dtype=float, ndmin=2)
+        b = np.array(b, dtype=float).reshape(-1)
+        label = f"region {name!r}" if name else "polytope"
+        if A.ndim != 2 or A.shape[0] == 0 or A.shape[1] == 0:
+            raise RegionError(f"{label}: `A` must be a non-empty (faces x dimension) matrix, got shape {A.shape}")
+        if b.shape[0] != A.shape[0]:
+            raise RegionError(f"{label}: `b` has {b.shape[0]} entries, `A` has {A.shape[0]} rows")
+        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
+            raise RegionError(f"{label}: `A` and `b` must be finite")
+        norms = np.linalg.norm(A, axis=1)
+        zero = np.flatnonzero(norms < _ROW_TOL)
+        if zero.size:
+            raise RegionError(f"{label}: row {int(zero[0])} of `A` is zero")
+        A = A / norms[:, None]
+        b = b / norms
+        A.setflags(write=False)
+        b.setflags(write=False)
+        object.__setattr__(self, "A", A)
+        object.__setattr__(self, "b", b)
+        object.__setattr__(self, "name", name)
+
+    # --- construction ---------------------------------------------------------
+    @classmethod
+    def box(cls, lo: Sequence[float], hi: Sequence[float], name: str = "") -> "Polytope":
+        """The axis-aligned box ``lo <= y <= hi`` (faces ordered +e0, -e0, +e1, -e1, ...)."""
+        lo = np.asarray(lo, dtype=float).reshape(-1)
+        hi = np.asarray(hi, dtype=float).reshape(-1)
+        label = f"region {name!r}" if name else "box"
+        if lo.shape != hi.shape:
+            raise RegionError(f"{label}: `lo` has {lo.size} entries, `hi` has {hi.size}")
+        bad = np.flatnonzero(lo > hi)
+        if bad.size:
+            i = int(bad[0])
+            raise RegionError(f"{label} is empty: lower bound {lo[i]:g} exceeds upper bound {hi[i]:g} in dimension {i}")
+        d = lo.size
+        A = np.zeros((2 * d, d))
+        A[0::2] = np.eye(d)
+        A[1::2] = -np.eye(d)
+        b = np.empty(2 * d)
+        b[0::2] = hi
+        b[1::2] = -lo
+        return cls(A, b, name)
+
+    def bloat(self, r: float) -> "Polytope":
+        """``{y : A y <= b + r}`` (the paper's eq. predRobust for unsafe sets)."""
+        return Polytope(self.A, self.b + r, self.name)
+
+    def shrink(self, r: float) -> "Polytope":
+        """``{y : A y <= b - r}`` (for safe sets); may be empty."""
+        return Polytope(self.A, self.b - r, self.name)
+
+    def renamed(self, name: str) -> "Polytope":
+        return Polytope(self.A, self.b, name)
+
+    # --- shape --------------------------------------------------------------
+    @property
+    def dim(self) -> int:
+        return int(self.A.shape[1])
+
+    @property
+    def n_faces(self) -> int:
+        return int(self.A.shape[0])
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Polytope):
+            return NotImplemented
+        return self.A.shape == other.A.shape and bool(np.array_equal(self.A, other.A) and np.array_equal(self.b, other.b))
+
+    def __hash__(self) -> int:
+        return hash((self.A.tobytes(), self.b.tobytes()))
+
+    def __repr__(self) -> str:
+        label = f" {self.name!r}" if self.name else ""
+        return f"Polytope{label}(faces={self.n_faces}, dim={self.dim})"
+
+    # --- measures -------------------------------------------------------------
+    def _points(self, y) -> tuple[np.ndarray, bool]:
+        Y = np.asarray(y, dtype=float)
+        single = Y.ndim == 1
+        Y = Y.reshape(1, -1) if single else Y
+        if Y.ndim != 2 or Y.shape[1] != self.dim:
+            label = f"region {self.name!r}" if self.name else "polytope"
+            raise RegionError(f"{label} is {self.dim}-dimensional, points have shape {np.shape(y)}")
+        return Y, single
+
+    def slacks(self, y) -> np.ndarray:
+        """``b - A y`` per point and face: shape (T, f), or (f,) for one point."""
+        Y, single = self._points(y)
+        S = self.b[None, :] - Y @ self.A.T
+        return S[0] if single else S
+
+    def margin(self, y):
+        """``min_i (b_i - a_i . y)``: positive inside; vectorised over the rows of ``y``."""
+        m = self.slacks(y).min(axis=-1)
+        return float(m) if np.ndim(m) == 0 else m
+
+    def contains(self, y, tol: float = 0.0):
+        m = self.margin(y)
+        return m >= -tol
+
+    def signed_distance(self, y):
+        """Exact signed Euclidean distance: the margin inside, ``-dist(y, P)`` outside.
+
+        The projection onto ``P`` lies in the relative interior of some face
+        ``{A_S z = b_S}`` with ``|S| <= d`` active rows; every feasible
+        projection onto such an affine set is a point of ``P``, so the smallest
+        distance over the feasible candidates is the distance to ``P``.  Exact,
+        and vectorised over points; meant for low dimensions and few faces.
+        """
+        Y, single = self._points(y)
+        margin = (self.b[None, :] - Y @ self.A.T).min(axis=1)
+        out = np.asarray(margin, dtype=float).copy()
+        outside = margin < 0
+        if np.any(outside):
+            out[outside] = -self.distance(Y[outside])
+        return float(out[0]) if single else out
+
+    def distance(self, y) -> np.ndarray:
+        """Euclidean distance from each point to ``P`` (0 inside)."""
+        Y, single = self._points(y)
+        self.require_nonempty()
+        best = np.where((self.b[None, :] - Y @ self.A.T).min(axis=1) >= 0, 0.0, np.inf)
+        tol = 1e-9 * (1.0 + np.abs(self.b).max())
+        for size in range(1, min(self.dim, self.n_faces) + 1):
+            for rows in itertools.combinations(range(self.n_faces), size):
+                As = self.A[list(rows)]
+                gram = As @ As.T
+                if np.linalg.matrix_rank(gram) < size:
+                    continue
+                resid = Y @ As.T - self.b[list(rows)]          # (T, size)
+                step = np.linalg.solve(gram, resid.T).T @ As   # (T, d)
+                Z = Y - step
+                feasible = (Z @ self.A.T - self.b[None, :]).max(axis=1) <= tol
+                dist = np.linalg.norm(step, axis=1)
+                best = np.where(feasible & (dist < best), dist, best)
+        return best[0] if single else best
+
+    # --- checks -----------------------------------------------------------------
+    def chebyshev(self) -> tuple[np.ndarray | None, float]:
+        """Centre and radius of the largest inscribed ball (radius < 0: empty; inf: unbounded)."""
+        from scipy.optimize import linprog
+
+        d = self.dim
+        c = np.zeros(d + 1)
+        c[-1] = -1.0
+        A_ub = np.hstack([self.A, np.ones((self.n_faces, 1))])
+        res = linprog(c, A_ub=A_ub, b_ub=self.b, bounds=[(None, None)] * d + [(None, 1e9)], method="highs")
+        if res.status != 0:
+            return None, -np.inf
+        return res.x[:d], float(res.x[-1])
+
+    def is_empty(self) -> bool:
+        _, radius = self.chebyshev()
+        return radius < -1e-12
+
+    def is_bounded(self) -> bool:
+        """True when ``{A y <= 0} = {0}``, i.e. no direction escapes every face."""
+        from scipy.optimize import linprog
+
+        for j in range(self.dim):
+            for sign in (1.0, -1.0):
+                c = np.zeros(self.dim)
+                c[j] = -sign
+                res = linprog(c, A_ub=self.A, b_ub=np.zeros(self.n_faces), bounds=[(-1, 1)] * self.dim, method="highs")
+                if res.status == 0 and -res.fun > 1e-9:
+                    return False
+        return True
+
+    def require_nonempty(self) -> None:
+        if self.is_empty():
+            label = f"region {self.name!r}" if self.name else "polytope"
+            raise RegionError(f"{label} is empty: no point satisfies all {self.n_faces} faces")
+
+    def require_bounded(self) -> None:
+        if not self.is_bounded():
+            label = f"region {self.name!r}" if self.name else "polytope"
+            raise RegionError(f"{label} is unbounded, but a bounded region is needed here")
+
+    def bounding_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per-dimension [lo, hi] by LP (may be infinite)."""
+        from scipy.optimize import linprog
+
+        lo = np.empty(self.dim)
+        hi = np.empty(self.dim)
+        for j in range(self.dim):
+            for sign, store in ((1.0, lo), (-1.0, hi)):
+                c = np.zeros(self.dim)
+                c[j] = sign
+                res = linprog(c, A_ub=self.A, b_ub=self.b, bounds=[(None, None)] * self.dim, method="highs")
+                store[j] = sign * res.fun if res.status == 0 else (-np.inf if sign > 0 else np.inf)
+        return lo, hi
+
+    def vertices(self) -> np.ndarray:
+        """Vertices of a bounded, non-empty 2-D polytope in counter-clockwise order (for plots)."""
+        if self.dim != 2:
+            raise RegionError(f"vertices are only computed for 2-D polytopes, this one is {self.dim}-D")
+        self.require_nonempty()
+        self.require_bounded()
+        pts = []
+        for i, j in itertools.combinations(range(self.n_faces), 2):
+            M = self.A[[i, j]]
+            if abs(np.linalg.det(M)) < 1e-12:
+                continue
+            p = np.linalg.solve(M, self.b[[i, j]])
+            if np.all(self.A @ p - self.b <= 1e-9):
+                pts.append(p)
+        P = np.unique(np.round(np.array(pts), 12), axis=0) + 0.0  # no -0.0
+        centre = P.mean(axis=0)
+        order = np.argsort(np.arctan2(P[:, 1] - centre[1], P[:, 0] - centre[0]))
+        return P[order]

@@ -1,0 +1,437 @@
+"""Quantitative semantics of MTL over sampled trajectories, with the critical witness.
+
+Definitions (discrete time, trajectory ``y_0 .. y_{T-1}``, bounds in steps)::
+
+    rho(p, k)            = d(y_k, O(p))           signed distance: margin or Euclidean
+    rho(!p, k)           = -rho(p, k)
+    rho(a.y <= c, k)     = c - a.y_k
+    rho(f & g, k)        = min(rho(f, k), rho(g, k));   |  is max
+    rho(G[a,b] f, k)     = min_{j in [k+a, k+b]} rho(f, j);   F is max
+    rho(l U[a,b] r, k)   = max_{j in [k+a, k+b]} min(rho(r, j), min_{i in [k, j)} rho(l, i))
+    rho(l R[a,b] r, k)   = -rho(!l U[a,b] !r, k)
+
+Conventions:
+
+* **Until** takes the left operand on ``[k, j)`` (``j`` excluded), as S-TaLiRo
+  and RTAMT do.
+* **Finite traces.** Windows are cut at the last sample: an empty window gives
+  ``+inf`` for ``G`` and ``R`` and ``-inf`` for ``F`` and ``U``, as in RTAMT.
+  An unbounded operator (``G f``) runs to the last sample.  The value at step
+  0 is only meaningful when the trajectory covers the formula's horizon, so
+  :func:`robustness` raises :class:`~mtlmilp.errors.TrajectoryError` when it
+  has fewer than ``horizon_steps + 1`` samples, unless ``allow_partial=True``.
+* The **critical witness** follows the value down from the root at step 0:
+  at a min (``&``, ``G``) into the operand and step that attain it, at a max
+  (``|``, ``F``) likewise, through ``U``/``R`` into the deciding operand; ties
+  go to the left operand and the earliest step.  It ends at an atom whose own
+  robustness at its step equals the formula's.  The chain lists the NNF nodes
+  on the way, so that a solver can see the disjunctions it passed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from ..errors import SpecError, TrajectoryError, UnknownRegionError
+from ..geometry import Polytope
+from .ast import (
+    Always, And, Constant, Eventually, Formula, LinearPredicate, Not, Or, Region, Release, Until,
+)
+from .transform import check_regions, horizon_steps as _horizon_steps, interval_steps, nnf
+
+SEMANTICS = ("margin", "euclidean")
+
+
+def default_output_names(n_outputs: int) -> tuple[str, ...]:
+    """``x, y, z`` for up to three outputs, else ``y0, y1, ...``."""
+    return ("x", "y", "z")[:n_outputs] if n_outputs <= 3 else tuple(f"y{i}" for i in range(n_outputs))
+
+
+# --- sliding windows, vectorised --------------------------------------------------
+
+
+def _sliding(x: np.ndarray, width: int, op) -> np.ndarray:
+    """``out[i] = op(x[i : i + width])`` for ``i = 0 .. len(x) - width`` (van Herk / Gil-Werman, O(n))."""
+    n = x.size
+    if width == 1:
+        return x.copy()
+    pad_value = np.inf if op is np.minimum else -np.inf
+    blocks = -(-n // width)
+    padded = np.full(blocks * width, pad_value)
+    padded[:n] = x
+    grid = padded.reshape(blocks, width)
+    prefix = op.accumulate(grid, axis=1).reshape(-1)
+    suffix = op.accumulate(grid[:, ::-1], axis=1)[:, ::-1].reshape(-1)
+    count = n - width + 1
+    return op(suffix[:count], prefix[width - 1 : width - 1 + count])
+
+
+def _window(x: np.ndarray, lo: int, hi: int | None, op) -> np.ndarray:
+    """``out[k] = op(x[k+lo .. k+hi])`` cut at the end of ``x`` (the identity of ``op`` when empty)."""
+    T = x.size
+    identity = np.inf if op is np.minimum else -np.inf
+    if hi is None:  # to the end of the trace
+        out = np.full(T, identity)
+        if lo < T:
+            out[: T - lo] = op.accumulate(x[::-1])[::-1][lo:]
+        return out
+    padded = np.full(T + hi + 1, identity)
+    padded[:T] = x
+    return _sliding(padded, hi - lo + 1, op)[lo : lo + T]
+
+
+def _until(left: np.ndarray, right: np.ndarray, lo: int, hi: int | None) -> np.ndarray:
+    """Vectorised ``l U[lo,hi] r`` (left operand on ``[k, j)``), cut at the end of the trace."""
+    T = left.size
+    if hi is None:
+        # u0(k) = max(r(k), min(l(k), u0(k+1))) is U[0,inf); then
+        # U[lo,inf)(k) = min(min l[k .. k+lo), u0(k+lo)).
+        u0 = np.empty(T)
+        lv, rv = left.tolist(), right.tolist()
+        acc = -math.inf
+        for k in range(T - 1, -1, -1):
+            acc = max(rv[k], min(lv[k], acc))
+            u0[k] = acc
+        shifted = np.full(T, -np.inf)
+        if lo < T:
+            shifted[: T - lo] = u0[lo:]
+        if lo == 0:
+            return shifted
+        return np.minimum(_window(left, 0, lo - 1, np.minimum), shifted)
+    hi = min(hi, T - 1)  # a window past the last sample reads -inf for r there
+    out = np.full(T, -np.inf)
+    if lo > hi:
+        return out
+    run_min = np.full(T, np.inf)  # min of l over [k, k + d)
+    l_pad = np.concatenate([left, np.full(hi + 1, np.inf)])
+    r_pad = np.concatenate([right, np.full(hi + 1, -np.inf)])
+    for d in range(hi + 1):
+        if d >= lo:
+            np.maximum(out, np.minimum(r_pad[d : d + T], run_min), out=out)
+        np.minimum(run_min, l_pad[d : d + T], out=run_min)
+    return out
+
+
+# --- compiled formula -------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ChainLink:
+    """One step of the witness chain: ``node`` (NNF) at ``step``; ``child`` is the operand index taken next."""
+
+    node: Formula
+    step: int
+    child: int | None
+
+
+@dataclass(frozen=True)
+class CriticalWitness:
+    """The atom instance whose robustness equals the formula's.
+
+    ``atom`` is the region name or the inequality's text; ``safe`` is False for
+    a negated region (an unsafe set) and for constants that are false;
+    ``face`` is the deciding face of a region (least slack inside, most
+    violated outside) or ``None``.
+    """
+
+    atom: str
+    node: Formula
+    step: int
+    face: int | None
+    safe: bool
+    value: float
+    chain: tuple[ChainLink, ...]
+
+    @property
+    def region(self) -> str | None:
+        node = self.node.operand if isinstance(self.node, Not) else self.node
+        return node.name if isinstance(node, Region) else None
+
+
+@dataclass(frozen=True)
+class RobustnessResult:
+    """Robustness of one trajectory: ``value`` at step 0, ``signal`` at every step, ``critical`` witness."""
+
+    value: float
+    signal: np.ndarray
+    critical: CriticalWitness | None
+    formula: Formula  # the NNF that was evaluated
+    semantics: str
+    signals: Mapping[Formula, np.ndarray] = field(repr=False)
+
+    def signal_of(self, node: Formula) -> np.ndarray:
+        """The robustness signal of a subformula (an NNF node of :attr:`formula`)."""
+        return self.signals[node]
+
+
+@dataclass
+class _Op:
+    node: Formula
+    kind: str
+    children: tuple[int, ...] = ()
+    lo: int = 0
+    hi: int | None = None
+    region: str | None = None
+    columns: np.ndarray | None = None
+    coeffs: np.ndarray | None = None
+    bound: float = 0.0
+
+
+class Monitor:
+    """A formula compiled once for repeated evaluation (solvers call this in their loops).
+
+    Parameters
+    ----------
+    formula : Formula or str
+    regions : mapping of region name to :class:`~mtlmilp.geometry.Polytope`
+    dt : float
+        Sample time in seconds; every time bound must be a multiple of it.
+    output_names : sequence of str, optional
+        Names of the trajectory's columns for linear atoms; default
+        :func:`default_output_names`.
+    semantics : {"margin", "euclidean"}
+    """
+
+    def __init__(
+        self,
+        formula: Formula | str,
+        regions: Mapping[str, Polytope] | None,
+        dt: float,
+        output_names: Sequence[str] | None = None,
+        semantics: str = "margin",
+    ):
+        from .parser import parse
+
+        if isinstance(formula, str):
+            formula = parse(formula)
+        if semantics not in SEMANTICS:
+            raise SpecError(f"semantics must be one of {', '.join(SEMANTICS)}, got {semantics!r}")
+        self.formula = nnf(formula)
+        self.dt = float(dt)
+        self.semantics = semantics
+        self.regions = dict(regions or {})
+        check_regions(self.formula, self.regions)
+        self.horizon_steps = _horizon_steps(self.formula, self.dt)
+        self.output_names = tuple(output_names) if output_names is not None else None
+        self._ops: list[_Op] = []
+        self._index: dict[Formula, int] = {}
+        self._root = self._compile(self.formula)
+
+    # Compile the NNF into post-order ops; equal subformulas share one op.
+    def _compile(self, f: Formula) -> int:
+        if f in self._index:
+            return self._index[f]
+        if isinstance(f, Constant):
+            op = _Op(f, "const", bound=math.inf if f.value else -math.inf)
+        elif isinstance(f, Region):
+            op = _Op(f, "region", region=f.name)
+        elif isinstance(f, Not):
+            if not isinstance(f.operand, Region):
+                raise TypeError("the monitor expects negation normal form")
+            op = _Op(f, "not_region", region=f.operand.name)
+        elif isinstance(f, LinearPredicate):
+            op = _Op(f, "linear", coeffs=np.array([c for _, c in f.terms]), bound=f.bound)
+        elif isinstance(f, (And, Or)):
+            kids = (self._compile(f.left), self._compile(f.right))
+            op = _Op(f, "and" if isinstance(f, And) else "or", kids)
+        elif isinstance(f, (Always, Eventually)):
+            lo, hi = interval_steps(f.interval, self.dt, f"'{f}'")
+            op = _Op(f, "always" if isinstance(f, Always) else "eventually", (self._compile(f.operand),), lo, hi)
+        elif isinstance(f, (Until, Release)):
+            lo, hi = interval_steps(f.interval, self.dt, f"'{f}'")
+            kids = (self._compile(f.left), self._compile(f.right))
+            op = _Op(f, "until" if isinstance(f, Until) else "release", kids, lo, hi)
+        else:
+            raise TypeError(f"the monitor has no case for formula node {type(f).__name__}")
+        self._ops.append(op)
+        self._index[f] = len(self._ops) - 1
+        return len(self._ops) - 1
+
+    # --- evaluation ---------------------------------------------------------
+    def _trajectory(self, trajectory, regions: Mapping[str, Polytope], allow_partial: bool) -> np.ndarray:
+        Y = np.asarray(trajectory, dtype=float)
+        if Y.ndim == 1:
+            Y = Y[:, None]
+        if Y.ndim != 2 or Y.shape[0] == 0:
+            raise TrajectoryError(f"a trajectory must be a (steps x outputs) array, got shape {np.shape(trajectory)}")
+        if not np.all(np.isfinite(Y)):
+            raise TrajectoryError("the trajectory contains NaN or infinite values")
+        need = self.horizon_steps
+        if need is not None and Y.shape[0] < need + 1 and not allow_partial:
+            raise TrajectoryError(
+                f"the trajectory has {Y.shape[0]} samples, the formula's horizon needs {need + 1} "
+                f"({need} steps of dt = {self.dt:g} s); pass allow_partial=True to cut windows at the end"
+            )
+        names = self.output_names or default_output_names(Y.shape[1])
+        if len(names) != Y.shape[1]:
+            raise TrajectoryError(f"the trajectory has {Y.shape[1]} outputs, but {len(names)} output names were given")
+        for op in self._ops:
+            if op.kind == "linear" and op.columns is None:
+                cols = []
+                for name in op.node.names:  # type: ignore[union-attr]
+                    if name not in names:
+                        raise SpecError(f"unknown output '{name}' in '{op.node}' (outputs: {', '.join(names)})")
+                    cols.append(names.index(name))
+                op.columns = np.array(cols, dtype=int)
+            elif op.region is not None and regions[op.region].dim != Y.shape[1]:
+                raise TrajectoryError(
+                    f"region '{op.region}' is {regions[op.region].dim}-dimensional, the trajectory has {Y.shape[1]} outputs"
+                )
+        return Y
+
+    def evaluate(
+        self, trajectory, regions: Mapping[str, Polytope] | None = None, *, allow_partial: bool = False,
+        witness: bool = True,
+    ) -> RobustnessResult:
+        """Robustness of ``trajectory`` (shape (T, outputs)); ``regions`` overrides the compiled ones."""
+        regs = self.regions if regions is None else {**self.regions, **regions}
+        if regions is not None:
+            check_regions(self.formula, regs)
+        Y = self._trajectory(trajectory, regs, allow_partial)
+        T = Y.shape[0]
+        sig: list[np.ndarray] = []
+        for op in self._ops:
+            k = op.kind
+            if k == "const":
+                s = np.full(T, op.bound)
+            elif k in ("region", "not_region"):
+                poly = regs[op.region]  # type: ignore[index]
+                s = poly.signed_distance(Y) if self.semantics == "euclidean" else poly.margin(Y)
+                s = np.asarray(s, dtype=float)
+                if k == "not_region":
+                    s = -s
+            elif k == "linear":
+                s = op.bound - Y[:, op.columns] @ op.coeffs
+            elif k == "and":
+                s = np.minimum(sig[op.children[0]], sig[op.children[1]])
+            elif k == "or":
+                s = np.maximum(sig[op.children[0]], sig[op.children[1]])
+            elif k == "always":
+                s = _window(sig[op.children[0]], op.lo, op.hi, np.minimum)
+            elif k == "eventually":
+                s = _window(sig[op.children[0]], op.lo, op.hi, np.maximum)
+            elif k == "until":
+                s = _until(sig[op.children[0]], sig[op.children[1]], op.lo, op.hi)
+            elif k == "release":
+                s = -_until(-sig[op.children[0]], -sig[op.children[1]], op.lo, op.hi)
+            else:  # pragma: no cover - _compile makes no other kind
+                raise TypeError(k)
+            sig.append(s)
+        root = sig[self._root]
+        for s in sig:
+            s.setflags(write=False)
+        signals = {op.node: s for op, s in zip(self._ops, sig)}
+        critical = self._witness(sig, Y, regs) if witness else None
+        return RobustnessResult(float(root[0]), root, critical, self.formula, self.semantics, signals)
+
+    # --- witness ----------------------------------------------------------------
+    def _witness(self, sig: list[np.ndarray], Y: np.ndarray, regs: Mapping[str, Polytope]) -> CriticalWitness | None:
+        T = Y.shape[0]
+        chain: list[ChainLink] = []
+        i, k = self._root, 0
+        while True:
+            op = self._ops[i]
+            kind = op.kind
+            if kind in ("const", "region", "not_region", "linear"):
+                chain.append(ChainLink(op.node, k, None))
+                break
+            if kind in ("and", "or"):
+                a, b = op.children
+                pick_left = sig[a][k] <= sig[b][k] if kind == "and" else sig[a][k] >= sig[b][k]
+                child, nk = (0, k) if pick_left else (1, k)
+            elif kind in ("always", "eventually"):
+                lo = k + op.lo
+                hi = T - 1 if op.hi is None else min(k + op.hi, T - 1)
+                if lo > hi:  # empty window: the value is the identity, no atom decides it
+                    chain.append(ChainLink(op.node, k, None))
+                    return None
+                window = sig[op.children[0]][lo : hi + 1]
+                nk = lo + int(np.argmin(window) if kind == "always" else np.argmax(window))
+                child = 0
+            else:  # until / release
+                child, nk = self._until_witness(op, sig, k, T)
+                if child is None:
+                    chain.append(ChainLink(op.node, k, None))
+                    return None
+            chain.append(ChainLink(op.node, k, child))
+            i, k = op.children[child], nk
+        op = self._ops[i]
+        node = op.node
+        value = float(sig[i][k])
+        face = None
+        if op.kind in ("region", "not_region"):
+            # Least slack: inside, the nearest face; outside, the most violated one.
+            face = int(np.argmin(regs[op.region].slacks(Y[k])))  # type: ignore[index]
+            atom, safe = op.region, op.kind == "region"
+        elif op.kind == "linear":
+            atom, safe = str(node), True
+        else:
+            atom, safe = str(node), bool(node.value)  # type: ignore[union-attr]
+        return CriticalWitness(atom, node, k, face, safe, value, tuple(chain))
+
+    def _until_witness(self, op: _Op, sig: list[np.ndarray], k: int, T: int) -> tuple[int | None, int]:
+        left, right = sig[op.children[0]], sig[op.children[1]]
+        if op.kind == "release":  # R = -( !l U !r ): same search with min/max swapped
+            left, right = -left, -right
+        lo = k + op.lo
+        hi = T - 1 if op.hi is None else min(k + op.hi, T - 1)
+        if lo > hi:
+            return None, k
+        js = np.arange(lo, hi + 1)
+        prefix = np.minimum.accumulate(np.concatenate([[np.inf], left[k:hi]]))  # prefix[d] = min l[k .. k+d)
+        before = prefix[js - k]
+        cand = np.minimum(right[js], before)
+        j = int(js[int(np.argmax(cand))])
+        if right[j] <= prefix[j - k]:
+            return 1, j
+        return 0, k + int(np.argmin(left[k:j]))
+
+
+def robustness(
+    formula: Formula | str,
+    trajectory,
+    regions: Mapping[str, Polytope] | None = None,
+    dt: float = 1.0,
+    semantics: str = "margin",
+    output_names: Sequence[str] | None = None,
+    *,
+    allow_partial: bool = False,
+) -> RobustnessResult:
+    """Robustness of ``trajectory`` (shape (steps, outputs)) for ``formula``, with its critical witness.
+
+    Parameters
+    ----------
+    formula : Formula or str
+    trajectory : array_like, shape (T, p)
+        Output samples ``y_0 .. y_{T-1}``, ``dt`` seconds apart.
+    regions : mapping of name to Polytope
+    dt : float
+        Sample time in seconds.
+    semantics : {"margin", "euclidean"}
+        ``margin`` is ``min_i (b_i - a_i.y)`` (what the MILP encodes);
+        ``euclidean`` is the exact signed distance (S-TaLiRo's).
+    output_names : sequence of str, optional
+        Column names for linear atoms (default ``x, y, z`` / ``y0, y1, ...``).
+    allow_partial : bool
+        Accept a trajectory shorter than the horizon (windows cut at the end).
+
+    Returns
+    -------
+    RobustnessResult
+        ``value`` (float, step 0), ``signal`` (per step), ``critical`` witness.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mtlmilp import Polytope, robustness
+    >>> goal = Polytope.box([4, 4], [5, 5])
+    >>> y = np.array([[0.0, 0.0], [4.5, 4.5]])
+    >>> r = robustness("F[0,1] goal", y, {"goal": goal}, dt=1.0)
+    >>> r.value, r.critical.step
+    (0.5, 1)
+    """
+    return Monitor(formula, regions, dt, output_names, semantics).evaluate(trajectory, allow_partial=allow_partial)

@@ -1,0 +1,249 @@
+"""Text -> formula, with a lark LALR grammar.
+
+Precedence, loosest first: ``->`` (right-associative), ``|``, ``&``,
+``U``/``R`` (binary temporal, not associative), then the prefix operators
+``!``, ``G``, ``F``.  Keywords: ``G always``, ``F eventually``, ``U until``,
+``R release``, ``& && and``, ``| || or``, ``! ~ not``, ``-> => implies``,
+``true``, ``false``.  A bound is ``[a,b]`` in seconds; ``[a,inf]`` (or no
+bound at all) means "up to the horizon".  An atom is a region name or a linear
+inequality over named outputs: ``x >= 2``, ``2*x - y <= 3``, ``x < y + 1``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+from lark import Lark, Token, Transformer, v_args
+from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+
+from ..errors import ParseError, SpecError
+from .ast import (
+    FALSE, TRUE, Always, And, Eventually, Formula, Implies, Interval, LinearPredicate, Not, Or,
+    Region, Release, Until,
+)
+
+_GRAMMAR = r"""
+?start: implication
+
+?implication: disjunction
+            | disjunction IMPLIES implication      -> implies
+
+?disjunction: conjunction
+            | disjunction OR conjunction           -> or_
+
+?conjunction: binary
+            | conjunction AND binary               -> and_
+
+?binary: unary
+       | unary UNTIL interval? unary               -> until
+       | unary RELEASE interval? unary             -> release
+
+?unary: primary
+      | NOT unary                                  -> not_
+      | ALWAYS interval? unary                     -> always
+      | EVENTUALLY interval? unary                 -> eventually
+
+?primary: "(" implication ")"
+        | TRUE                                     -> true
+        | FALSE                                    -> false
+        | NAME                                     -> region
+        | linexpr CMP linexpr                      -> comparison
+
+linexpr: SIGN? term (SIGN term)*
+term: NUMBER "*" NAME                              -> scaled
+    | NAME                                         -> plain
+    | NUMBER                                       -> constant
+
+interval: "[" NUMBER "," upper ("]" | ")")
+upper: NUMBER | INF
+
+ALWAYS.3: /(G|always)(?![A-Za-z0-9_])/
+EVENTUALLY.3: /(F|eventually)(?![A-Za-z0-9_])/
+UNTIL.3: /(U|until)(?![A-Za-z0-9_])/
+RELEASE.3: /(R|release)(?![A-Za-z0-9_])/
+AND.3: /&&?|and(?![A-Za-z0-9_])/
+OR.3: /\|\|?|or(?![A-Za-z0-9_])/
+NOT.3: /!|~|not(?![A-Za-z0-9_])/
+IMPLIES.3: /->|=>|implies(?![A-Za-z0-9_])/
+TRUE.3: /true(?![A-Za-z0-9_])/
+FALSE.3: /false(?![A-Za-z0-9_])/
+INF.3: /inf(?![A-Za-z0-9_])/
+CMP: "<=" | ">=" | "<" | ">"
+SIGN: "+" | "-"
+NAME: /[A-Za-z_][A-Za-z0-9_]*/
+NUMBER: /(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?/
+
+%import common.WS
+%ignore WS
+"""
+
+# What each terminal is called in an error message.
+_TERMINAL_TEXT = {
+    "ALWAYS": "'G'", "EVENTUALLY": "'F'", "UNTIL": "'U'", "RELEASE": "'R'", "AND": "'&'",
+    "OR": "'|'", "NOT": "'!'", "IMPLIES": "'->'", "TRUE": "'true'", "FALSE": "'false'",
+    "INF": "'inf'", "CMP": "a comparison (<=, >=, <, >)", "SIGN": "'+' or '-'",
+    "NAME": "a region or output name", "NUMBER": "a number", "LPAR": "'('", "RPAR": "')'",
+    "LSQB": "'['", "RSQB": "']'", "COMMA": "','", "STAR": "'*'", "$END": "end of formula",
+}
+
+
+@functools.lru_cache(maxsize=1)
+def _parser() -> Lark:
+    return Lark(_GRAMMAR, parser="lalr", lexer="contextual", maybe_placeholders=False)
+
+
+def _number(token: Token) -> float:
+    return float(str(token))
+
+
+@v_args(inline=True)
+class _Build(Transformer):
+    def implies(self, left, _op, right):
+        return Implies(left, right)
+
+    def or_(self, left, _op, right):
+        return Or(left, right)
+
+    def and_(self, left, _op, right):
+        return And(left, right)
+
+    def not_(self, _op, operand):
+        return Not(operand)
+
+    @staticmethod
+    def _split(args):
+        """``(interval?, operands...)`` -> (Interval, operands)."""
+        if args and isinstance(args[0], Interval):
+            return args[0], args[1:]
+        return Interval(), args
+
+    def always(self, _op, *args):
+        interval, (operand,) = self._split(args)
+        return Always(operand, interval)
+
+    def eventually(self, _op, *args):
+        interval, (operand,) = self._split(args)
+        return Eventually(operand, interval)
+
+    def until(self, left, _op, *args):
+        interval, (right,) = self._split(args)
+        return Until(left, right, interval)
+
+    def release(self, left, _op, *args):
+        interval, (right,) = self._split(args)
+        return Release(left, right, interval)
+
+    def true(self, _tok):
+        return TRUE
+
+    def false(self, _tok):
+        return FALSE
+
+    def region(self, name):
+        return Region(str(name))
+
+    def interval(self, lo, hi):
+        try:
+            return Interval(_number(lo), hi)
+        except SpecError as exc:
+            raise SpecError(f"line {lo.line}, column {lo.column}: {exc}") from None
+
+    def upper(self, token):
+        return math.inf if token.type == "INF" else _number(token)
+
+    # Linear expressions are lists of (name or None, coefficient).
+    def scaled(self, number, name):
+        return (str(name), _number(number))
+
+    def plain(self, name):
+        return (str(name), 1.0)
+
+    def constant(self, number):
+        return (None, _number(number))
+
+    def linexpr(self, *items):
+        sign = 1.0
+        terms = []
+        for item in items:
+            if isinstance(item, Token):
+                sign = -1.0 if str(item) == "-" else 1.0
+            else:
+                name, coeff = item
+                terms.append((name, sign * coeff))
+                sign = 1.0
+        return terms
+
+    def comparison(self, lhs, op, rhs):
+        # Move everything to the left: sum(coeff * name) + const  (op)  0.
+        coeffs: dict[str, float] = {}
+        const = 0.0
+        for name, coeff in lhs:
+            if name is None:
+                const += coeff
+            else:
+                coeffs[name] = coeffs.get(name, 0.0) + coeff
+        for name, coeff in rhs:
+            if name is None:
+                const -= coeff
+            else:
+                coeffs[name] = coeffs.get(name, 0.0) - coeff
+        op = str(op)
+        flipped = op in (">=", ">")
+        sign = -1.0 if flipped else 1.0
+        terms = tuple((name, sign * c) for name, c in coeffs.items() if c != 0.0)
+        if not terms:
+            raise SpecError(f"comparison '{op}' has no output in it")
+        return LinearPredicate(terms, -sign * const, op in ("<", ">"), flipped)
+
+
+def _describe(expected) -> tuple[str, ...]:
+    return tuple(sorted({_TERMINAL_TEXT.get(name, repr(name)) for name in expected}))
+
+
+def parse(text: str) -> Formula:
+    """Parse MTL text into a :class:`~mtlmilp.logic.ast.Formula`.
+
+    Raises
+    ------
+    ParseError
+        With ``line``, ``column`` (1-based) and what was expected there.
+    """
+    if not isinstance(text, str):
+        raise SpecError(f"a formula must be text, got {type(text).__name__}")
+    if not text.strip():
+        raise ParseError("line 1, column 1: the formula is empty", 1, 1, ())
+    try:
+        tree = _parser().parse(text)
+        formula = _Build().transform(tree)
+    except UnexpectedInput as exc:
+        raise _parse_error(text, exc) from None
+    except Exception as exc:  # lark wraps transformer errors in VisitError
+        inner = getattr(exc, "orig_exc", None)
+        if isinstance(inner, SpecError):
+            raise inner from None
+        raise
+    return formula
+
+
+def _parse_error(text: str, exc: UnexpectedInput) -> ParseError:
+    if isinstance(exc, UnexpectedEOF):
+        lines = text.splitlines() or [""]
+        line, column = len(lines), len(lines[-1]) + 1
+        expected = _describe(exc.expected)
+        found = "the end of the formula"
+    elif isinstance(exc, UnexpectedToken):
+        line, column = exc.line, exc.column
+        expected = _describe(exc.expected)
+        found = "the end of the formula" if exc.token.type == "$END" else repr(str(exc.token))
+        if exc.token.type == "$END":
+            lines = text.splitlines() or [""]
+            line, column = len(lines), len(lines[-1]) + 1
+    elif isinstance(exc, UnexpectedCharacters):
+        line, column = exc.line, exc.column
+        expected = _describe(exc.allowed or ())
+        found = repr(text[exc.pos_in_stream]) if exc.pos_in_stream < len(text) else "end"
+    else:  # pragma: no cover - lark has no other kinds
+        line, column, expected, found = 1, 1, (), "?"
+    want = ", ".join(expected) if expected else "something else"
+    return ParseError(f"line {line}, column {column}: found {found}, expected {want}", line, column, expected)
