@@ -55,7 +55,7 @@ term: NUMBER "*" NAME                              -> scaled
     | NAME                                         -> plain
     | NUMBER                                       -> constant
 
-interval: "[" NUMBER "," upper ("]" | ")")
+interval: "[" NUMBER "," upper "]"
 upper: NUMBER | INF
 
 ALWAYS.3: /(G|always)(?![A-Za-z0-9_])/
