@@ -1,0 +1,167 @@
+"""What every MILP/LP backend offers: options, the result record, the interface.
+
+A backend owns one live solver model built from a
+:class:`~mtlmilp.encoding.model.MilpModel` and solves
+
+.. math::
+
+    \\min_x c^\\top x \\;\\text{s.t.}\\; r^{lo} \\le A x \\le r^{hi},\\;
+    l \\le x \\le u,\\; x_j \\in \\mathbb{Z}\\ (j \\in \\mathcal{I})
+
+(or its LP relaxation with ``relax=True``).  Edits (bounds, integrality, new
+columns and rows, a start) are applied to the live model so the next
+:meth:`Backend.solve` can reuse the solver's state: the previous solution as a
+MIP start, the previous basis for an LP re-solve.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+
+import numpy as np
+
+from mtlmilp.encoding.model import MilpModel
+from mtlmilp.errors import SolverOptionsError
+from mtlmilp.status import Status
+
+__all__ = ["Backend", "BackendResult", "SolverOptions", "csr_pieces"]
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Solver settings shared by all backends.
+
+    Attributes
+    ----------
+    time_limit : float or None
+        Wall-clock limit per :meth:`Backend.solve`, in seconds (``None``: none).
+    threads : int
+        Solver threads (default 1, which makes runs reproducible).
+    seed : int
+        Random seed.
+    mip_gap : float
+        Relative MIP gap at which the search stops (default ``1e-6``).
+    verbose : bool
+        Let the solver print its log.
+    """
+
+    time_limit: float | None = None
+    threads: int = 1
+    seed: int = 0
+    mip_gap: float = 1e-6
+    verbose: bool = False
+
+    def __post_init__(self) -> None:
+        if self.time_limit is not None and not self.time_limit > 0:
+            raise SolverOptionsError(f"`time_limit` must be positive seconds or None, got {self.time_limit}")
+        if int(self.threads) != self.threads or self.threads < 1:
+            raise SolverOptionsError(f"`threads` must be a positive integer, got {self.threads}")
+        if not 0 <= self.mip_gap < 1:
+            raise SolverOptionsError(f"`mip_gap` must lie in [0, 1), got {self.mip_gap}")
+
+
+@dataclass(frozen=True, eq=False)
+class BackendResult:
+    """Outcome of one :meth:`Backend.solve`.
+
+    Attributes
+    ----------
+    status : Status
+        Our status (see :class:`~mtlmilp.status.Status`).
+    raw_status : str
+        The solver's own status name (e.g. ``"kTimeLimit"``, ``"TIME_LIMIT"``).
+    x : numpy.ndarray or None
+        Primal values of all current columns when a solution exists.
+    objective : float or None
+        :math:`c^\\top x` of ``x``.
+    bound : float or None
+        Best proven lower bound (equals ``objective`` for a solved LP).
+    gap : float or None
+        Relative MIP gap reported by the solver (0 for LPs).
+    iterations : int
+        Simplex iterations.
+    nodes : int
+        Branch-and-bound nodes (0 for LPs).
+    solve_s : float
+        Wall-clock seconds spent in the solver call.
+    """
+
+    status: Status
+    raw_status: str
+    x: np.ndarray | None
+    objective: float | None
+    bound: float | None
+    gap: float | None
+    iterations: int
+    nodes: int
+    solve_s: float
+
+
+def csr_pieces(rows, cols, vals, n_rows: int):
+    """Local COO triplets -> ``(starts, index, value)`` of a CSR block (int32 indices)."""
+    rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+    cols = np.asarray(cols, dtype=np.int64).reshape(-1)
+    vals = np.asarray(vals, dtype=float).reshape(-1)
+    order = np.argsort(rows, kind="stable")
+    counts = np.bincount(rows, minlength=n_rows) if rows.size else np.zeros(n_rows, dtype=np.int64)
+    starts = np.zeros(n_rows, dtype=np.int32)
+    if n_rows > 1:
+        starts[1:] = np.cumsum(counts[:-1])
+    return starts, cols[order].astype(np.int32), vals[order]
+
+
+def bounds_pair(idx, lo, hi, n_total: int, what: str):
+    """Validate indices and broadcast a pair of bounds to them."""
+    idx = np.asarray(idx, dtype=np.int64).reshape(-1)
+    if idx.size and (idx.min() < 0 or idx.max() >= n_total):
+        raise IndexError(f"{what} indices must lie in [0, {n_total}), got [{idx.min()}, {idx.max()}]")
+    lo = np.broadcast_to(np.asarray(lo, dtype=float), idx.shape).astype(float)
+    hi = np.broadcast_to(np.asarray(hi, dtype=float), idx.shape).astype(float)
+    return idx, lo, hi
+
+
+class Backend(abc.ABC):
+    """Interface of a live solver model (see the module docstring)."""
+
+    model: MilpModel
+    options: SolverOptions
+    relax: bool
+
+    @property
+    @abc.abstractmethod
+    def n_cols(self) -> int:
+        """Current number of columns (grows with :meth:`add_cols`)."""
+
+    @property
+    @abc.abstractmethod
+    def n_rows(self) -> int:
+        """Current number of rows (grows with :meth:`add_rows`)."""
+
+    @abc.abstractmethod
+    def solve(self) -> BackendResult:
+        """Solve the current model."""
+
+    @abc.abstractmethod
+    def change_row_bounds(self, idx, lo, hi) -> None:
+        """Set :math:`r^{lo}_i, r^{hi}_i` for rows ``idx`` (scalars broadcast)."""
+
+    @abc.abstractmethod
+    def change_col_bounds(self, idx, lo, hi) -> None:
+        """Set :math:`l_j, u_j` for columns ``idx`` (scalars broadcast)."""
+
+    @abc.abstractmethod
+    def set_integrality(self, idx, integer) -> None:
+        """Mark columns ``idx`` integer (``True``) or continuous."""
+
+    @abc.abstractmethod
+    def add_cols(self, lb, ub, cost=0.0, integer=False) -> np.ndarray:
+        """Append columns (no matrix entries); returns their indices."""
+
+    @abc.abstractmethod
+    def add_rows(self, rows, cols, vals, lo, hi) -> np.ndarray:
+        """Append rows given as local COO triplets; returns their indices."""
+
+    @abc.abstractmethod
+    def set_start(self, x) -> None:
+        """Offer a full primal vector as a MIP start."""

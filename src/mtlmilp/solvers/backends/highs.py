@@ -1,0 +1,322 @@
+"""HiGHS backend (highspy), with live edits for warm LP re-solves.
+
+The model goes in as one :class:`highspy.HighsLp` filled from the CSC arrays of
+the :class:`~mtlmilp.encoding.model.MilpModel` (the fast path: no per-column
+Python objects).  With ``relax=True`` the integrality is dropped and the object
+is the node LP of a branch-and-bound: after row or column bound changes the
+next :meth:`HighsBackend.solve` starts dual simplex from the current basis,
+and HiGHS skips presolve because a valid basis is present.
+
+Facts this module relies on (``shared/reference/solver-facts.md``): the
+``threads`` option only takes effect after ``resetGlobalScheduler(True)``
+once a solve has run in the process; a time-limit stop may leave no primal
+solution; HiGHS does not always honour its time limit promptly, so an
+interrupt callback enforces our own wall-clock deadline.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from mtlmilp.encoding.model import MilpModel
+from mtlmilp.errors import SolverError
+from mtlmilp.solvers.backends.base import (
+    Backend,
+    BackendResult,
+    SolverOptions,
+    bounds_pair,
+    csr_pieces,
+)
+from mtlmilp.status import Status
+
+__all__ = ["HighsBackend", "HIGHS_STATUS_MAP"]
+
+try:  # pragma: no cover - import guard
+    import highspy
+    from highspy._core import _Highs as _RawHighs  # the bare core: no banner, no Python callbacks
+except ImportError:  # pragma: no cover
+    highspy = None
+    _RawHighs = None
+
+#: HiGHS model status name -> (status with a primal solution, status without).
+HIGHS_STATUS_MAP: dict[str, tuple[Status, Status]] = {
+    "kNotset": (Status.ERROR, Status.ERROR),
+    "kLoadError": (Status.ERROR, Status.ERROR),
+    "kModelError": (Status.ERROR, Status.ERROR),
+    "kPresolveError": (Status.ERROR, Status.ERROR),
+    "kSolveError": (Status.ERROR, Status.ERROR),
+    "kPostsolveError": (Status.ERROR, Status.ERROR),
+    "kModelEmpty": (Status.OPTIMAL, Status.OPTIMAL),
+    "kOptimal": (Status.OPTIMAL, Status.ERROR),
+    "kInfeasible": (Status.INFEASIBLE, Status.INFEASIBLE),
+    # not proven either way; our models are bounded in practice, but we do not guess
+    "kUnboundedOrInfeasible": (Status.ERROR, Status.ERROR),
+    "kUnbounded": (Status.ERROR, Status.ERROR),
+    "kObjectiveBound": (Status.FEASIBLE, Status.ERROR),
+    "kObjectiveTarget": (Status.FEASIBLE, Status.ERROR),
+    "kTimeLimit": (Status.FEASIBLE, Status.TIME_LIMIT),
+    "kIterationLimit": (Status.FEASIBLE, Status.TIME_LIMIT),
+    "kUnknown": (Status.FEASIBLE, Status.ERROR),
+    "kSolutionLimit": (Status.FEASIBLE, Status.TIME_LIMIT),
+    # interrupts come from our own wall-clock guard
+    "kInterrupt": (Status.FEASIBLE, Status.TIME_LIMIT),
+    "kHighsInterrupt": (Status.FEASIBLE, Status.TIME_LIMIT),
+    "kMemoryLimit": (Status.FEASIBLE, Status.ERROR),
+}
+
+#: Thread count the process-wide HiGHS scheduler was last run with.
+_scheduler_threads: int | None = None
+
+_GUARD_SLACK_S = 0.25
+
+
+def _require_highspy() -> None:
+    if highspy is None:
+        raise SolverError("HiGHS is not available: install `highspy` (pip install highspy)")
+
+
+def _check(status, what: str) -> None:
+    if status == highspy.HighsStatus.kError:
+        raise SolverError(f"HiGHS failed in {what}")
+
+
+def _guard_callback(callback_type, message, data_out, data_in, deadline):
+    if data_in is not None and time.perf_counter() > deadline[0]:
+        data_in.user_interrupt = True
+
+
+class HighsBackend(Backend):
+    """A live HiGHS model of a :class:`~mtlmilp.encoding.model.MilpModel`.
+
+    Solves
+
+    .. math::
+
+        \\min_x c^\\top x \\;\\text{s.t.}\\; r^{lo} \\le A x \\le r^{hi},\\;
+        l \\le x \\le u,\\; x_j \\in \\mathbb{Z}\\ (j \\in \\mathcal{I}),
+
+    or its LP relaxation (``relax=True``: :math:`\\mathcal{I} = \\emptyset`).
+
+    Parameters
+    ----------
+    model : MilpModel
+    options : SolverOptions, optional
+    relax : bool
+        Drop integrality (the LP is warm re-solved after edits).
+
+    Raises
+    ------
+    SolverError
+        If highspy is missing or rejects the model.
+    """
+
+    def __init__(self, model: MilpModel, options: SolverOptions | None = None, relax: bool = False):
+        _require_highspy()
+        self.model = model
+        self.options = options or SolverOptions()
+        self.relax = bool(relax)
+        self._deadline = [np.inf]
+        self._guard_on = False
+        h = _RawHighs()
+        # must precede every other call, or HiGHS prints its banner
+        h.setOptionValue("output_flag", bool(self.options.verbose))
+        h.setOptionValue("log_to_console", bool(self.options.verbose))
+        h.setOptionValue("random_seed", int(self.options.seed))
+        h.setOptionValue("mip_rel_gap", float(self.options.mip_gap))
+        if self.relax:
+            h.setOptionValue("solver", "simplex")
+        self._h = h
+        self._integrality = np.zeros(model.n_cols, dtype=bool) if self.relax else model.integrality.copy()
+        self._n_cols = model.n_cols
+        self._n_rows = model.n_rows
+        self._pass_model(model)
+
+    # -- loading ----------------------------------------------------------
+    def _pass_model(self, model: MilpModel) -> None:
+        lp = highspy.HighsLp()
+        lp.num_col_ = model.n_cols
+        lp.num_row_ = model.n_rows
+        lp.col_cost_ = np.asarray(model.c, dtype=float)
+        lp.col_lower_ = np.asarray(model.col_lo, dtype=float)
+        lp.col_upper_ = np.asarray(model.col_hi, dtype=float)
+        lp.row_lower_ = np.asarray(model.row_lo, dtype=float)
+        lp.row_upper_ = np.asarray(model.row_hi, dtype=float)
+        A = model.A.tocsc()
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.num_col_ = model.n_cols
+        lp.a_matrix_.num_row_ = model.n_rows
+        lp.a_matrix_.start_ = A.indptr.astype(np.int32)
+        lp.a_matrix_.index_ = A.indices.astype(np.int32)
+        lp.a_matrix_.value_ = A.data.astype(float)
+        _check(self._h.passModel(lp), "passModel")
+        integer = np.flatnonzero(self._integrality).astype(np.int32)
+        if integer.size:
+            # one vectorised call instead of a Python list of HighsVarType
+            _check(
+                self._h.changeColsIntegrality(integer.size, integer, np.ones(integer.size, dtype=np.uint8)),
+                "changeColsIntegrality",
+            )
+
+    @property
+    def n_cols(self) -> int:
+        return self._n_cols
+
+    @property
+    def n_rows(self) -> int:
+        return self._n_rows
+
+    @property
+    def highs(self):
+        """The underlying ``highspy`` object (for advanced use)."""
+        return self._h
+
+    # -- solving ----------------------------------------------------------
+    def _apply_threads(self) -> None:
+        global _scheduler_threads
+        threads = int(self.options.threads)
+        if _scheduler_threads is not None and _scheduler_threads != threads:
+            # without this the changed option is silently ignored (and the solve does nothing)
+            _RawHighs.resetGlobalScheduler(True)
+        self._h.setOptionValue("threads", threads)
+        _scheduler_threads = threads
+
+    def _arm_guard(self) -> None:
+        limit = self.options.time_limit
+        if limit is None:
+            self._h.setOptionValue("time_limit", np.inf)
+            self._deadline[0] = np.inf
+            return
+        self._h.setOptionValue("time_limit", float(limit))
+        self._deadline[0] = time.perf_counter() + limit + max(_GUARD_SLACK_S, 0.1 * limit)
+        if not self._guard_on:
+            cb = highspy.cb.HighsCallbackType
+            _check(self._h.setCallback(_guard_callback, self._deadline), "setCallback")
+            for kind in (cb.kCallbackSimplexInterrupt, cb.kCallbackIpmInterrupt, cb.kCallbackMipInterrupt):
+                _check(self._h.startCallback(kind), "startCallback")
+            self._guard_on = True
+
+    def solve(self) -> BackendResult:
+        """Run HiGHS on the current model.
+
+        Returns
+        -------
+        BackendResult
+            ``status`` follows :data:`HIGHS_STATUS_MAP`: a limit with a primal
+            solution gives ``FEASIBLE``, without one ``TIME_LIMIT``.
+        """
+        h = self._h
+        self._apply_threads()
+        self._arm_guard()
+        t0 = time.perf_counter()
+        run_status = h.run()
+        solve_s = time.perf_counter() - t0
+        model_status = h.getModelStatus()
+        raw = model_status.name
+        info = h.getInfo()
+        has_primal = int(info.primal_solution_status) == int(highspy.SolutionStatus.kSolutionStatusFeasible)
+        if raw == "kModelEmpty":
+            has_primal = True
+        with_sol, without_sol = HIGHS_STATUS_MAP.get(raw, (Status.ERROR, Status.ERROR))
+        status = with_sol if has_primal else without_sol
+        if run_status == highspy.HighsStatus.kError and status is not Status.INFEASIBLE:
+            status = Status.ERROR
+        x = objective = bound = gap = None
+        if has_primal and status.has_solution:
+            x = np.asarray(h.getSolution().col_value, dtype=float)[: self._n_cols].copy()
+            objective = float(info.objective_function_value)
+        is_mip = bool(self._integrality.any())
+        if is_mip:
+            nodes = max(int(info.mip_node_count), 0)
+            if status.has_solution or status is Status.TIME_LIMIT:
+                b = float(info.mip_dual_bound)
+                bound = b if np.isfinite(b) else None
+                g = float(info.mip_gap)
+                gap = g if np.isfinite(g) else None
+        else:
+            nodes = 0
+            if status is Status.OPTIMAL:
+                bound, gap = objective, 0.0
+        return BackendResult(
+            status=status,
+            raw_status=raw,
+            x=x,
+            objective=objective,
+            bound=bound,
+            gap=gap,
+            iterations=max(int(info.simplex_iteration_count), 0),
+            nodes=nodes,
+            solve_s=solve_s,
+        )
+
+    # -- live edits -------------------------------------------------------
+    def change_row_bounds(self, idx, lo, hi) -> None:
+        idx, lo, hi = bounds_pair(idx, lo, hi, self._n_rows, "row")
+        if idx.size:
+            _check(self._h.changeRowsBounds(idx.size, idx.astype(np.int32), lo, hi), "changeRowsBounds")
+
+    def change_col_bounds(self, idx, lo, hi) -> None:
+        idx, lo, hi = bounds_pair(idx, lo, hi, self._n_cols, "column")
+        if idx.size:
+            _check(self._h.changeColsBounds(idx.size, idx.astype(np.int32), lo, hi), "changeColsBounds")
+
+    def set_integrality(self, idx, integer) -> None:
+        """Mark columns integer or continuous.
+
+        With ``relax=True`` this makes the named columns integer in the live
+        model, i.e. the caller explicitly turns the LP back into a MIP.
+        """
+        idx = np.asarray(idx, dtype=np.int64).reshape(-1)
+        flags = np.broadcast_to(np.asarray(integer, dtype=bool), idx.shape)
+        if idx.size and (idx.min() < 0 or idx.max() >= self._n_cols):
+            raise IndexError(f"column indices must lie in [0, {self._n_cols})")
+        if idx.size:
+            _check(
+                self._h.changeColsIntegrality(idx.size, idx.astype(np.int32), flags.astype(np.uint8)),
+                "changeColsIntegrality",
+            )
+            self._integrality[idx] = flags
+
+    def add_cols(self, lb, ub, cost=0.0, integer=False) -> np.ndarray:
+        """Append columns with no matrix entries (``integer`` ignored when relaxed)."""
+        lb = np.atleast_1d(np.asarray(lb, dtype=float))
+        ub = np.broadcast_to(np.asarray(ub, dtype=float), lb.shape).astype(float)
+        cost = np.broadcast_to(np.asarray(cost, dtype=float), lb.shape).astype(float)
+        k = lb.size
+        empty_i = np.zeros(0, dtype=np.int32)
+        _check(self._h.addCols(k, cost, lb, ub, 0, empty_i, empty_i, np.zeros(0)), "addCols")
+        idx = np.arange(self._n_cols, self._n_cols + k, dtype=np.int64)
+        self._n_cols += k
+        flags = np.broadcast_to(np.asarray(integer, dtype=bool), lb.shape) & (not self.relax)
+        self._integrality = np.concatenate([self._integrality, flags])
+        if flags.any():
+            sel = idx[flags].astype(np.int32)
+            _check(self._h.changeColsIntegrality(sel.size, sel, np.ones(sel.size, dtype=np.uint8)),
+                   "changeColsIntegrality")
+        return idx
+
+    def add_rows(self, rows, cols, vals, lo, hi) -> np.ndarray:
+        """Append rows ``lo <= M x <= hi`` given as LOCAL COO triplets."""
+        lo_arr = np.atleast_1d(np.asarray(lo, dtype=float))
+        hi_arr = np.atleast_1d(np.asarray(hi, dtype=float))
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+        r = max(lo_arr.size, hi_arr.size, int(rows.max()) + 1 if rows.size else 0)
+        lo_arr = np.broadcast_to(lo_arr, (r,)).astype(float)
+        hi_arr = np.broadcast_to(hi_arr, (r,)).astype(float)
+        cols = np.asarray(cols, dtype=np.int64).reshape(-1)
+        if cols.size and (cols.min() < 0 or cols.max() >= self._n_cols):
+            raise IndexError(f"column indices must lie in [0, {self._n_cols})")
+        starts, index, value = csr_pieces(rows, cols, vals, r)
+        _check(self._h.addRows(r, lo_arr, hi_arr, index.size, starts, index, value), "addRows")
+        idx = np.arange(self._n_rows, self._n_rows + r, dtype=np.int64)
+        self._n_rows += r
+        return idx
+
+    def set_start(self, x) -> None:
+        """Offer ``x`` (all current columns) as the start of the next MIP solve."""
+        x = np.asarray(x, dtype=float).reshape(-1)
+        if x.size != self._n_cols:
+            raise SolverError(f"`x` has {x.size} entries, the model has {self._n_cols} columns")
+        idx = np.arange(self._n_cols, dtype=np.int32)
+        _check(self._h.setSolution(self._n_cols, idx, x), "setSolution")
