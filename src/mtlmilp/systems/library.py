@@ -22,7 +22,7 @@ def _axis_bounds(value, dim: int, name: str) -> tuple[np.ndarray, np.ndarray]:
     """``None`` -> free; scalar ``b`` -> ``[-b, b]``; pair ``(lo, hi)`` (scalars or per axis)."""
     if value is None:
         return np.full(dim, -np.inf), np.full(dim, np.inf)
-    if np.ndim(value) == 0:
+    if np.isscalar(value) or (isinstance(value, np.ndarray) and value.ndim == 0):
         b = float(value)
         if not b >= 0:
             raise SystemModelError(f"`{name}` = {b} must be a non-negative half-width")
