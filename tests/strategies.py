@@ -21,7 +21,7 @@ REGION_NAMES = ("a", "b", "c")
 OUTPUT_NAMES = ("x", "y")
 
 halves = st.integers(min_value=-8, max_value=8).map(lambda k: k / 2)
-nonzero_halves = halves.filter(lambda v: v != 0.0)
+nonzero_halves = st.integers(1, 8).flatmap(lambda k: st.sampled_from([k / 2, -k / 2]))
 
 
 @st.composite
