@@ -11,12 +11,15 @@ from .errors import (
 )
 from .geometry import Polytope
 from .logic import Monitor, RobustnessResult, horizon, nnf, parse, polarity, robustness
+from .problem import Problem
+from .solvers.api import solve
+from .solvers.result import SynthesisResult
 from .status import Status
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "EncodingError", "Monitor", "MtlMilpError", "ParseError", "Polytope", "RegionError", "RobustnessResult",
+    "EncodingError", "Monitor", "Problem", "SynthesisResult", "solve", "MtlMilpError", "ParseError", "Polytope", "RegionError", "RobustnessResult",
     "ScenarioError", "SolverError", "SpecError", "Status", "SystemModelError", "TrajectoryError",
     "UnknownRegionError", "horizon", "nnf", "parse", "polarity", "robustness", "__version__",
 ]

@@ -1,0 +1,197 @@
+"""Linear rows of the atoms, with big-M values taken from the output bounds.
+
+For an output vector ``y_k`` with bounds ``lo <= y_k <= hi`` (the column
+bounds of the output variables) and a half-space ``a . y <= c``:
+
+* a **safe** atom (a region under no negation, face by face, or a linear
+  atom) tightened by ``rho_d`` is ``a_i . y_k <= b_i - rho_d``; guarded by a
+  0/1 column ``g`` it becomes ``a_i . y_k + M_i g <= b_i - rho_d + M_i`` with
+  ``M_i = max_{lo<=y<=hi} a_i . y - (b_i - rho_d)``;
+* an **unsafe** region (negated) bloated by ``rho_d`` is "some face
+  separates": binaries ``w_i`` with ``sum_i w_i >= g`` (or ``>= 1``) and
+  ``a_i . y_k - M_i w_i >= b_i + rho_d - M_i`` with
+  ``M_i = (b_i + rho_d) - min_{lo<=y<=hi} a_i . y`` (the paper's eqs. (3)-(4),
+  written with ``w = 1 - z``).
+
+Every ``M_i`` is computed per row from the bounds of the outputs the row
+touches; a row that the bounds already satisfy is dropped, a face that can
+never separate gets no binary, and an output without a bound that a big-M
+needs is an :class:`~mtlmilp.errors.EncodingError` naming it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import EncodingError
+from ..geometry import Polytope
+from ..logic import LinearPredicate, Not, Region
+from .model import MilpBuilder
+
+_FEAS_TOL = 1e-9
+
+
+def box_extremes(a: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:
+    """``(min, max)`` of ``a . y`` over the box ``lo <= y <= hi`` (±inf when a touched bound is infinite)."""
+    with np.errstate(invalid="ignore"):
+        p, q = a * lo, a * hi
+    nz = a != 0
+    mn = float(np.minimum(p, q)[nz].sum()) if nz.any() else 0.0
+    mx = float(np.maximum(p, q)[nz].sum()) if nz.any() else 0.0
+    return mn, mx
+
+
+@dataclass(frozen=True)
+class HalfSpaces:
+    """Rows ``A y <= b`` over the output vector, for one atom of the formula (``b`` not yet tightened)."""
+
+    A: np.ndarray
+    b: np.ndarray
+    label: str
+
+
+def atom_halfspaces(node, regions: dict[str, Polytope], output_names: tuple[str, ...]) -> HalfSpaces:
+    """The half-spaces of a positive atom: a region's faces, or one linear inequality."""
+    if isinstance(node, Not):
+        node = node.operand
+    if isinstance(node, Region):
+        poly = regions[node.name]
+        return HalfSpaces(np.asarray(poly.A), np.asarray(poly.b), node.name)
+    if isinstance(node, LinearPredicate):
+        a = np.zeros(len(output_names))
+        for name, coeff in node.terms:
+            a[output_names.index(name)] += coeff
+        return HalfSpaces(a[None, :], np.array([node.bound]), str(node))
+    raise TypeError(f"not an atom: {type(node).__name__}")
+
+
+@dataclass
+class RowSink:
+    """Collects COO triplets of many rows so that they are added to the builder in one call."""
+
+    rows: list[np.ndarray] = field(default_factory=list)
+    cols: list[np.ndarray] = field(default_factory=list)
+    vals: list[np.ndarray] = field(default_factory=list)
+    lo: list[float] = field(default_factory=list)
+    hi: list[float] = field(default_factory=list)
+
+    def add(self, cols, vals, lo: float, hi: float) -> None:
+        r = len(self.lo)
+        cols = np.asarray(cols, dtype=np.int64)
+        self.rows.append(np.full(cols.size, r, dtype=np.int64))
+        self.cols.append(cols)
+        self.vals.append(np.asarray(vals, dtype=float))
+        self.lo.append(lo)
+        self.hi.append(hi)
+
+    def flush(self, builder: MilpBuilder, name: str) -> np.ndarray:
+        if not self.lo:
+            return np.zeros(0, dtype=np.int64)
+        out = builder.add_rows(
+            np.concatenate(self.rows), np.concatenate(self.cols), np.concatenate(self.vals),
+            np.array(self.lo), np.array(self.hi), name=name, n_rows=len(self.lo),
+        )
+        self.__init__()  # type: ignore[misc]
+        return out
+
+
+class AtomEncoder:
+    """Emits the rows of atom instances ``(atom, step, guard)`` into a :class:`RowSink`.
+
+    Parameters
+    ----------
+    y : numpy.ndarray of int, shape (N + 1, p)
+        Output columns.
+    y_lo, y_hi : numpy.ndarray, shape (p,) or (N + 1, p)
+        Output bounds (for the big-M values).
+    rho_d : float
+        Tightening of every atom (shrink safe, bloat unsafe).
+    """
+
+    def __init__(self, builder: MilpBuilder, y: np.ndarray, y_lo, y_hi, regions, output_names, rho_d: float):
+        self.builder = builder
+        self.y = y
+        n = y.shape[0]
+        self.y_lo = np.broadcast_to(np.asarray(y_lo, dtype=float), y.shape)
+        self.y_hi = np.broadcast_to(np.asarray(y_hi, dtype=float), y.shape)
+        self.regions = regions
+        self.output_names = tuple(output_names)
+        self.rho = float(rho_d)
+        self.sink = RowSink()
+        self.n_steps = n
+        self._cache: dict[object, HalfSpaces] = {}
+
+    def halfspaces(self, node) -> HalfSpaces:
+        key = node.operand if isinstance(node, Not) else node
+        if key not in self._cache:
+            self._cache[key] = atom_halfspaces(key, self.regions, self.output_names)
+        return self._cache[key]
+
+    def _bounds(self, a: np.ndarray, k: int, label: str, need: str) -> tuple[float, float]:
+        mn, mx = box_extremes(a, self.y_lo[k], self.y_hi[k])
+        if (need == "max" and not np.isfinite(mx)) or (need == "min" and not np.isfinite(mn)):
+            bad = [self.output_names[j] for j in np.flatnonzero(a)
+                   if not (np.isfinite(self.y_lo[k, j]) and np.isfinite(self.y_hi[k, j]))]
+            raise EncodingError(
+                f"output '{bad[0] if bad else '?'}' is unbounded, but '{label}' under a disjunction needs "
+                "a bound on it for its big-M: give state bounds"
+            )
+        return mn, mx
+
+    def safe(self, node, k: int, guard: int | None) -> None:
+        """``a_i . y_k <= b_i - rho`` for every row, switched on by ``guard`` (None: always)."""
+        hs = self.halfspaces(node)
+        cols_k = self.y[k]
+        for a, b in zip(hs.A, hs.b):
+            thr = b - self.rho
+            nz = np.flatnonzero(a)
+            if guard is None:
+                self.sink.add(cols_k[nz], a[nz], -np.inf, thr)
+                continue
+            _, mx = self._bounds(a, k, hs.label, "max")
+            M = mx - thr
+            if M <= _FEAS_TOL:
+                continue  # the bounds already imply the row
+            self.sink.add(np.append(cols_k[nz], guard), np.append(a[nz], M), -np.inf, thr + M)
+
+    def unsafe(self, node, k: int, guard: int | None) -> np.ndarray | None:
+        """Some face of the bloated region separates ``y_k`` (when ``guard`` = 1); returns the face binaries.
+
+        ``None`` means the bounds alone already keep ``y_k`` outside.
+        """
+        hs = self.halfspaces(node)
+        cols_k = self.y[k]
+        faces = []
+        Ms = []
+        for i, (a, b) in enumerate(zip(hs.A, hs.b)):
+            thr = b + self.rho
+            mn, mx = self._bounds(a, k, hs.label, "min")
+            if mn >= thr - _FEAS_TOL:
+                return None  # this face always separates
+            if mx < thr - _FEAS_TOL:
+                continue  # this face can never separate
+            faces.append(i)
+            Ms.append(thr - mn)
+        if not faces:  # y_k is inside the bloated region whatever the inputs
+            self.false(guard)
+            return np.zeros(0, dtype=np.int64)
+        w = self.builder.add_vars(len(faces), 0.0, 1.0, integer=True, name="face")
+        if guard is None:
+            self.sink.add(w, np.ones(len(faces)), 1.0, np.inf)
+        else:
+            self.sink.add(np.append(w, guard), np.append(np.ones(len(faces)), -1.0), 0.0, np.inf)
+        for wi, i, M in zip(w, faces, Ms):
+            a, b = hs.A[i], hs.b[i]
+            nz = np.flatnonzero(a)
+            self.sink.add(np.append(cols_k[nz], wi), np.append(a[nz], -M), b + self.rho - M, np.inf)
+        return w
+
+    def false(self, guard: int | None) -> None:
+        """The guard must be 0 (an unguarded ``false`` makes the model infeasible)."""
+        if guard is None:
+            col = self.builder.add_vars(1, 0.0, 0.0, name="false")
+            self.sink.add(col, [1.0], 1.0, np.inf)
+        else:
+            self.sink.add([guard], [1.0], -np.inf, 0.0)

@@ -1,0 +1,204 @@
+"""The synthesis problem: the paper's Problem 1.
+
+Given a system ``x_{k+1} = F(x_k, u_k)``, an initial state ``x_0``, a
+trajectory length ``N``, an MTL formula ``phi`` over regions of the output
+space, a required robustness ``rho_d`` and the cost
+
+.. math::
+
+    J(u) = \\sum_{k=0}^{N-1} \\| \\mathrm{diag}(R)\\, u_k \\|_1
+           \\; (+ \\sum_{k=1}^{N} \\| \\mathrm{diag}(Q) (x_k - x^{ref}_k) \\|_1),
+
+find :math:`\\arg\\min_u J(u)` subject to :math:`\\rho_\\phi(y(u)) \\ge \\rho_d`.
+
+With the margin semantics this constraint is exactly "``phi`` holds when
+every region that occurs positively (safe) is shrunk by ``rho_d`` and every
+region that occurs negated (unsafe) is bloated by ``rho_d``" (the paper's
+eq. predRobust), and every linear atom ``a.y <= c`` is tightened to
+``a.y <= c - rho_d``.  Every encoding and solver of this package works on
+that form; every solution is re-checked with :class:`~mtlmilp.logic.Monitor`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Mapping
+
+import numpy as np
+
+from .errors import SpecError, SystemModelError, TrajectoryError
+from .geometry import Polytope
+from .logic import Formula, Monitor, check_bounds, check_regions, horizon, nnf, parse, polarity
+from .logic.transform import output_names as formula_output_names, seconds_to_steps
+
+# A solution passes when its recomputed robustness is at least rho_d minus this.
+ROBUSTNESS_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A synthesis problem; build it with :meth:`Problem.create`, which validates everything.
+
+    Attributes
+    ----------
+    system : LinearSystem or MLDSystem
+    x0 : numpy.ndarray
+    formula : Formula
+        As given (the encoders use :attr:`normal_form`).
+    regions : dict of str to Polytope
+    horizon_steps : int
+        ``N``: the trajectory is ``x_0 .. x_N``, the inputs ``u_0 .. u_{N-1}``.
+    rho_d : float
+        Required robustness (margin semantics).
+    input_weights, state_weights, x_ref : cost terms (see the module docstring).
+    name : str
+    fixed_inputs : numpy.ndarray, shape (i, m), optional
+        Inputs ``u_0 .. u_{i-1}`` that are already applied (receding-horizon
+        control): their columns are fixed, so the past trajectory is fixed and
+        the formula is judged on past and plan together (the paper's Algorithm 2).
+    """
+
+    system: object
+    x0: np.ndarray
+    formula: Formula
+    regions: Mapping[str, Polytope]
+    horizon_steps: int
+    rho_d: float = 0.0
+    input_weights: np.ndarray | None = None
+    state_weights: np.ndarray | None = None
+    x_ref: np.ndarray | None = None
+    name: str = ""
+    fixed_inputs: np.ndarray | None = None
+    normal_form: Formula = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "normal_form", nnf(self.formula))
+
+    @classmethod
+    def create(
+        cls,
+        system,
+        x0,
+        formula: Formula | str,
+        regions: Mapping[str, Polytope] | None = None,
+        *,
+        rho_d: float = 0.0,
+        horizon: float | None = None,
+        input_weights=None,
+        state_weights=None,
+        x_ref=None,
+        name: str = "",
+    ) -> "Problem":
+        """Validate and build a problem.
+
+        Parameters
+        ----------
+        horizon : float, optional
+            In seconds.  Needed when the formula has an unbounded operator;
+            otherwise the formula's own horizon is used, and a longer one may
+            be given (a shorter one is an error).
+        """
+        if isinstance(formula, str):
+            formula = parse(formula)
+        regions = {k: (v if v.name == k else v.renamed(k)) for k, v in dict(regions or {}).items()}
+        dt = float(system.dt)
+        check_regions(formula, regions)
+        check_bounds(formula, dt)
+        p = system.n_outputs
+        for key, poly in regions.items():
+            if poly.dim != p:
+                raise SpecError(f"region '{key}' is {poly.dim}-dimensional, the system has {p} outputs")
+        names = tuple(system.output_names)
+        for out in sorted(formula_output_names(formula)):
+            if out not in names:
+                raise SpecError(f"unknown output '{out}' in the formula (outputs: {', '.join(names)})")
+        if not (isinstance(rho_d, (int, float)) and math.isfinite(rho_d)):
+            raise SpecError(f"the required robustness rho_d must be a finite number, got {rho_d!r}")
+        own = horizon_of(formula)
+        if horizon is None:
+            if math.isinf(own):
+                raise SpecError("the formula has an unbounded operator: give the horizon in seconds")
+            steps = seconds_to_steps(own, dt, "horizon")
+        else:
+            steps = seconds_to_steps(float(horizon), dt, "horizon")
+            if not math.isinf(own) and steps < seconds_to_steps(own, dt, "horizon"):
+                raise SpecError(f"the horizon {horizon:g} s is shorter than the formula's horizon {own:g} s")
+        if steps < 1:
+            raise SpecError("the horizon must be at least one sample step")
+        x0 = np.asarray(x0, dtype=float).reshape(-1)
+        if x0.size != system.n_states:
+            raise SystemModelError(f"`x0` has {x0.size} entries, the system has {system.n_states} states")
+
+        def vec(value, size, what):
+            if value is None:
+                return None
+            arr = np.broadcast_to(np.asarray(value, dtype=float), (size,)) if np.ndim(value) == 0 else np.asarray(value, dtype=float)
+            if arr.shape != (size,):
+                raise SystemModelError(f"`{what}` has {arr.size} entries, expected {size}")
+            if np.any(arr < 0):
+                raise SystemModelError(f"`{what}` must be non-negative")
+            return np.array(arr)
+
+        return cls(
+            system=system,
+            x0=x0,
+            formula=formula,
+            regions=regions,
+            horizon_steps=steps,
+            rho_d=float(rho_d),
+            input_weights=vec(input_weights, system.n_inputs, "input_weights"),
+            state_weights=vec(state_weights, system.n_states, "state_weights"),
+            x_ref=None if x_ref is None else np.asarray(x_ref, dtype=float),
+            name=name,
+        )
+
+    # --- derived ----------------------------------------------------------
+    @property
+    def dt(self) -> float:
+        return float(self.system.dt)
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        return tuple(self.system.output_names)
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.arange(self.horizon_steps + 1) * self.dt
+
+    @property
+    def safe_regions(self) -> frozenset[str]:
+        return polarity(self.formula)[0]
+
+    @property
+    def unsafe_regions(self) -> frozenset[str]:
+        return polarity(self.formula)[1]
+
+    def monitor(self, regions: Mapping[str, Polytope] | None = None, semantics: str = "margin") -> Monitor:
+        return Monitor(self.normal_form, regions or self.regions, self.dt, self.output_names, semantics)
+
+    def with_regions(self, regions: Mapping[str, Polytope]) -> "Problem":
+        """The same problem with some regions replaced (a region appears, moves, or changes)."""
+        merged = {**self.regions, **{k: (v if v.name == k else v.renamed(k)) for k, v in regions.items()}}
+        return replace(self, regions=merged)
+
+    def with_fixed_inputs(self, inputs) -> "Problem":
+        """The same problem with the first ``len(inputs)`` inputs fixed (the past of Algorithm 2)."""
+        u = np.asarray(inputs, dtype=float).reshape(-1, self.system.n_inputs)
+        if u.shape[0] > self.horizon_steps:
+            raise SystemModelError(f"{u.shape[0]} fixed inputs, but the horizon has only {self.horizon_steps} steps")
+        return replace(self, fixed_inputs=u if u.shape[0] else None)
+
+    def outputs(self, x: np.ndarray, u: np.ndarray | None = None) -> np.ndarray:
+        """Output trajectory ``y_k = C x_k`` (for MLD systems without feed-through)."""
+        return np.asarray(x) @ np.asarray(self.system.C).T
+
+    def check_trajectory(self, x: np.ndarray) -> None:
+        if x.shape != (self.horizon_steps + 1, self.system.n_states):
+            raise TrajectoryError(
+                f"the state trajectory has shape {x.shape}, expected {(self.horizon_steps + 1, self.system.n_states)}"
+            )
+
+
+def horizon_of(formula: Formula) -> float:
+    return horizon(formula)

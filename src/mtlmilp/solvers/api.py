@@ -1,0 +1,60 @@
+"""``mtlmilp.solve``: one entry point for every synthesis method."""
+
+from __future__ import annotations
+
+import importlib
+
+from ..errors import SpecError
+from ..problem import Problem
+from .backends import SolverOptions
+from .result import SynthesisResult
+
+#: method name -> "module:function"; each function takes (problem, *, encoding, solver, options, **options).
+METHODS = {
+    "full": "mtlmilp.solvers.full:solve_full",
+    "critical": "mtlmilp.solvers.critical:solve_critical",
+    "bnb": "mtlmilp.solvers.bnb:solve_bnb",
+}
+
+
+def solve(
+    problem: Problem,
+    method: str = "full",
+    *,
+    encoding: str = "boolean",
+    solver: str = "highs",
+    time_limit: float | None = None,
+    threads: int = 1,
+    seed: int = 0,
+    mip_gap: float = 1e-6,
+    verbose: bool = False,
+    **method_options,
+) -> SynthesisResult:
+    """Find the cheapest input sequence whose trajectory satisfies ``problem``'s formula with robustness ``rho_d``.
+
+    Parameters
+    ----------
+    problem : Problem
+    method : {"full", "critical", "bnb"}
+        ``full``: one MILP of the whole formula (exact); ``critical``: the
+        paper's Algorithm 1 (lazy, exact only for ``G``/``&`` formulas);
+        ``bnb``: critical-point branch-and-bound over LPs (exact, no big-M).
+    encoding : {"boolean", "robustness"}
+        For ``full``: the Boolean encoding, or BluSTL's robustness encoding.
+    solver : {"highs", "gurobi"}
+    time_limit : float, optional
+        Seconds for the whole method.
+    method_options
+        Passed to the method (see each method's docstring).
+
+    Returns
+    -------
+    SynthesisResult
+        Always re-checked by the robustness monitor.
+    """
+    if method not in METHODS:
+        raise SpecError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    module, func = METHODS[method].split(":")
+    fn = getattr(importlib.import_module(module), func)
+    options = SolverOptions(time_limit=time_limit, threads=threads, seed=seed, mip_gap=mip_gap, verbose=verbose)
+    return fn(problem, encoding=encoding, solver=solver, options=options, **method_options)

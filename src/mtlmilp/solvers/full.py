@@ -1,0 +1,101 @@
+"""``method="full"``: the whole formula encoded as one MILP and solved once.
+
+With ``encoding="boolean"`` (default) the model is
+
+.. math::
+
+    \\min_{u, x, y, s, b} \\; \\sum_k \\mathbf{1}^\\top s_k
+    \\quad \\text{s.t.} \\quad x_{k+1} = A x_k + B u_k,\\; y_k = C x_k,\\;
+    -s_k \\le \\mathrm{diag}(R) u_k \\le s_k,\\; \\text{bounds},\\;
+    \\text{the rows of } :mod:`mtlmilp.encoding.boolean` \\text{ with root guard } 1,
+
+with ``encoding="robustness"`` the rows of :mod:`mtlmilp.encoding.robust`
+(BluSTL's, the paper's Table 1 baseline) instead.  Both are exact: their
+optima agree (tested).
+"""
+
+from __future__ import annotations
+
+import time
+
+from ..encoding.boolean import BooleanEncoder
+from ..encoding.dynamics import TrajectoryVars, encode_dynamics
+from ..encoding.model import MilpBuilder, MilpModel
+from ..encoding.predicates import AtomEncoder
+from ..encoding.robust import RobustnessEncoder
+from ..errors import SpecError
+from ..problem import Problem
+from ..status import Status
+from .backends import SolverOptions, make_backend
+from .result import Counts, SynthesisResult, Timings, verified_result
+
+ENCODINGS = ("boolean", "robustness")
+
+
+def base_model(problem: Problem, builder: MilpBuilder | None = None) -> tuple[MilpBuilder, TrajectoryVars]:
+    """Dynamics, bounds and cost only: the paper's MILP-cur of Algorithm 1, step 1."""
+    builder = builder or MilpBuilder()
+    traj = encode_dynamics(
+        builder, problem.system, problem.x0, problem.horizon_steps,
+        input_weights=problem.input_weights, state_weights=problem.state_weights, x_ref=problem.x_ref,
+    )
+    if problem.fixed_inputs is not None:
+        # Algorithm 2: the applied inputs are history; fixing them fixes the past states.
+        cols = traj.u[: problem.fixed_inputs.shape[0]].reshape(-1)
+        vals = problem.fixed_inputs.reshape(-1)
+        builder.fix_columns(cols, vals)
+    return builder, traj
+
+
+def output_bounds(problem: Problem):
+    return problem.system.output_bounds()
+
+
+def build_full_model(problem: Problem, encoding: str = "boolean") -> tuple[MilpModel, TrajectoryVars]:
+    """The complete MILP of ``problem`` in the chosen encoding."""
+    if encoding not in ENCODINGS:
+        raise SpecError(f"encoding must be one of {', '.join(ENCODINGS)}, got {encoding!r}")
+    builder, traj = base_model(problem)
+    y_lo, y_hi = output_bounds(problem)
+    if encoding == "boolean":
+        atoms = AtomEncoder(builder, traj.y, y_lo, y_hi, problem.regions, problem.output_names, problem.rho_d)
+        BooleanEncoder(builder, atoms, problem.dt, problem.horizon_steps).encode(problem.normal_form)
+        atoms.sink.flush(builder, "formula")
+    else:
+        enc = RobustnessEncoder(builder, traj.y, y_lo, y_hi, problem.regions, problem.output_names,
+                                problem.dt, problem.horizon_steps)
+        enc.require(problem.normal_form, problem.rho_d)
+        enc.sink.flush(builder, "formula")
+    return builder.build(), traj
+
+
+def solve_full(problem: Problem, *, encoding: str = "boolean", solver: str = "highs",
+               options: SolverOptions | None = None) -> SynthesisResult:
+    """Build and solve the full MILP (see the module docstring)."""
+    options = options or SolverOptions()
+    t0 = time.perf_counter()
+    model, traj = build_full_model(problem, encoding)
+    t1 = time.perf_counter()
+    backend = make_backend(solver, model, options)
+    res = backend.solve()
+    t2 = time.perf_counter()
+    x = u = None
+    extra = 0.0
+    if res.status.has_solution and res.x is not None:
+        x, u, _ = traj.extract(res.x)
+        extra = model.max_violation(res.x) if hasattr(problem.system, "E1") else 0.0
+    counts = Counts(binaries=model.n_binaries, rows=model.n_rows, columns=model.n_cols,
+                    iterations=int(res.iterations or 0), nodes=int(res.nodes or 0), lps=0)
+    timings = Timings(encode_s=t1 - t0, solve_s=t2 - t1, total_s=time.perf_counter() - t0)
+    return verified_result(
+        problem, res.status, x, u, method="full", solver=solver, encoding=encoding, extra_residual=extra,
+        timings=timings, counts=counts, bound=res.bound, gap=res.gap, raw_status=res.raw_status,
+        message="" if res.status.has_solution else _message(res.status),
+    )
+
+
+def _message(status: Status) -> str:
+    return {
+        Status.INFEASIBLE: "no trajectory satisfies the formula with the required robustness",
+        Status.TIME_LIMIT: "the time limit was reached before any solution was found",
+    }.get(status, "")

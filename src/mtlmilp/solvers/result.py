@@ -1,0 +1,197 @@
+"""Frozen result objects shared by every synthesis method, and the final check.
+
+A method never reports success on the solver's word: :func:`verified_result`
+recomputes the robustness of the returned trajectory with the monitor and
+the dynamics residual, and turns a solution that fails either into an
+``error`` result that says why.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..logic import CriticalWitness
+from ..problem import ROBUSTNESS_TOLERANCE, Problem
+from ..status import Status
+
+DYNAMICS_TOLERANCE = 1e-7
+
+
+@dataclass(frozen=True)
+class Timings:
+    """Seconds spent building the model (``encode_s``), in the solver (``solve_s``) and in all (``total_s``)."""
+
+    encode_s: float = 0.0
+    solve_s: float = 0.0
+    total_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class Counts:
+    """Model and search sizes: binaries, rows, columns, simplex iterations, B&B nodes, LPs solved."""
+
+    binaries: int = 0
+    rows: int = 0
+    columns: int = 0
+    iterations: int = 0
+    nodes: int = 0
+    lps: int = 0
+
+
+@dataclass(frozen=True)
+class IterationRecord:
+    """One iteration of a lazy method (Algorithm 1): the critical atom constrained and what followed."""
+
+    iteration: int
+    atom: str
+    step: int
+    safe: bool
+    robustness: float
+    solve_s: float
+    binaries: int
+    cost: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class SynthesisResult:
+    """What a synthesis method returns (see :func:`mtlmilp.solve`).
+
+    ``robustness`` is always recomputed by the monitor (margin semantics, the
+    one the encodings use); ``robustness_euclidean`` is S-TaLiRo's.
+    """
+
+    status: Status
+    method: str
+    solver: str
+    encoding: str | None
+    horizon_steps: int
+    dt: float
+    rho_d: float
+    t: np.ndarray | None = None
+    x: np.ndarray | None = None
+    u: np.ndarray | None = None
+    y: np.ndarray | None = None
+    cost: float | None = None
+    robustness: float | None = None
+    robustness_euclidean: float | None = None
+    critical: CriticalWitness | None = None
+    timings: Timings = field(default_factory=Timings)
+    counts: Counts = field(default_factory=Counts)
+    bound: float | None = None
+    gap: float | None = None
+    raw_status: str = ""
+    message: str = ""
+    iterations: tuple[IterationRecord, ...] = ()
+    name: str = ""
+
+    @property
+    def ok(self) -> bool:
+        """A verified trajectory is available."""
+        return self.status.has_solution
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict (the CLI's ``--json``)."""
+
+        def arr(a):
+            return None if a is None else np.asarray(a).tolist()
+
+        def num(v):
+            return None if v is None or not np.isfinite(v) else float(v)
+
+        crit = None
+        if self.critical is not None:
+            crit = {"atom": self.critical.atom, "step": self.critical.step, "face": self.critical.face,
+                    "safe": self.critical.safe, "value": num(self.critical.value)}
+        return {
+            "name": self.name,
+            "status": self.status.value,
+            "message": self.message,
+            "raw_status": self.raw_status,
+            "method": self.method,
+            "solver": self.solver,
+            "encoding": self.encoding,
+            "horizon_steps": self.horizon_steps,
+            "dt": self.dt,
+            "rho_d": self.rho_d,
+            "cost": num(self.cost),
+            "robustness": num(self.robustness),
+            "robustness_euclidean": num(self.robustness_euclidean),
+            "bound": num(self.bound),
+            "gap": num(self.gap),
+            "critical": crit,
+            "timings": asdict(self.timings),
+            "counts": asdict(self.counts),
+            "iterations": [it.to_dict() for it in self.iterations],
+            "trajectory": {"t": arr(self.t), "x": arr(self.x), "u": arr(self.u), "y": arr(self.y)},
+        }
+
+
+def problem_cost(problem: Problem, x: np.ndarray, u: np.ndarray) -> float:
+    """The objective J of the paper's eq. (objfunc) evaluated directly, not read from the solver."""
+    R = np.ones(problem.system.n_inputs) if problem.input_weights is None else problem.input_weights
+    cost = float(np.abs(u * R[None, :]).sum())
+    if problem.state_weights is not None:
+        ref = np.zeros_like(x) if problem.x_ref is None else np.broadcast_to(problem.x_ref, x.shape)
+        cost += float(np.abs((x[1:] - ref[1:]) * problem.state_weights[None, :]).sum())
+    return cost
+
+
+def dynamics_residual(problem: Problem, x: np.ndarray, u: np.ndarray) -> float:
+    """Largest ``|x_{k+1} - A x_k - B u_k|`` (linear systems), or the MLD residual when aux values are given."""
+    sysm = problem.system
+    if hasattr(sysm, "B"):
+        pred = x[:-1] @ np.asarray(sysm.A).T + u @ np.asarray(sysm.B).T
+        res = float(np.abs(x[1:] - pred).max()) if len(u) else 0.0
+        return max(res, float(np.abs(x[0] - problem.x0).max()))
+    return 0.0  # MLD: checked by the caller with the auxiliary variables
+
+
+def verified_result(
+    problem: Problem,
+    status: Status,
+    x: np.ndarray | None,
+    u: np.ndarray | None,
+    *,
+    method: str,
+    solver: str,
+    encoding: str | None = None,
+    extra_residual: float = 0.0,
+    message: str = "",
+    **fields: Any,
+) -> SynthesisResult:
+    """Build the result, re-checking a claimed solution with the monitor and the dynamics.
+
+    A solution whose robustness is below ``rho_d - 1e-6`` or whose dynamics
+    residual exceeds ``1e-7`` (scaled by the state's magnitude) becomes an
+    ``ERROR`` result with the reason in ``message``; its trajectory is kept
+    for inspection.
+    """
+    base = dict(method=method, solver=solver, encoding=encoding, horizon_steps=problem.horizon_steps,
+                dt=problem.dt, rho_d=problem.rho_d, name=problem.name)
+    if not status.has_solution or x is None or u is None:
+        return SynthesisResult(status=status, message=message, **base, **fields)
+    x = np.asarray(x, dtype=float)
+    u = np.asarray(u, dtype=float)
+    y = problem.outputs(x, u)
+    rob = problem.monitor().evaluate(y)
+    rob_e = problem.monitor(semantics="euclidean").evaluate(y, witness=False).value
+    cost = problem_cost(problem, x, u)
+    residual = max(dynamics_residual(problem, x, u), extra_residual)
+    scale = 1.0 + float(np.abs(x).max())
+    if residual > DYNAMICS_TOLERANCE * scale:
+        status, message = Status.ERROR, f"the solver's trajectory violates the dynamics by {residual:.3g}"
+    elif rob.value < problem.rho_d - ROBUSTNESS_TOLERANCE:
+        status = Status.ERROR
+        message = (f"the solver's trajectory has robustness {rob.value:.6g} < rho_d = {problem.rho_d:g} "
+                   f"(critical: {rob.critical.atom if rob.critical else '?'} at step "
+                   f"{rob.critical.step if rob.critical else '?'})")
+    return SynthesisResult(
+        status=status, t=problem.times, x=x, u=u, y=y, cost=cost, robustness=rob.value,
+        robustness_euclidean=rob_e, critical=rob.critical, message=message, **base, **fields,
+    )
