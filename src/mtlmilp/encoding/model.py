@@ -140,6 +140,7 @@ class MilpBuilder:
         self._coo_cols: list[np.ndarray] = []
         self._coo_vals: list[np.ndarray] = []
         self._cost_updates: list[tuple[np.ndarray, np.ndarray]] = []
+        self._fixes: list[tuple[np.ndarray, np.ndarray]] = []
         self._row_blocks: dict[str, list[np.ndarray]] = {}
         self._col_blocks: dict[str, list[np.ndarray]] = {}
 
@@ -266,6 +267,14 @@ class MilpBuilder:
             raise EncodingError(f"column indices must lie in [0, {self._n_cols})")
         self._cost_updates.append((cols, vals))
 
+    def fix_columns(self, cols, vals) -> None:
+        """Fix ``cols`` to ``vals`` (both column bounds), e.g. inputs that were already applied."""
+        cols = np.asarray(cols, dtype=np.int64).reshape(-1)
+        vals = _broadcast(vals, cols.size, "vals")
+        if cols.size and (cols.min() < 0 or cols.max() >= self._n_cols):
+            raise EncodingError(f"column indices must lie in [0, {self._n_cols})")
+        self._fixes.append((cols, vals))
+
     def col_block(self, name: str) -> np.ndarray:
         """Column indices of a named block (empty if unknown)."""
         parts = self._col_blocks.get(name, [])
@@ -285,6 +294,11 @@ class MilpBuilder:
         c = cat(self._c, float).copy()
         for cols, vals in self._cost_updates:
             c[cols] = vals
+        col_lo = cat(self._col_lo, float).copy()
+        col_hi = cat(self._col_hi, float).copy()
+        for cols, vals in self._fixes:
+            col_lo[cols] = vals
+            col_hi[cols] = vals
         A = sp.csc_matrix(
             (cat(self._coo_vals, float), (cat(self._coo_rows, np.int64), cat(self._coo_cols, np.int64))),
             shape=(self._n_rows, self._n_cols),
@@ -295,8 +309,8 @@ class MilpBuilder:
             A=A,
             row_lo=_freeze(cat(self._row_lo, float).copy()),
             row_hi=_freeze(cat(self._row_hi, float).copy()),
-            col_lo=_freeze(cat(self._col_lo, float).copy()),
-            col_hi=_freeze(cat(self._col_hi, float).copy()),
+            col_lo=_freeze(col_lo),
+            col_hi=_freeze(col_hi),
             integrality=_freeze(cat(self._integer, bool).copy()),
             row_blocks={k: _freeze(np.concatenate(v)) for k, v in self._row_blocks.items()},
             col_blocks={k: _freeze(np.concatenate(v)) for k, v in self._col_blocks.items()},
