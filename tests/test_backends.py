@@ -360,3 +360,20 @@ def test_mld_thruster_solution_is_hybrid_consistent(name):
     assert np.all(np.isclose(u[:, 1], 0) | np.isclose(u[:, 1], 1))
     # switching costs: reaching p=2, v=0 needs at least an accelerate and a brake step
     assert u[:, 1].sum() >= 2 - 1e-9
+
+
+def test_wall_clock_guard_stops_highs_when_its_own_limit_does_not(monkeypatch):
+    from mtlmilp.solvers.backends.highs import HighsBackend
+
+    original = HighsBackend._arm_guard
+
+    def arm_then_disable_highs_limit(self):
+        original(self)
+        self.highs.setOptionValue("time_limit", np.inf)  # pretend HiGHS ignores its limit
+
+    monkeypatch.setattr(HighsBackend, "_arm_guard", arm_then_disable_highs_limit)
+    be = make_backend("highs", market_split(), SolverOptions(time_limit=0.2))
+    res = be.solve()
+    assert res.raw_status == "kInterrupt"
+    assert res.status in (Status.TIME_LIMIT, Status.FEASIBLE)
+    assert res.solve_s < 0.2 + 0.25 + 0.5
