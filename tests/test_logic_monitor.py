@@ -355,6 +355,15 @@ def test_witness_ties_go_left_and_earliest():
     Y = np.array([[0.0], [1.5], [1.5], [1.0]])
     r = robustness("G[0,3] x <= 2", Y, dt=1.0)
     assert (r.value, r.critical.step) == (0.5, 1)
+    # Until: l = 2 - x = 1, 1; r = y = -5, 1.  At j = 1 the goal r(1) = 1 ties with l(0) = 1:
+    # the right operand (the goal at j) is reported.
+    Y = np.array([[1.0, -5.0], [1.0, 1.0]])
+    r = robustness("x <= 2 U[0,1] y >= 0", Y, dt=1.0)
+    assert (r.value, r.critical.atom, r.critical.step) == (1.0, "y >= 0", 1)
+    # ... and when the left operand is strictly smaller, the earliest step of its minimum.
+    Y = np.array([[1.5, -5.0], [1.5, 1.0]])
+    r = robustness("x <= 2 U[0,1] y >= 0", Y, dt=1.0)
+    assert (r.value, r.critical.atom, r.critical.step) == (0.5, "x <= 2", 0)
 
 
 # --- (d) errors -------------------------------------------------------------------------
