@@ -410,6 +410,19 @@ def test_unknown_output_name():
     assert robustness("y3 <= 1", np.zeros((2, 4))).value == 1.0
 
 
+def test_monitor_resolves_output_names_per_trajectory_width():
+    # Default names depend on the width: x, y for two outputs, y0 .. y3 for four.
+    mon = Monitor("y <= 1", None, 1.0)
+    assert mon.evaluate(np.array([[0.0, 5.0]])).value == -4.0
+    with pytest.raises(SpecError, match=r"unknown output 'y' in 'y <= 1' \(outputs: y0, y1, y2, y3\)"):
+        mon.evaluate(np.array([[0.0, 5.0, 7.0, 9.0]]))
+    mon = Monitor("x <= 1 & z >= 0", None, 1.0)
+    assert mon.evaluate(np.array([[0.0, 5.0, 7.0]])).value == 1.0
+    with pytest.raises(SpecError, match="unknown output 'z'"):
+        mon.evaluate(np.array([[0.0, 5.0]]))
+    assert mon.evaluate(np.array([[3.0, 0.0, 7.0]])).value == -2.0
+
+
 def test_bad_semantics():
     with pytest.raises(SpecError, match="semantics must be one of margin, euclidean, got 'l2'"):
         robustness("a", np.zeros((1, 2)), REGIONS, semantics="l2")

@@ -217,6 +217,7 @@ class Monitor:
         check_regions(self.formula, self.regions)
         self.horizon_steps = _horizon_steps(self.formula, self.dt)
         self.output_names = tuple(output_names) if output_names is not None else None
+        self._resolved_names: tuple[str, ...] | None = None  # names the linear atoms' columns refer to
         self._ops: list[_Op] = []
         self._index: dict[Formula, int] = {}
         self._root = self._compile(self.formula)
@@ -269,8 +270,11 @@ class Monitor:
         names = self.output_names or default_output_names(Y.shape[1])
         if len(names) != Y.shape[1]:
             raise TrajectoryError(f"the trajectory has {Y.shape[1]} outputs, but {len(names)} output names were given")
+        # Columns are resolved per set of names: a later trajectory of another width
+        # (default names) must not reuse columns resolved for the first one.
+        resolve = names != self._resolved_names
         for op in self._ops:
-            if op.kind == "linear" and op.columns is None:
+            if op.kind == "linear" and resolve:
                 cols = []
                 for name in op.node.names:  # type: ignore[union-attr]
                     if name not in names:
@@ -281,6 +285,7 @@ class Monitor:
                 raise TrajectoryError(
                     f"region '{op.region}' is {regions[op.region].dim}-dimensional, the trajectory has {Y.shape[1]} outputs"
                 )
+        self._resolved_names = names
         return Y
 
     def evaluate(
