@@ -35,10 +35,14 @@ __all__ = ["HighsBackend", "HIGHS_STATUS_MAP"]
 
 try:  # pragma: no cover - import guard
     import highspy
-    from highspy._core import _Highs as _RawHighs  # the bare core: no banner, no Python callbacks
 except ImportError:  # pragma: no cover
     highspy = None
     _RawHighs = None
+else:
+    try:  # the bare core: no banner, no Python callbacks
+        from highspy._core import _Highs as _RawHighs
+    except ImportError:  # pragma: no cover - other highspy layouts: the public class works too
+        _RawHighs = highspy.Highs
 
 #: HiGHS model status name -> (status with a primal solution, status without).
 HIGHS_STATUS_MAP: dict[str, tuple[Status, Status]] = {
