@@ -75,16 +75,23 @@ def _random_polytope(rng, dim, faces):
     return Polytope(A, b), centre
 
 
-def _projection_distance(P, y):
-    """min |z - y| s.t. A z <= b, by SLSQP from the centre (independent of Polytope.distance)."""
-    res = minimize(
-        lambda z: 0.5 * np.sum((z - y) ** 2), x0=np.clip(y, -10, 10), jac=lambda z: z - y,
-        constraints=[{"type": "ineq", "fun": lambda z: P.b - P.A @ z, "jac": lambda z: -P.A}],
-        method="SLSQP", options={"ftol": 1e-14, "maxiter": 500},
-    )
-    assert res.success, res.message
-    assert np.all(P.A @ res.x <= P.b + 1e-7)
-    return float(np.linalg.norm(res.x - y))
+def _projection_distance(P, y, centre):
+    """min |z - y| s.t. A z <= b by SLSQP (independent of Polytope.distance).
+
+    SLSQP sometimes stops early ("positive directional derivative"), so it is
+    started from two points and the closest *feasible* answer is kept.
+    """
+    best = math.inf
+    for x0 in (np.clip(y, centre - 3.0, centre + 3.0), centre):
+        res = minimize(
+            lambda z: 0.5 * np.sum((z - y) ** 2), x0=x0, jac=lambda z: z - y,
+            constraints=[{"type": "ineq", "fun": lambda z: P.b - P.A @ z, "jac": lambda z: -P.A}],
+            method="SLSQP", options={"ftol": 1e-12, "maxiter": 500},
+        )
+        if np.all(P.A @ res.x <= P.b + 1e-8):
+            best = min(best, float(np.linalg.norm(res.x - y)))
+    assert math.isfinite(best), "SLSQP found no feasible point"
+    return best
 
 
 @settings(max_examples=60, deadline=None)
@@ -99,7 +106,7 @@ def test_signed_distance_against_scipy_projection(seed, dim, faces):
         if mi >= 0:
             assert s == pytest.approx(mi)  # inside: the margin (distance to the nearest face)
         else:
-            assert s == pytest.approx(-_projection_distance(P, y), abs=1e-6)
+            assert s == pytest.approx(-_projection_distance(P, y, centre), abs=1e-6)
             assert s <= mi + 1e-12  # the margin is a lower bound of the distance
     assert P.signed_distance(Y[0]) == pytest.approx(sd[0])
 
