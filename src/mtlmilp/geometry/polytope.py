@@ -181,7 +181,7 @@ class Polytope:
 
     # --- checks -----------------------------------------------------------------
     def chebyshev(self) -> tuple[np.ndarray | None, float]:
-        """Centre and radius of the largest inscribed ball (radius < 0: empty; inf: unbounded)."""
+        """Centre and radius of the largest inscribed ball (radius < 0: empty; capped at 1e9 when unbounded)."""
         from scipy.optimize import linprog
 
         d = self.dim
@@ -194,8 +194,13 @@ class Polytope:
         return res.x[:d], float(res.x[-1])
 
     def is_empty(self) -> bool:
-        _, radius = self.chebyshev()
-        return radius < -1e-12
+        # Cached: a polytope is immutable, and the monitor asks on every Euclidean evaluation.
+        cached = self.__dict__.get("_empty")
+        if cached is None:
+            _, radius = self.chebyshev()
+            cached = radius < -1e-12
+            object.__setattr__(self, "_empty", cached)
+        return cached
 
     def is_bounded(self) -> bool:
         """True when ``{A y <= 0} = {0}``, i.e. no direction escapes every face."""

@@ -23,7 +23,8 @@ Conventions:
 * The **critical witness** follows the value down from the root at step 0:
   at a min (``&``, ``G``) into the operand and step that attain it, at a max
   (``|``, ``F``) likewise, through ``U``/``R`` into the deciding operand; ties
-  go to the left operand and the earliest step.  It ends at an atom whose own
+  go to the left operand and the earliest step, except in ``U``/``R``, where a
+  tie between the right operand at the release step and the left one goes right.  It ends at an atom whose own
   robustness at its step equals the formula's.  The chain lists the NNF nodes
   on the way, so that a solver can see the disjunctions it passed.
 """
