@@ -1,0 +1,425 @@
+"""``method="critical"``: the paper's Algorithm 1, lazy synthesis from the critical time and predicate.
+
+Saha & Julius (ACC 2016), section 3.  Write :math:`\\mathcal{D}` for the
+dynamics, bounds and L1 cost of :func:`~mtlmilp.solvers.full.base_model`,
+and :math:`S` for the set of *active* (atom, step) pairs.  Iteration ``i``
+solves
+
+.. math::
+
+    \\text{MILP-cur}(S) := \\min_{u} J(u) \\;\\text{s.t.}\\; \\mathcal{D}, \\quad
+    \\begin{cases}
+      A_p y_k \\le b_p - \\rho_d & (p, k) \\in S,\\ p \\text{ safe (or } a.y \\le c\\text{)},\\\\
+      a_i . y_k \\ge b_i + \\rho_d - M_i (1 - w_i),\\ \\sum_i w_i \\ge 1,\\ w \\in \\{0,1\\}^f
+        & (\\neg p, k) \\in S,
+    \\end{cases}
+
+(the paper's eqs. (1), (3)-(4) on the sets resized by eq. (predRobust),
+written with :math:`w = 1 - z`; :math:`M_i` per row from the output bounds,
+:mod:`mtlmilp.encoding.predicates`).  It then evaluates the robustness
+:math:`\\rho` of the trajectory and its critical witness ``(p*, k*)`` with
+:class:`~mtlmilp.logic.Monitor` (margin semantics, the paper's TaLiRo step)
+and, while :math:`\\rho < \\rho_d`, sets :math:`S \\leftarrow S \\cup \\{(p^*, k^*)\\}`
+and re-solves.
+
+**The sigma switch.** The paper multiplies every candidate row by a 0/1
+parameter :math:`\\sigma_{(p, k)}` so that nothing is re-encoded per
+iteration.  Here every (atom, step) pair the formula can ask for is encoded
+once, before the first solve, with its rows *off*: row bounds
+:math:`(-\\infty, \\infty)` (:math:`\\sigma = 0`) and the face binaries ``w``
+continuous.  Setting :math:`\\sigma_{(p,k)} = 1` restores the rows' bounds and,
+for an unsafe atom, the integrality of its ``w`` -- two edits of the live
+solver model (:mod:`mtlmilp.solvers.backends`), which then re-solves from
+its previous solution.  Inactive pairs therefore cost neither a binary nor
+a binding row.
+
+**Which atom.** The witness decides: below a conjunction or ``G`` the
+operand and step with the smallest robustness; below ``F``, ``|``, ``U``,
+``R`` the branch that attains the value (the witness chain).  Committing to
+that branch is what the paper does, and it is a heuristic: by Theorem 1's
+proof, for formulas with a disjunction (``|``, ``F``, ``U``, ``R``) the
+search space of MILP-cur need not contain the feasible set of Problem 1, so
+the result can be more expensive than the optimum, and an infeasible
+MILP-cur does not prove that Problem 1 is infeasible.  Only for formulas made
+of ``&`` and ``G`` (the fragment of Theorem 1) is the returned trajectory
+optimal and "infeasible" a proof; this module reports ``OPTIMAL`` only there,
+and only when the final MILP-cur was solved to optimality, otherwise
+``FEASIBLE`` ("Algorithm 1 is optimal only for G/& formulas").
+
+**Termination, made safe.**  A re-solve without solution: infeasible ->
+``INFEASIBLE`` ("No feasible trajectory exists"); a time limit ->
+``TIME_LIMIT``.  A critical pair that is already active means the solver
+returned a point that violates a row it was given: if the robustness is
+still within :data:`~mtlmilp.problem.ROBUSTNESS_TOLERANCE` of ``rho_d``
+the trajectory is returned (the solver's feasibility tolerance, accepted by
+:func:`~mtlmilp.solvers.result.verified_result`); otherwise ``ERROR`` with
+the reason.  The iteration budget (``max_iterations``), the time budget
+(``options.time_limit``, over the whole loop) and a ``callback`` that
+returns ``True`` stop the loop with ``TIME_LIMIT`` (or the last trajectory,
+``FEASIBLE``, when it already satisfies the formula).  Each pair is switched
+on at most once, so the loop ends after at most ``|pairs| + 1`` solves.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+from typing import Callable, Collection, Hashable
+
+import numpy as np
+
+from ..encoding.predicates import AtomEncoder
+from ..errors import SpecError
+from ..logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
+from ..logic.transform import interval_steps
+from ..problem import ROBUSTNESS_TOLERANCE, Problem
+from ..status import Status
+from .backends import SolverOptions, make_backend
+from .full import base_model, output_bounds
+from .result import Counts, IterationRecord, SynthesisResult, Timings, verified_result
+
+__all__ = ["solve_critical", "candidate_steps", "in_theorem1_fragment", "LOOP_TOLERANCE"]
+
+#: The loop runs while robustness < rho_d - LOOP_TOLERANCE.
+LOOP_TOLERANCE = 1e-9
+
+ATOMS = (Constant, Region, LinearPredicate, Not)
+_NOT_OPTIMAL = "Algorithm 1 is optimal only for G/& formulas"
+
+
+# --- the pairs the formula can ask for ---------------------------------------------
+
+
+def _window(k: int, lo: int, hi: int | None, N: int) -> range:
+    end = N if hi is None else min(k + hi, N)
+    return range(k + lo, end + 1)
+
+
+def candidate_steps(formula, dt: float, N: int) -> dict[Hashable, frozenset[int]]:
+    """``atom -> steps`` at which the NNF ``formula`` (evaluated at step 0) can ask about the atom.
+
+    Steps propagate from the root: ``&``/``|`` pass theirs on, ``G``/``F`` over
+    ``[k+a, k+b]``, ``U``/``R`` the right operand over ``[k+a, k+b]`` and the
+    left over ``[k, k+b]`` (a superset), all cut at ``N``.  For the ``G``/``&``
+    fragment these are exactly the atom instances every solution must satisfy.
+    """
+    steps: dict[Hashable, set[int]] = {}
+    out: dict[Hashable, set[int]] = {}
+
+    def visit(f, ks: set[int]) -> None:
+        if not ks:
+            return
+        if isinstance(f, ATOMS):
+            if isinstance(f, Not) and not isinstance(f.operand, Region):
+                raise TypeError("critical: the formula must be in negation normal form")
+            out.setdefault(f, set()).update(ks)
+            return
+        seen = steps.setdefault(f, set())
+        new = ks - seen
+        if not new:
+            return
+        seen |= new
+        if isinstance(f, (And, Or)):
+            visit(f.left, new)
+            visit(f.right, new)
+            return
+        if isinstance(f, (Always, Eventually, Until, Release)):
+            lo, hi = interval_steps(f.interval, dt)
+            right = set()
+            left = set()
+            for k in new:
+                right.update(_window(k, lo, hi, N))
+                left.update(_window(k, 0, hi, N))
+            if isinstance(f, (Always, Eventually)):
+                visit(f.operand, right)
+            else:
+                visit(f.left, left)
+                visit(f.right, right)
+            return
+        raise TypeError(f"critical: no case for formula node {type(f).__name__}")
+
+    visit(formula, {0})
+    return {a: frozenset(ks) for a, ks in out.items()}
+
+
+def in_theorem1_fragment(formula) -> bool:
+    """True when the NNF ``formula`` uses only atoms, ``&`` and ``G`` (the paper's Theorem 1)."""
+    if isinstance(formula, ATOMS):
+        return True
+    if isinstance(formula, And):
+        return in_theorem1_fragment(formula.left) and in_theorem1_fragment(formula.right)
+    if isinstance(formula, Always):
+        return in_theorem1_fragment(formula.operand)
+    return False
+
+
+# --- pre-encoded sigma blocks ----------------------------------------------------
+
+
+@dataclass
+class _Pair:
+    """The pre-encoded rows of one (atom, step) pair (sigma off until :meth:`switch_on`)."""
+
+    atom: Hashable
+    step: int
+    safe: bool
+    rows: np.ndarray  # global row indices
+    row_lo: np.ndarray  # bounds when on
+    row_hi: np.ndarray
+    binaries: np.ndarray  # face binaries (unsafe atoms), continuous while off
+    active: bool = False
+
+
+def _atom_label(node) -> str:
+    inner = node.operand if isinstance(node, Not) else node
+    return inner.name if isinstance(inner, Region) else str(inner)
+
+
+def _pre_encode(problem: Problem, builder, traj) -> dict[tuple[Hashable, int], _Pair]:
+    """Encode every candidate pair once into ``builder``, with its rows switched off."""
+    y_lo, y_hi = output_bounds(problem)
+    enc = AtomEncoder(builder, traj.y, y_lo, y_hi, problem.regions, problem.output_names, problem.rho_d)
+    cands = candidate_steps(problem.normal_form, problem.dt, problem.horizon_steps)
+    spans = []  # (atom, step, safe, first local row, end local row, first col, end col)
+    for atom in sorted(cands, key=str):
+        if isinstance(atom, Constant):
+            continue  # true: nothing to ask; false: infeasible when critical (handled in the loop)
+        safe = not isinstance(atom, Not)
+        for k in sorted(cands[atom]):
+            r0, c0 = len(enc.sink.lo), builder.n_cols
+            if safe:
+                enc.safe(atom, k, None)
+            else:
+                enc.unsafe(atom, k, None)
+            spans.append((atom, k, safe, r0, len(enc.sink.lo), c0, builder.n_cols))
+    on_lo = np.array(enc.sink.lo, dtype=float)
+    on_hi = np.array(enc.sink.hi, dtype=float)
+    n = on_lo.size
+    enc.sink.lo = [-np.inf] * n  # sigma = 0: every candidate row is free
+    enc.sink.hi = [np.inf] * n
+    rows = enc.sink.flush(builder, "critical_candidates")
+    pairs = {}
+    for atom, k, safe, r0, r1, c0, c1 in spans:
+        cols = np.arange(c0, c1, dtype=np.int64)
+        pairs[(atom, k)] = _Pair(atom, k, safe, rows[r0:r1], on_lo[r0:r1], on_hi[r0:r1],
+                                 cols if not safe else np.zeros(0, dtype=np.int64))
+    return pairs
+
+
+def _switch_on(backend, pair: _Pair) -> None:
+    """sigma_(p, k) := 1 on the live model."""
+    if pair.binaries.size:
+        backend.set_integrality(pair.binaries, True)
+    if pair.rows.size:
+        backend.change_row_bounds(pair.rows, pair.row_lo, pair.row_hi)
+    pair.active = True
+
+
+def _set_time_limit(backend, seconds: float | None) -> None:
+    """Give the next solve what is left of the loop's time budget."""
+    backend.options = replace(backend.options, time_limit=seconds)
+    gm = getattr(backend, "gurobi_model", None)
+    if gm is not None and seconds is not None:
+        gm.Params.TimeLimit = float(seconds)
+
+
+# --- the loop -----------------------------------------------------------------------
+
+
+def solve_critical(
+    problem: Problem,
+    *,
+    encoding: str = "boolean",
+    solver: str = "highs",
+    options: SolverOptions | None = None,
+    max_iterations: int | None = None,
+    initial_active: Collection[tuple[Hashable, int]] | None = None,
+    callback: Callable[[IterationRecord], bool | None] | None = None,
+    state_out: dict | None = None,
+) -> SynthesisResult:
+    """Algorithm 1 of the paper (see the module docstring for the MILP and its guarantees).
+
+    Parameters
+    ----------
+    problem : Problem
+    encoding : {"boolean"}
+        Algorithm 1 has one encoding of its critical constraints; any other
+        value is a :class:`~mtlmilp.errors.SpecError`.
+    solver : {"highs", "gurobi"}
+    options : SolverOptions, optional
+        ``time_limit`` (seconds) bounds the whole loop, not each solve.
+    max_iterations : int, optional
+        Most critical constraints to switch on (default: all candidate pairs,
+        which is also the most the loop can ever take).
+    initial_active : collection of (NNF atom node, step), optional
+        Pairs switched on before the first solve (warm start between
+        receding-horizon steps).  Each must be a pair the formula can ask for.
+    callback : callable, optional
+        ``callback(record)`` after every solve with a trajectory; returning
+        ``True`` stops the loop (``TIME_LIMIT``, or ``FEASIBLE`` when the
+        last trajectory already satisfies the formula).
+    state_out : dict, optional
+        Receives ``"active"``: the frozenset of active (atom node, step)
+        pairs at the end, to pass as ``initial_active`` next time.
+
+    Returns
+    -------
+    SynthesisResult
+        ``iterations``: one :class:`IterationRecord` per solve that gave a
+        trajectory, with that trajectory's robustness and critical (atom,
+        step) -- the pair the next solve constrains when the robustness is
+        below ``rho_d`` -- the solve's seconds, the binaries switched on in
+        it and its cost.  ``counts.binaries``: binaries switched on at the
+        end; ``counts.lps``: MILP solves; ``iterations``/``nodes``: summed
+        over the solves; ``rows``/``columns``: of the model with every
+        candidate pre-encoded.  ``timings.encode_s``: building and loading
+        the model; ``solve_s``: the solver; ``total_s``: everything.
+    """
+    if encoding != "boolean":
+        raise SpecError(f"method 'critical' has only the 'boolean' encoding of its constraints, got {encoding!r}")
+    if max_iterations is not None and (int(max_iterations) != max_iterations or max_iterations < 0):
+        raise SpecError(f"`max_iterations` must be a non-negative integer, got {max_iterations!r}")
+    options = options or SolverOptions()
+    t_start = time.perf_counter()
+    deadline = math.inf if options.time_limit is None else t_start + options.time_limit
+
+    builder, traj = base_model(problem)
+    pairs = _pre_encode(problem, builder, traj)
+    model = builder.build()
+    backend = make_backend(solver, model, replace(options, time_limit=None))
+    all_binaries = np.concatenate([p.binaries for p in pairs.values()] + [np.zeros(0, dtype=np.int64)])
+    if all_binaries.size:
+        backend.set_integrality(all_binaries, False)  # sigma = 0: the binaries are free continuous columns
+    encode_s = time.perf_counter() - t_start
+
+    budget = len(pairs) if max_iterations is None else int(max_iterations)
+    monitor = problem.monitor()
+    theorem1 = in_theorem1_fragment(problem.normal_form)
+    records: list[IterationRecord] = []
+    solve_s = 0.0
+    simplex = nodes = lps = 0
+    n_bin = 0
+    switched = 0
+
+    for key in initial_active or ():
+        if key not in pairs:
+            node, step = key
+            raise SpecError(f"`initial_active` pair ({node}, step {step}) is not an atom instance this formula "
+                            "can ask for")
+        if not pairs[key].active:
+            _switch_on(backend, pairs[key])
+            n_bin += pairs[key].binaries.size
+
+    x = u = None
+    status, message = Status.ERROR, ""
+    last = None
+    final_optimal = False
+    raw = ""
+    while True:
+        remaining = deadline - time.perf_counter()
+        if remaining <= 0:
+            status, message = Status.TIME_LIMIT, (
+                f"the time limit ({options.time_limit:g} s) was reached after {lps} MILP solves")
+            break
+        _set_time_limit(backend, None if math.isinf(remaining) else remaining)
+        res = backend.solve()
+        lps += 1
+        solve_s += res.solve_s
+        simplex += int(res.iterations or 0)
+        nodes += int(res.nodes or 0)
+        raw = res.raw_status
+        if not res.status.has_solution or res.x is None:
+            x = u = None
+            if res.status is Status.INFEASIBLE:
+                status = Status.INFEASIBLE
+                message = "No feasible trajectory exists"
+                if last is not None:
+                    message += f" (MILP-cur became infeasible when {_atom_label(last[0])} at step {last[1]} was constrained"
+                    message += ")" if theorem1 else "; outside the G/& fragment this does not prove Problem 1 infeasible)"
+            elif res.status is Status.TIME_LIMIT:
+                status, message = Status.TIME_LIMIT, f"the time limit was reached in MILP solve {lps} without a solution"
+            else:
+                status, message = Status.ERROR, f"MILP solve {lps} failed ({res.raw_status})"
+            break
+        x, u, y = traj.extract(res.x)
+        final_optimal = res.status is Status.OPTIMAL
+        rob = monitor.evaluate(y)
+        crit = rob.critical
+        record = IterationRecord(
+            iteration=len(records), atom=crit.atom if crit is not None else "", step=crit.step if crit else -1,
+            safe=bool(crit.safe) if crit is not None else True, robustness=float(rob.value), solve_s=res.solve_s,
+            binaries=n_bin, cost=res.objective,
+        )
+        records.append(record)
+        stop = bool(callback(record)) if callback is not None else False
+        if rob.value >= problem.rho_d - LOOP_TOLERANCE:
+            status = Status.OPTIMAL if final_optimal else Status.FEASIBLE
+            break
+        if crit is None or isinstance(crit.node, Constant):
+            x = u = None
+            status = Status.INFEASIBLE
+            message = ("No feasible trajectory exists (the critical part of the formula is "
+                       f"{'a window past the horizon' if crit is None else crit.atom}, which no trajectory satisfies)")
+            break
+        key = (crit.node, crit.step)
+        pair = pairs.get(key)
+        if pair is None:
+            status, message = Status.ERROR, f"the critical pair ({crit.atom}, step {crit.step}) was not pre-encoded"
+            break
+        if pair.active:
+            if rob.value >= problem.rho_d - ROBUSTNESS_TOLERANCE:
+                status = Status.OPTIMAL if final_optimal else Status.FEASIBLE
+                break
+            status = Status.ERROR
+            message = (f"the critical atom {crit.atom} at step {crit.step} is already constrained, yet the "
+                       f"trajectory's robustness {rob.value:.9g} is below rho_d = {problem.rho_d:g}: the solver "
+                       "returned a point that violates a row it was given (numerical tolerance)")
+            break
+        if stop:
+            status, message = Status.TIME_LIMIT, f"stopped by the callback after {lps} MILP solves"
+            break
+        if switched >= budget:
+            status, message = Status.TIME_LIMIT, (
+                f"the iteration budget (max_iterations = {budget}) was used up before the robustness "
+                f"reached rho_d (last: {rob.value:.6g})")
+            break
+        _switch_on(backend, pair)
+        switched += 1
+        n_bin += pair.binaries.size
+        last = key
+
+    if status is Status.OPTIMAL and not theorem1:
+        status = Status.FEASIBLE
+    if status.has_solution and not theorem1:
+        message = _NOT_OPTIMAL
+    if state_out is not None:
+        state_out["active"] = frozenset(k for k, p in pairs.items() if p.active)
+    extra = 0.0
+    if status.has_solution and hasattr(problem.system, "E1"):
+        extra = _base_violation(model, pairs, res.x)
+    counts = Counts(binaries=n_bin, rows=backend.n_rows, columns=backend.n_cols, iterations=simplex,
+                    nodes=nodes, lps=lps)
+    timings = Timings(encode_s=encode_s, solve_s=solve_s, total_s=time.perf_counter() - t_start)
+    return verified_result(
+        problem, status, x, u, method="critical", solver=solver, encoding=encoding, extra_residual=extra,
+        timings=timings, counts=counts, raw_status=raw, message=message, iterations=tuple(records),
+    )
+
+
+def _base_violation(model, pairs: dict, x: np.ndarray) -> float:
+    """Largest violation of the rows, bounds and integrality of the base model and the active pairs (MLD check)."""
+    lo = np.array(model.row_lo, dtype=float)
+    hi = np.array(model.row_hi, dtype=float)
+    integer = np.array(model.integrality, dtype=bool)
+    for p in pairs.values():
+        if p.active:
+            lo[p.rows], hi[p.rows] = p.row_lo, p.row_hi
+        else:
+            integer[p.binaries] = False
+    ax = model.A @ x
+    xi = x[integer]
+    viol = [np.max(lo - ax, initial=0.0), np.max(ax - hi, initial=0.0),
+            np.max(model.col_lo - x, initial=0.0), np.max(x - model.col_hi, initial=0.0),
+            np.max(np.abs(xi - np.round(xi)), initial=0.0)]
+    return float(max(viol))
