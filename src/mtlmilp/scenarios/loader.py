@@ -1,0 +1,641 @@
+"""Scenario files: a system, regions, a formula, a required robustness and a cost, in TOML.
+
+The layout (issue 3, part 6) is::
+
+    name = "phi1"                     # optional, default: the file's stem
+    description = "..."               # optional, free text
+    dt = 0.5                          # seconds
+    [system]
+    kind = "double_integrator"        # | "linear" | "mld" | "thruster"
+    dim = 2
+    x0 = [0.5, 4.0, 0.0, 0.0]
+    state_lower = [...]; state_upper = [...]; input_lower = [...]; input_upper = [...]
+    outputs = [0, 1]                  # the state components the regions live in
+    output_names = ["x", "y"]         # optional
+    [regions.NAME]
+    box = [[lo, hi], ...]             # one pair per output, or
+    A = [[...], ...]; b = [...]       # an H-polytope {y : A y <= b}
+    [spec]
+    formula = "G !unsafe & G[8.5,10] goal"
+    robustness = 0.5                  # rho_d (margin semantics)
+    horizon = 10.0                    # seconds; optional when every operator is bounded
+    [objective]
+    input_weights = [1.0, 1.0]        # R of J = sum_k ||diag(R) u_k||_1
+    state_weights = [...]; x_ref = [...]   # optional L1 tracking term
+    [solver]                          # defaults for `mtlmilp solve`
+    method = "full"; encoding = "boolean"; solver = "highs"; time_limit = 60.0
+    [workspace]
+    box = [[lo, hi], ...]             # the plotted area (output space)
+    [[events]]                        # receding horizon: a region appears, moves or goes
+    time = 7.5                        # seconds, a multiple of dt
+    region = "unsafe2"
+    box = [[0.0, 1.0], [0.0, 1.0]]    # or A/b, or remove = true
+
+System kinds
+------------
+``double_integrator``
+    ``dim`` axes, state ``[p, v]`` (:func:`mtlmilp.systems.double_integrator`).
+``linear``
+    ``A``, ``B``, optional ``C`` (identity), ``continuous = true`` to discretise
+    ``(A, B)`` with an exact zero-order hold at ``dt``.
+``mld``
+    The Bemporad--Morari matrices ``A, B1, B2, B3, C, D1, D2, D3, E1..E5`` with
+    ``aux_lower``/``aux_upper`` and ``binary_inputs`` (:class:`mtlmilp.systems.MLDSystem`).
+``thruster``
+    :func:`mtlmilp.systems.thruster_double_integrator` (``dim``, ``max_accel``);
+    its input bounds are fixed by the model (throttle in [-1, 1], switch in {0, 1}).
+
+``outputs`` (a list of state indices) and ``C`` are alternatives; without
+either, the double integrator's outputs are its positions and a linear/MLD
+system's outputs are its full state.
+
+Regions introduced by an event
+------------------------------
+A region that only an ``[[events]]`` entry defines may already be named in
+the formula (``G !unsafe2``).  Until it appears, the problem uses a
+*placeholder*: a tiny box (side 1e-3) beyond the upper corner of the known
+output space, at a distance larger than the output range plus ``rho_d``, so
+that ``!unsafe2`` holds everywhere with room to spare and the problem stays
+buildable.  Such a region must occur only negated (unsafe); a safe region
+has to be defined in ``[regions]``.  :meth:`Scenario.regions_at` applies the
+events up to a time (a removed region becomes the placeholder again).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..errors import MtlMilpError, ParseError, ScenarioError
+from ..geometry import Polytope
+from ..logic import parse, polarity
+from ..logic import regions as formula_regions
+from ..problem import Problem
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = [
+    "RegionEvent", "Scenario", "SolverDefaults", "list_scenarios", "load_scenario", "parse_scenario",
+    "placeholder_polytope",
+]
+
+#: Side length of a placeholder box, and how far beyond the output space it is put (relative + absolute).
+PLACEHOLDER_SIDE = 1e-3
+
+_TOP_KEYS = ("name", "description", "dt", "system", "regions", "spec", "objective", "solver", "workspace", "events")
+_BOUND_KEYS = ("state_lower", "state_upper", "input_lower", "input_upper")
+_SYSTEM_KEYS = {
+    "double_integrator": ("kind", "dim", "x0", *_BOUND_KEYS, "outputs", "output_names"),
+    "linear": ("kind", "A", "B", "C", "continuous", "x0", *_BOUND_KEYS, "outputs", "output_names"),
+    "mld": ("kind", "A", "B1", "B2", "B3", "C", "D1", "D2", "D3", "E1", "E2", "E3", "E4", "E5", "x0",
+            *_BOUND_KEYS, "aux_lower", "aux_upper", "binary_inputs", "outputs", "output_names"),
+    "thruster": ("kind", "dim", "max_accel", "x0", "state_lower", "state_upper", "output_names"),
+}
+_REGION_KEYS = ("box", "A", "b")
+_SPEC_KEYS = ("formula", "robustness", "horizon")
+_OBJECTIVE_KEYS = ("input_weights", "state_weights", "x_ref")
+_SOLVER_KEYS = ("method", "encoding", "solver", "time_limit")
+_WORKSPACE_KEYS = ("box",)
+_EVENT_KEYS = ("time", "region", "box", "A", "b", "remove")
+
+
+@dataclass(frozen=True)
+class RegionEvent:
+    """At ``time`` seconds (``step = time / dt``) region ``region`` becomes ``polytope``; ``None`` removes it."""
+
+    time: float
+    step: int
+    region: str
+    polytope: Polytope | None
+
+
+@dataclass(frozen=True)
+class SolverDefaults:
+    """The ``[solver]`` table: what ``mtlmilp solve`` uses unless told otherwise."""
+
+    method: str = "full"
+    encoding: str = "boolean"
+    solver: str = "highs"
+    time_limit: float | None = None
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario.
+
+    Attributes
+    ----------
+    name, description : str
+    problem : Problem
+        The problem at time 0 (event regions not yet present are placeholders).
+    events : tuple of RegionEvent
+        Sorted by time.
+    workspace : (lo, hi) arrays of shape (p,), or None
+        The plotted part of the output space.
+    solver : SolverDefaults
+    placeholders : dict of str to Polytope
+        The placeholder of every region that an event introduces.
+    source : str
+        Where it was read from (a path, ``bundled:NAME`` or ``<dict>``).
+    raw : dict
+        The parsed TOML, as read.
+    """
+
+    name: str
+    problem: Problem
+    events: tuple[RegionEvent, ...] = ()
+    workspace: tuple[np.ndarray, np.ndarray] | None = None
+    solver: SolverDefaults = field(default_factory=SolverDefaults)
+    placeholders: Mapping[str, Polytope] = field(default_factory=dict)
+    source: str = "<dict>"
+    raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
+    description: str = ""
+
+    def regions_at(self, time: float) -> dict[str, Polytope]:
+        """The regions after every event with ``event.time <= time`` (removed ones are placeholders again)."""
+        regions = dict(self.problem.regions)
+        for ev in self.events:
+            if ev.time <= time + 1e-9:
+                if ev.polytope is None:
+                    regions[ev.region] = self.placeholders.get(ev.region) or _far_box(self, ev.region)
+                else:
+                    regions[ev.region] = ev.polytope.renamed(ev.region)
+        return regions
+
+
+def _far_box(scenario: Scenario, name: str) -> Polytope:
+    lo, hi = _output_extent(scenario.problem.system, scenario.workspace, scenario.problem.regions.values(),
+                            scenario.problem.outputs(scenario.problem.x0[None, :])[0])
+    return placeholder_polytope(lo, hi, scenario.problem.rho_d, name)
+
+
+# --- public entry points -----------------------------------------------------------------------
+
+def _bundled_dir():
+    return resources.files("mtlmilp.scenarios").joinpath("data")
+
+
+def list_scenarios() -> list[str]:
+    """Names of the bundled scenarios (``load_scenario(name)`` loads one)."""
+    return sorted(p.name[:-5] for p in _bundled_dir().iterdir() if p.name.endswith(".toml"))
+
+
+def load_scenario(path_or_name: str | Path) -> Scenario:
+    """Read and validate a scenario from a TOML file, or a bundled one by name (``"phi1"``).
+
+    Raises
+    ------
+    ScenarioError
+        If the file does not exist (and no bundled scenario has that name), is not
+        valid TOML, or does not describe a valid problem; the message names the key path.
+    """
+    path = Path(path_or_name)
+    if path.is_file():
+        text, source = path.read_text(encoding="utf-8"), str(path)
+    else:
+        name = str(path_or_name)
+        stem = name[:-5] if name.endswith(".toml") else name
+        candidate = _bundled_dir().joinpath(f"{stem}.toml")
+        if "/" in name or "\\" in name or not candidate.is_file():
+            bundled = ", ".join(list_scenarios()) or "none"
+            raise ScenarioError(f"no scenario file '{name}', and no bundled scenario of that name (bundled: {bundled})")
+        text, source = candidate.read_text(encoding="utf-8"), f"bundled:{stem}"
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
+    default_name = path.stem if not source.startswith("bundled:") else source.split(":", 1)[1]
+    return parse_scenario(data, source=source, default_name=default_name)
+
+
+def parse_scenario(data: Mapping[str, Any], source: str = "<dict>", default_name: str = "") -> Scenario:
+    """Validate a scenario given as a dict (the parsed TOML); see the module docstring for the layout."""
+    try:
+        return _Parser(data, source).scenario(default_name)
+    except ScenarioError:
+        raise
+    except MtlMilpError as exc:  # a check of Problem/systems/geometry that the parser did not anticipate
+        raise ScenarioError(f"{source}: {exc}") from None
+
+
+def placeholder_polytope(lo, hi, rho_d: float, name: str = "") -> Polytope:
+    """A tiny box beyond ``hi`` (every axis), farther from ``[lo, hi]`` than its width plus ``rho_d``.
+
+    ``!name`` then has margin robustness above ``rho_d`` everywhere in the box ``[lo, hi]``.
+    """
+    lo = np.asarray(lo, dtype=float)
+    hi = np.asarray(hi, dtype=float)
+    span = float(np.max(hi - lo)) if lo.size else 1.0
+    corner = hi + span + 1.0 + abs(float(rho_d))
+    return Polytope.box(corner, corner + PLACEHOLDER_SIDE, name)
+
+
+# --- the parser -------------------------------------------------------------------------------
+
+class _Parser:
+    def __init__(self, data: Mapping[str, Any], source: str):
+        self.data = data
+        self.source = source
+
+    # errors and typed access
+    def fail(self, path: str, message: str) -> ScenarioError:
+        where = f"{self.source}: " if self.source else ""
+        return ScenarioError(f"{where}{path}: {message}" if path else f"{where}{message}")
+
+    def table(self, value, path: str, allowed) -> dict:
+        if not isinstance(value, Mapping):
+            raise self.fail(path, f"must be a table, got {_type(value)}")
+        unknown = [k for k in value if k not in allowed]
+        if unknown:
+            raise self.fail(f"{path}.{unknown[0]}" if path else unknown[0],
+                            f"unknown key (allowed: {', '.join(allowed)})")
+        return dict(value)
+
+    def number(self, value, path: str, *, positive=False, nonneg=False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(path, f"must be a number, got {_type(value)}")
+        v = float(value)
+        if not math.isfinite(v):
+            raise self.fail(path, f"must be finite, got {v}")
+        if positive and v <= 0:
+            raise self.fail(path, f"must be positive, got {v:g}")
+        if nonneg and v < 0:
+            raise self.fail(path, f"must be non-negative, got {v:g}")
+        return v
+
+    def integer(self, value, path: str, minimum: int | None = None) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.fail(path, f"must be an integer, got {_type(value)}")
+        if minimum is not None and value < minimum:
+            raise self.fail(path, f"must be at least {minimum}, got {value}")
+        return int(value)
+
+    def string(self, value, path: str, choices=None) -> str:
+        if not isinstance(value, str):
+            raise self.fail(path, f"must be a string, got {_type(value)}")
+        if choices is not None and value not in choices:
+            raise self.fail(path, f"is {value!r}, expected one of {', '.join(choices)}")
+        return value
+
+    def vector(self, value, path: str, size: int | None = None, what: str = "", allow_inf=False) -> np.ndarray:
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and size is not None:
+            value = [value] * size  # a scalar broadcasts
+        if not isinstance(value, list) or any(isinstance(v, (list, dict, bool)) or not isinstance(v, (int, float))
+                                              for v in value):
+            raise self.fail(path, f"must be a list of numbers, got {_short(value)}")
+        arr = np.array(value, dtype=float)
+        if size is not None and arr.size != size:
+            raise self.fail(path, f"has {arr.size} entries, {what or f'expected {size}'}")
+        if np.any(np.isnan(arr)) or (not allow_inf and not np.all(np.isfinite(arr))):
+            raise self.fail(path, "must contain finite numbers")
+        return arr
+
+    def matrix(self, value, path: str, rows: int | None = None, cols: int | None = None,
+               what_rows: str = "", what_cols: str = "") -> np.ndarray:
+        if not isinstance(value, list) or not value or not all(isinstance(r, list) for r in value):
+            raise self.fail(path, f"must be a non-empty list of rows (a matrix), got {_short(value)}")
+        width = len(value[0])
+        for i, r in enumerate(value):
+            if len(r) != width:
+                raise self.fail(f"{path}[{i}]", f"has {len(r)} entries, row 0 has {width}")
+            self.vector(r, f"{path}[{i}]")
+        M = np.array(value, dtype=float)
+        if rows is not None and M.shape[0] != rows:
+            raise self.fail(path, f"has {M.shape[0]} rows, {what_rows or f'expected {rows}'}")
+        if cols is not None and M.shape[1] != cols:
+            raise self.fail(path, f"has {M.shape[1]} columns, {what_cols or f'expected {cols}'}")
+        return M
+
+    def box(self, value, path: str, dim: int) -> tuple[np.ndarray, np.ndarray]:
+        if not isinstance(value, list) or not all(isinstance(r, list) for r in value):
+            raise self.fail(path, f"must be a list of [lo, hi] pairs, one per output, got {_short(value)}")
+        if len(value) != dim:
+            raise self.fail(path, f"has {len(value)} [lo, hi] pairs, the system has {dim} outputs")
+        lo, hi = np.empty(dim), np.empty(dim)
+        for i, pair in enumerate(value):
+            v = self.vector(pair, f"{path}[{i}]")
+            if v.size != 2:
+                raise self.fail(f"{path}[{i}]", f"must be a pair [lo, hi], got {len(pair)} entries")
+            if v[0] > v[1]:
+                raise self.fail(f"{path}[{i}]", f"is empty: lo = {v[0]:g} exceeds hi = {v[1]:g}")
+            lo[i], hi[i] = v
+        return lo, hi
+
+    def polytope(self, table: Mapping, path: str, name: str, dim: int) -> Polytope:
+        has_box = "box" in table
+        has_h = "A" in table or "b" in table
+        if has_box and has_h:
+            raise self.fail(path, "give either `box` or `A` and `b`, not both")
+        if has_box:
+            lo, hi = self.box(table["box"], f"{path}.box", dim)
+            return Polytope.box(lo, hi, name)
+        if "A" not in table or "b" not in table:
+            missing = "A" if "A" not in table else "b"
+            raise self.fail(path, f"needs `box`, or `A` and `b` (`{missing}` is missing)")
+        A = self.matrix(table["A"], f"{path}.A", cols=dim, what_cols=f"the system has {dim} outputs")
+        b = self.vector(table["b"], f"{path}.b", A.shape[0], f"`A` has {A.shape[0]} rows")
+        try:
+            poly = Polytope(A, b, name)
+        except MtlMilpError as exc:
+            raise self.fail(path, str(exc)) from None
+        if poly.is_empty():
+            raise self.fail(path, "the polytope {y : A y <= b} is empty")
+        return poly
+
+    # sections
+    def scenario(self, default_name: str) -> Scenario:
+        data = self.table(self.data, "", _TOP_KEYS)
+        name = self.string(data.get("name", default_name or "scenario"), "name")
+        description = self.string(data.get("description", ""), "description")
+        if "dt" not in data:
+            raise self.fail("dt", "is missing (the sampling period in seconds)")
+        dt = self.number(data["dt"], "dt", positive=True)
+        if "system" not in data:
+            raise self.fail("system", "is missing")
+        system, x0 = self.system(data["system"], dt)
+        p = system.n_outputs
+
+        regions = {}
+        reg_table = data.get("regions", {})
+        if not isinstance(reg_table, Mapping):
+            raise self.fail("regions", f"must be a table of regions, got {_type(reg_table)}")
+        for key, value in reg_table.items():
+            path = f"regions.{key}"
+            regions[key] = self.polytope(self.table(value, path, _REGION_KEYS), path, key, p)
+
+        workspace = None
+        if "workspace" in data:
+            ws = self.table(data["workspace"], "workspace", _WORKSPACE_KEYS)
+            if "box" not in ws:
+                raise self.fail("workspace", "needs `box`")
+            workspace = self.box(ws["box"], "workspace.box", p)
+
+        spec = self.table(data.get("spec"), "spec", _SPEC_KEYS) if "spec" in data else None
+        if spec is None or "formula" not in spec:
+            raise self.fail("spec.formula", "is missing")
+        text = self.string(spec["formula"], "spec.formula")
+        try:
+            formula = parse(text)
+        except ParseError as exc:
+            raise self.fail("spec.formula", f"{exc} in {text!r}") from None
+        rho_d = self.number(spec.get("robustness", 0.0), "spec.robustness")
+        horizon = self.number(spec["horizon"], "spec.horizon", positive=True) if "horizon" in spec else None
+
+        events = self.events(data.get("events", []), dt, p)
+        event_names = {ev.region for ev in events}
+        _, unsafe = polarity(formula)
+        safe_names = polarity(formula)[0]
+        placeholders: dict[str, Polytope] = {}
+        for rname in sorted(formula_regions(formula)):
+            if rname in regions:
+                continue
+            if rname not in event_names:
+                defined = ", ".join(sorted(regions)) or "none"
+                raise self.fail("spec.formula", f"unknown region '{rname}' (defined in [regions]: {defined})")
+            if rname in safe_names:
+                raise self.fail("spec.formula", f"region '{rname}' occurs positively but only an event defines it; "
+                                "define it in [regions] (only unsafe regions may appear later)")
+        y0 = x0 @ np.asarray(system.C).T
+        lo, hi = _output_extent(system, workspace, regions.values(), y0,
+                                [ev.polytope for ev in events if ev.polytope is not None])
+        for rname in sorted(event_names - set(regions)):
+            placeholders[rname] = placeholder_polytope(lo, hi, rho_d, rname)
+
+        objective = self.table(data.get("objective", {}), "objective", _OBJECTIVE_KEYS)
+        m, n = system.n_inputs, system.n_states
+        weights = {}
+        if "input_weights" in objective:
+            weights["input_weights"] = self.weights(objective["input_weights"], "objective.input_weights", m, "inputs")
+        if "state_weights" in objective:
+            weights["state_weights"] = self.weights(objective["state_weights"], "objective.state_weights", n, "states")
+        if "x_ref" in objective:
+            weights["x_ref"] = self.vector(objective["x_ref"], "objective.x_ref", n, f"the system has {n} states")
+
+        solver = self.solver(data.get("solver", {}))
+
+        all_regions = {**regions, **{k: v for k, v in placeholders.items() if k in formula_regions(formula)}}
+        try:
+            problem = Problem.create(system, x0, formula, all_regions, rho_d=rho_d, horizon=horizon, name=name,
+                                     **weights)
+        except MtlMilpError as exc:
+            msg = str(exc)
+            path = "spec.horizon" if "horizon" in msg else "spec"
+            raise self.fail(path, msg) from None
+        last = max((ev.step for ev in events), default=0)
+        if last > problem.horizon_steps:
+            ev = max(events, key=lambda e: e.step)
+            raise self.fail("events", f"the event of region '{ev.region}' at {ev.time:g} s is after the horizon "
+                                      f"({problem.horizon_steps * dt:g} s)")
+        return Scenario(name=name, problem=problem, events=events, workspace=workspace, solver=solver,
+                        placeholders=placeholders, source=self.source, raw=self.data, description=description)
+
+    def weights(self, value, path, size, what):
+        w = self.vector(value, path, size, f"the system has {size} {what}")
+        if np.any(w < 0):
+            raise self.fail(path, "must be non-negative")
+        return w
+
+    def solver(self, value) -> SolverDefaults:
+        from ..solvers.api import METHODS
+        from ..solvers.full import ENCODINGS
+
+        t = self.table(value, "solver", _SOLVER_KEYS)
+        out = SolverDefaults()
+        kw = {}
+        if "method" in t:
+            kw["method"] = self.string(t["method"], "solver.method", tuple(METHODS))
+        if "encoding" in t:
+            kw["encoding"] = self.string(t["encoding"], "solver.encoding", ENCODINGS)
+        if "solver" in t:
+            kw["solver"] = self.string(t["solver"], "solver.solver", ("highs", "gurobi"))
+        if "time_limit" in t:
+            kw["time_limit"] = self.number(t["time_limit"], "solver.time_limit", positive=True)
+        return SolverDefaults(**{**out.__dict__, **kw})
+
+    def events(self, value, dt: float, p: int) -> tuple[RegionEvent, ...]:
+        if not isinstance(value, list):
+            raise self.fail("events", f"must be an array of tables ([[events]]), got {_type(value)}")
+        out = []
+        for i, item in enumerate(value):
+            path = f"events[{i}]"
+            t = self.table(item, path, _EVENT_KEYS)
+            for key in ("time", "region"):
+                if key not in t:
+                    raise self.fail(f"{path}.{key}", "is missing")
+            time = self.number(t["time"], f"{path}.time", nonneg=True)
+            steps = time / dt
+            if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+                raise self.fail(f"{path}.time", f"{time:g} s is not a multiple of dt = {dt:g} s")
+            region = self.string(t["region"], f"{path}.region")
+            remove = t.get("remove", False)
+            if not isinstance(remove, bool):
+                raise self.fail(f"{path}.remove", f"must be true or false, got {_type(remove)}")
+            geometry = {k: t[k] for k in ("box", "A", "b") if k in t}
+            if remove:
+                if geometry:
+                    raise self.fail(path, "`remove = true` takes no `box`/`A`/`b`")
+                poly = None
+            else:
+                poly = self.polytope(geometry, path, region, p)
+            out.append(RegionEvent(time=time, step=int(round(steps)), region=region, polytope=poly))
+        out.sort(key=lambda e: e.time)
+        return tuple(out)
+
+    def system(self, value, dt: float):
+        from ..systems import LinearSystem, MLDSystem, double_integrator, thruster_double_integrator
+
+        if not isinstance(value, Mapping):
+            raise self.fail("system", f"must be a table, got {_type(value)}")
+        kind = self.string(value.get("kind", "double_integrator"), "system.kind", tuple(_SYSTEM_KEYS))
+        t = self.table(value, "system", _SYSTEM_KEYS[kind])
+        if "x0" not in t:
+            raise self.fail("system.x0", "is missing (the initial state)")
+        names = t.get("output_names")
+        if names is not None and (not isinstance(names, list) or not all(isinstance(s, str) for s in names)):
+            raise self.fail("system.output_names", f"must be a list of strings, got {_short(names)}")
+        if "outputs" in t and "C" in t:
+            raise self.fail("system", "give either `outputs` or `C`, not both")
+
+        def bounds(n, m, keys=_BOUND_KEYS):
+            out = {}
+            for key in keys:
+                if key in t:
+                    size = n if key.startswith("state") else m
+                    out[key] = self.vector(t[key], f"system.{key}", size,
+                                           f"the system has {size} {'states' if size == n else 'inputs'}",
+                                           allow_inf=True)
+            for a, b in (("state_lower", "state_upper"), ("input_lower", "input_upper")):
+                if a in out and b in out:
+                    bad = np.flatnonzero(out[a] > out[b])
+                    if bad.size:
+                        j = int(bad[0])
+                        raise self.fail(f"system.{a}[{j}]", f"= {out[a][j]:g} is above {b}[{j}] = {out[b][j]:g}")
+            return out
+
+        try:
+            if kind in ("double_integrator", "thruster"):
+                dim = self.integer(t.get("dim", 2), "system.dim", minimum=1)
+                n, m = 2 * dim, (dim if kind == "double_integrator" else 2 * dim)
+                b = bounds(n, m, _BOUND_KEYS if kind == "double_integrator" else _BOUND_KEYS[:2])
+                sl = b.get("state_lower", np.full(n, -np.inf))
+                su = b.get("state_upper", np.full(n, np.inf))
+                if kind == "double_integrator":
+                    ub = (b.get("input_lower", np.full(m, -np.inf)), b.get("input_upper", np.full(m, np.inf)))
+                    system = double_integrator(dim, dt, position_bounds=(sl[:dim], su[:dim]),
+                                               velocity_bounds=(sl[dim:], su[dim:]), input_bounds=ub)
+                else:
+                    accel = self.number(t.get("max_accel", 1.0), "system.max_accel", positive=True)
+                    system = thruster_double_integrator(dim, dt, max_accel=accel, position_bounds=(sl[:dim], su[:dim]),
+                                                        velocity_bounds=(sl[dim:], su[dim:]))
+                if "outputs" in t or names is not None:
+                    C = self.selector(t, n) if "outputs" in t else np.asarray(system.C)
+                    system = _with_outputs(system, C, names)
+            elif kind == "linear":
+                for key in ("A", "B"):
+                    if key not in t:
+                        raise self.fail(f"system.{key}", "is missing")
+                A = self.matrix(t["A"], "system.A")
+                if A.shape[0] != A.shape[1]:
+                    raise self.fail("system.A", f"must be square, got {A.shape[0]} x {A.shape[1]}")
+                n = A.shape[0]
+                B = self.matrix(t["B"], "system.B", rows=n, what_rows=f"`A` has {n}")
+                C = (self.matrix(t["C"], "system.C", cols=n, what_cols=f"the system has {n} states") if "C" in t
+                     else self.selector(t, n) if "outputs" in t else None)
+                continuous = t.get("continuous", False)
+                if not isinstance(continuous, bool):
+                    raise self.fail("system.continuous", f"must be true or false, got {_type(continuous)}")
+                kw = dict(bounds(n, B.shape[1]), output_names=names)
+                system = (LinearSystem.from_continuous(A, B, C, dt, **kw) if continuous
+                          else LinearSystem(A, B, C, dt, **kw))
+            else:  # mld
+                for key in ("A", "B1"):
+                    if key not in t:
+                        raise self.fail(f"system.{key}", "is missing")
+                A = self.matrix(t["A"], "system.A")
+                n = A.shape[0]
+                mats = {k: self.matrix(t[k], f"system.{k}") for k in
+                        ("B1", "B2", "B3", "C", "D1", "D2", "D3", "E1", "E2", "E3", "E4") if k in t}
+                if "outputs" in t:
+                    mats["C"] = self.selector(t, n)
+                if "E5" in t:
+                    mats["E5"] = self.vector(t["E5"], "system.E5")
+                m = mats["B1"].shape[1]
+                kw = bounds(n, m)
+                for key in ("aux_lower", "aux_upper"):
+                    if key in t:
+                        kw[key] = self.vector(t[key], f"system.{key}", allow_inf=True)
+                if "binary_inputs" in t:
+                    bi = t["binary_inputs"]
+                    if not isinstance(bi, list) or not all(isinstance(v, bool) for v in bi):
+                        raise self.fail("system.binary_inputs", f"must be a list of true/false, got {_short(bi)}")
+                    kw["binary_inputs"] = np.array(bi, dtype=bool)
+                system = MLDSystem(A=A, dt=dt, output_names=names, **mats, **kw)
+        except ScenarioError:
+            raise
+        except MtlMilpError as exc:
+            raise self.fail("system", str(exc)) from None
+
+        n = system.n_states
+        x0 = self.vector(t["x0"], "system.x0", n, f"the system has {n} states")
+        lo, hi = np.asarray(system.state_lower), np.asarray(system.state_upper)
+        for j in range(n):
+            if x0[j] < lo[j] or x0[j] > hi[j]:
+                raise self.fail(f"system.x0[{j}]", f"= {x0[j]:g} is outside the state bounds [{lo[j]:g}, {hi[j]:g}]")
+        return system, x0
+
+    def selector(self, t, n: int) -> np.ndarray:
+        idx = t["outputs"]
+        if not isinstance(idx, list) or not idx or not all(isinstance(i, int) and not isinstance(i, bool) for i in idx):
+            raise self.fail("system.outputs", f"must be a non-empty list of state indices, got {_short(idx)}")
+        bad = [i for i in idx if not 0 <= i < n]
+        if bad:
+            raise self.fail("system.outputs", f"index {bad[0]} is not a state index (the system has {n} states)")
+        if len(set(idx)) != len(idx):
+            raise self.fail("system.outputs", f"has duplicates: {idx}")
+        return np.eye(n)[idx]
+
+
+def _with_outputs(system, C, names):
+    from dataclasses import replace
+
+    from ..systems import LinearSystem
+
+    if isinstance(system, LinearSystem):
+        return LinearSystem(system.A, system.B, C, system.dt, system.state_lower, system.state_upper,
+                            system.input_lower, system.input_upper, output_names=names)
+    return replace(system, C=C, output_names=names)
+
+
+def _output_extent(system, workspace, regions, y0, more=()) -> tuple[np.ndarray, np.ndarray]:
+    """A finite box containing the reachable outputs as far as they are known (for placeholders)."""
+    lo, hi = (np.array(v, dtype=float) for v in system.output_bounds())
+    boxes = [(np.asarray(y0), np.asarray(y0))]
+    if workspace is not None:
+        boxes.append(workspace)
+    for poly in (*regions, *more):
+        b_lo, b_hi = poly.bounding_box()
+        boxes.append((np.where(np.isfinite(b_lo), b_lo, y0), np.where(np.isfinite(b_hi), b_hi, y0)))
+    known_lo = np.min([b[0] for b in boxes], axis=0)
+    known_hi = np.max([b[1] for b in boxes], axis=0)
+    lo = np.where(np.isfinite(lo), np.minimum(lo, known_lo), known_lo)
+    hi = np.where(np.isfinite(hi), np.maximum(hi, known_hi), known_hi)
+    return lo, hi
+
+
+def _type(value) -> str:
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "a list",
+            dict: "a table"}.get(type(value), type(value).__name__)
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
