@@ -1,0 +1,9 @@
+"""Matplotlib figures: ``ax=`` in, what was drawn out, never ``plt.show()``.
+
+:mod:`.trajectory` draws a problem and one result; receding-horizon animations
+live in their own module (``plotting/animation.py``).
+"""
+
+from .trajectory import plot_inputs, plot_regions, plot_scenario, plot_trajectory
+
+__all__ = ["plot_inputs", "plot_regions", "plot_scenario", "plot_trajectory"]
