@@ -1,0 +1,13 @@
+"""Receding-horizon control (the paper's Algorithm 2) and the plants it drives."""
+
+from .plants import DoubleIntegratorPlant, UnicyclePlant, make_plant
+from .rhc import (
+    RecedingHorizonController, RecedingHorizonResult, StepRecord, absent_region, available_methods,
+    default_method, run_receding_horizon,
+)
+
+__all__ = [
+    "DoubleIntegratorPlant", "RecedingHorizonController", "RecedingHorizonResult", "StepRecord",
+    "UnicyclePlant", "absent_region", "available_methods", "default_method", "make_plant",
+    "run_receding_horizon",
+]
