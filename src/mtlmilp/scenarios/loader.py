@@ -199,6 +199,8 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
         valid TOML, or does not describe a valid problem; the message names the key path.
     """
     path = Path(path_or_name)
+    if path.exists() and not path.is_file():
+        raise ScenarioError(f"'{path}' is not a file")
     if path.is_file():
         text, source = path.read_text(encoding="utf-8"), str(path)
     else:

@@ -1,0 +1,8 @@
+"""``python -m mtlmilp``: the same as the ``mtlmilp`` command."""
+
+import sys
+
+from .cli import main
+
+if __name__ == "__main__":
+    sys.exit(main())

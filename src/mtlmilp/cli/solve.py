@@ -1,0 +1,142 @@
+"""``mtlmilp solve SCENARIO``: build a scenario's problem, solve it once, report, write JSON and a plot."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from . import (
+    EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_OK, EXIT_SOLVER_ERROR, EXIT_TIME_LIMIT, error,
+)
+from ..status import Status
+
+STATUS_EXIT = {
+    Status.OPTIMAL: EXIT_OK,
+    Status.FEASIBLE: EXIT_OK,
+    Status.INFEASIBLE: EXIT_INFEASIBLE,
+    Status.TIME_LIMIT: EXIT_TIME_LIMIT,
+    Status.ERROR: EXIT_SOLVER_ERROR,
+}
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    from ..scenarios import list_scenarios
+    from ..solvers.api import METHODS
+    from ..solvers.full import ENCODINGS
+
+    p = subparsers.add_parser(
+        "solve",
+        help="solve a scenario once (optimal open-loop trajectory)",
+        description="Solve a scenario's synthesis problem once and report the verified result.",
+        epilog=EXIT_CODES_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("scenario", metavar="SCENARIO",
+                   help=f"a scenario TOML file, or a bundled scenario's name ({', '.join(list_scenarios())})")
+    p.add_argument("--method", choices=tuple(METHODS), default=None,
+                   help="synthesis method (default: the scenario's [solver] method, else full)")
+    p.add_argument("--encoding", choices=ENCODINGS, default=None,
+                   help="MILP encoding (default: the scenario's, else boolean)")
+    p.add_argument("--solver", choices=("highs", "gurobi"), default=None,
+                   help="MILP backend (default: the scenario's, else highs)")
+    p.add_argument("--time-limit", type=float, default=None, metavar="S", help="seconds for the whole method")
+    p.add_argument("--threads", type=int, default=1, help="solver threads (default 1)")
+    p.add_argument("--mip-gap", type=float, default=1e-6, help="relative MIP gap (default 1e-6)")
+    p.add_argument("--json", metavar="PATH|-", default=None,
+                   help="write the result as JSON to PATH, or to stdout with '-' (the summary then goes to stderr)")
+    p.add_argument("--plot", metavar="PATH.png", default=None, help="save a figure of the regions and trajectory")
+    p.add_argument("--verbose", "-v", action="store_true", help="also print the per-iteration trace of lazy methods")
+    p.add_argument("--solver-log", action="store_true", help="let the MILP solver print its log")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..scenarios import load_scenario
+    from ..solvers.api import solve
+
+    scenario = load_scenario(args.scenario)
+    if args.time_limit is not None and not args.time_limit > 0:
+        error(f"--time-limit must be positive, got {args.time_limit:g}")
+        return EXIT_BAD_INPUT
+    defaults = scenario.solver
+    method = args.method or defaults.method
+    encoding = args.encoding or defaults.encoding
+    backend = args.solver or defaults.solver
+    time_limit = args.time_limit if args.time_limit is not None else defaults.time_limit
+    try:
+        result = solve(scenario.problem, method, encoding=encoding, solver=backend, time_limit=time_limit,
+                       threads=args.threads, mip_gap=args.mip_gap, verbose=args.solver_log)
+    except ImportError as exc:  # a method or backend whose module is missing
+        error(f"method {method!r} with solver {backend!r} is not available: {exc}")
+        return EXIT_SOLVER_ERROR
+
+    out = sys.stderr if args.json == "-" else sys.stdout
+    print(summary(result, scenario, verbose=args.verbose), file=out)
+    if args.json is not None:
+        record = result.to_dict()
+        record["scenario"] = {"name": scenario.name, "source": scenario.source}
+        text = json.dumps(record, indent=2)
+        if args.json == "-":
+            print(text)
+        else:
+            with open(args.json, "w", encoding="utf-8") as fh:
+                fh.write(text + "\n")
+    if args.plot is not None:
+        save_plot(result, scenario, args.plot)
+    return STATUS_EXIT[result.status]
+
+
+def summary(result, scenario, verbose: bool = False) -> str:
+    """A few human-readable lines about ``result``."""
+    r = result
+    lines = [f"{scenario.name}: {r.status}  (method {r.method}, encoding {r.encoding}, solver {r.solver}, "
+             f"N = {r.horizon_steps}, dt = {r.dt:g} s)"]
+    if r.message:
+        lines.append(f"  {r.message}")
+    if r.cost is not None:
+        gap = "" if r.gap is None else f", gap {r.gap:.2g}"
+        lines.append(f"  cost J = {r.cost:.6g}{gap}")
+    if r.robustness is not None:
+        eu = "" if r.robustness_euclidean is None else f"; euclidean {r.robustness_euclidean:.4g}"
+        lines.append(f"  robustness = {r.robustness:.6g} (required rho_d = {r.rho_d:g}{eu})")
+    if r.critical is not None:
+        c = r.critical
+        face = "" if c.face is None else f", face {c.face}"
+        lines.append(f"  critical: {'' if c.safe else '!'}{c.atom} at step {c.step} "
+                     f"(t = {c.step * r.dt:g} s{face})")
+    t = r.timings
+    lines.append(f"  time: encode {t.encode_s * 1e3:.1f} ms, solve {t.solve_s * 1e3:.1f} ms, "
+                 f"total {t.total_s * 1e3:.1f} ms")
+    n = r.counts
+    extra = f", {n.lps} LPs" if n.lps else ""
+    lines.append(f"  model: {n.binaries} binaries, {n.rows} rows, {n.columns} columns; "
+                 f"{n.iterations} simplex iterations, {n.nodes} nodes{extra}")
+    if verbose and r.iterations:
+        lines.append("  iterations:")
+        lines.append(f"    {'it':>3} {'atom':<16} {'step':>4} {'safe':>5} {'robustness':>11} {'cost':>10} "
+                     f"{'binaries':>8} {'solve ms':>9}")
+        for it in r.iterations:
+            cost = "" if it.cost is None else f"{it.cost:.6g}"
+            lines.append(f"    {it.iteration:>3} {it.atom:<16} {it.step:>4} {str(it.safe):>5} "
+                         f"{it.robustness:>11.4g} {cost:>10} {it.binaries:>8} {it.solve_s * 1e3:>9.1f}")
+    return "\n".join(lines)
+
+
+def save_plot(result, scenario, path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..plotting import plot_inputs, plot_scenario
+
+    fig, (ax_y, ax_u) = plt.subplots(1, 2, figsize=(11, 4.8), gridspec_kw={"width_ratios": [1.3, 1]})
+    try:
+        plot_scenario(result, scenario.problem, ax=ax_y, workspace=scenario.workspace)
+        plot_inputs(result, ax=ax_u, problem=scenario.problem)
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+    finally:
+        plt.close(fig)
