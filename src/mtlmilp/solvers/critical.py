@@ -273,8 +273,10 @@ def solve_critical(
         it and its cost.  ``counts.binaries``: binaries switched on at the
         end; ``counts.lps``: MILP solves; ``iterations``/``nodes``: summed
         over the solves; ``rows``/``columns``: of the model with every
-        candidate pre-encoded.  ``timings.encode_s``: building and loading
-        the model; ``solve_s``: the solver; ``total_s``: everything.
+        candidate pre-encoded.  ``timings.encode_s``: building the model
+        with every candidate (as for ``full``); ``solve_s``: the MILP solves;
+        ``total_s``: everything, including loading the model into the solver,
+        the switches and the monitor.
     """
     if encoding != "boolean":
         raise SpecError(f"method 'critical' has only the 'boolean' encoding of its constraints, got {encoding!r}")
@@ -287,11 +289,11 @@ def solve_critical(
     builder, traj = base_model(problem)
     pairs = _pre_encode(problem, builder, traj)
     model = builder.build()
+    encode_s = time.perf_counter() - t_start  # as for `full`: loading into the solver counts as solving
     backend = make_backend(solver, model, replace(options, time_limit=None))
     all_binaries = np.concatenate([p.binaries for p in pairs.values()] + [np.zeros(0, dtype=np.int64)])
     if all_binaries.size:
         backend.set_integrality(all_binaries, False)  # sigma = 0: the binaries are free continuous columns
-    encode_s = time.perf_counter() - t_start
 
     budget = len(pairs) if max_iterations is None else int(max_iterations)
     monitor = problem.monitor()

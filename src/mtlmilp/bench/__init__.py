@@ -1,0 +1,1 @@
+"""Benchmark suites behind `mtlmilp bench` (stand-alone scripts live in `benchmarks/`)."""
