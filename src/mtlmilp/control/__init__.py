@@ -3,11 +3,11 @@
 from .plants import DoubleIntegratorPlant, UnicyclePlant, make_plant
 from .rhc import (
     RecedingHorizonController, RecedingHorizonResult, StepRecord, absent_region, available_methods,
-    default_method, run_receding_horizon,
+    controller_for_scenario,    default_method, run_receding_horizon,
 )
 
 __all__ = [
     "DoubleIntegratorPlant", "RecedingHorizonController", "RecedingHorizonResult", "StepRecord",
-    "UnicyclePlant", "absent_region", "available_methods", "default_method", "make_plant",
+    "UnicyclePlant", "absent_region", "available_methods", "controller_for_scenario", "default_method", "make_plant",
     "run_receding_horizon",
 ]

@@ -77,11 +77,14 @@ from .plants import DoubleIntegratorPlant, make_plant
 
 __all__ = [
     "RecedingHorizonController", "RecedingHorizonResult", "StepRecord", "absent_region",
-    "available_methods", "default_method", "run_receding_horizon",
+    "available_methods", "controller_for_scenario", "default_method", "run_receding_horizon",
 ]
 
 #: Measured-vs-predicted state difference below which the plant counts as "where the model said".
 MATCH_TOLERANCE = 1e-9
+
+#: Share of the remaining budget given to the method as its time limit (the rest covers model build and checks).
+BUDGET_SHARE = 0.85
 
 STEP_STATUSES = ("planned", "kept", "fallback", "infeasible", "error")
 
@@ -100,9 +103,13 @@ def available_methods() -> tuple[str, ...]:
 
 
 def default_method() -> str:
-    """``critical`` (the paper's Algorithm 1 inside Algorithm 2) when available, else ``bnb``, else ``full``."""
+    """``bnb`` when available, else ``critical`` (the paper's Algorithm 1), else ``full``.
+
+    ``bnb`` is the default because it is exact and, warm-started, meets the real-time budget on the
+    bundled dynamic scenario (see ``benchmarks/bench_rhc.py``); ``critical`` may not within ``dt``.
+    """
     avail = available_methods()
-    for m in ("critical", "bnb", "full"):
+    for m in ("bnb", "critical", "full"):
         if m in avail:
             return m
     return "full"  # pragma: no cover
@@ -258,7 +265,11 @@ class RecedingHorizonController:
     method : str, optional
         ``critical``, ``bnb`` or ``full`` (default :func:`default_method`).
     budget : float, optional
-        Seconds of compute per step (default ``dt``), passed as the method's ``time_limit``.
+        Seconds of compute per step (default ``dt``); the method gets ``0.85`` of what is left as its
+        ``time_limit``.
+    initial_budget : float, optional
+        Budget of step 0.  Default ``None``: unlimited, because Algorithm 2 line 1 computes the first
+        plan before the robot starts.
     plant : str or plant object, optional
         ``"double_integrator"`` (default) or ``"unicycle"``, or an object with ``reset``/``step``/``measure``.
     strict_budget : bool
@@ -284,7 +295,7 @@ class RecedingHorizonController:
                  reuse: bool = True, initial_regions: Mapping[str, Polytope] | None = None,
                  solver: str = "highs", encoding: str = "boolean", method_options: dict | None = None,
                  progress: Callable[[StepRecord, int], None] | None = None,
-                 replan_tolerance: float = 1e-3) -> None:
+                 replan_tolerance: float = 1e-3, initial_budget: float | None = None) -> None:
         self.method = method or default_method()
         if self.method not in METHODS:
             raise SpecError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
@@ -308,6 +319,7 @@ class RecedingHorizonController:
         self.method_options = dict(method_options or {})
         self.progress = progress
         self.replan_tolerance = float(replan_tolerance)
+        self.initial_budget = None if initial_budget is None else float(initial_budget)
         if initial_regions is None:
             regions = dict(problem.regions)
             first: dict[str, _Event] = {}
@@ -445,10 +457,12 @@ class RecedingHorizonController:
         if ("incumbent" in self._accepts and candidate is not None
                 and cand_rob >= rho_d - ROBUSTNESS_TOLERANCE):
             kwargs["incumbent"] = (candidate[0], candidate[1])
-        remaining = self.budget - (time.perf_counter() - t0)
+        budget = self.budget if i > 0 else self.initial_budget
+        limit = None
+        if budget is not None:
+            limit = max(BUDGET_SHARE * (budget - (time.perf_counter() - t0)), 1e-3)
         try:
-            res = solve(Pi, self.method, encoding=self.encoding, solver=self.solver,
-                        time_limit=max(remaining, 1e-3), **kwargs)
+            res = solve(Pi, self.method, encoding=self.encoding, solver=self.solver, time_limit=limit, **kwargs)
         except Exception as exc:  # noqa: BLE001 - the controller must always have an input
             return self._fallback_record(i, t_i, changed, t0, x_meas, u_app, prev_u, None, "error",
                                          f"{type(exc).__name__}: {exc}", u_lo, u_hi, "error"), prev_u, False
@@ -456,26 +470,28 @@ class RecedingHorizonController:
         self._harvest(state, hints)
         iters = int(res.counts.nodes or 0) if self.method == "bnb" else (
             len(res.iterations) if self.method == "critical" else int(res.counts.nodes or 0))
-        late = elapsed > self.budget and self.strict_budget
+        late = budget is not None and elapsed > budget and self.strict_budget
         if res.ok and not late:
             u_full = np.asarray(res.u)[:, :m]
-            rec = StepRecord(i, t_i, elapsed, iters, False, float(res.robustness), changed, "planned", None,
+            over = budget is not None and elapsed > budget
+            rec = StepRecord(i, t_i, elapsed, iters, over, float(res.robustness), changed, "planned", None,
                              np.asarray(res.x)[i:], u_full[i].copy(), res.status.value, res.message)
             return rec, u_full, res.status is Status.OPTIMAL
         status = "infeasible" if res.status is Status.INFEASIBLE else "fallback"
         msg = res.message or res.status.value
         if late and res.ok:
-            msg = f"a verified plan arrived after {elapsed:.3g} s > budget {self.budget:g} s"
+            msg = f"a verified plan arrived after {elapsed:.3g} s > budget {budget:g} s"
         iterate = None
         if res.u is not None and np.all(np.isfinite(res.u)) and not res.ok:
             iterate = np.asarray(res.u)[:, :m]
         rec = self._fallback_record(i, t_i, changed, t0, x_meas, u_app, prev_u, iterate, status, msg, u_lo,
                                     u_hi, res.status.value, iters=iters, Pi=Pi, elapsed=elapsed)
-        # a late or unverified plan still seeds the next step (it keeps improving)
+        # the sequence applied is the "previous plan" of the next step; a late verified plan,
+        # when it was not applied, still is the best guess for the future
         if late and res.ok:
             nxt = np.asarray(res.u)[:, :m].copy()
         else:
-            nxt = iterate if iterate is not None else prev_u
+            nxt = iterate if rec.fallback == "iterate" else prev_u
         if nxt is not None:
             nxt = nxt.copy()
             nxt[i] = rec.applied
@@ -483,24 +499,28 @@ class RecedingHorizonController:
 
     def _fallback_record(self, i, t_i, changed, t0, x_meas, u_app, prev_u, iterate, status, msg, u_lo, u_hi,
                          solver_status, *, iters=0, Pi=None, elapsed=None):
-        if iterate is not None:
-            u, kind = iterate[i], "iterate"
-        elif prev_u is not None:
-            u, kind = prev_u[i], "previous_plan"
-        else:
-            # brake: cancel the model's velocity as far as the input bounds allow
-            u, kind = self._brake(x_meas[i], u_lo, u_hi), "brake"
-        u = np.clip(np.asarray(u, float), u_lo, u_hi)
-        rob = None
-        plan = x_meas[i:i + 1].copy()
-        if Pi is not None:
-            seq = iterate if iterate is not None else prev_u
-            if seq is not None:
+        """Apply the best input sequence at hand: of the method's iterate and the previous plan shifted,
+        the one whose past-and-plan robustness is higher (the iterate on a tie); brake without either."""
+        options = [(k, q) for k, q in (("iterate", iterate), ("previous_plan", prev_u)) if q is not None]
+        best = None  # (robustness, kind, sequence, planned states)
+        for kind, seq in options:
+            rob, plan = -math.inf, x_meas[i:i + 1].copy()
+            if Pi is not None:
                 try:
-                    x, _, rob = self._evaluate(Pi, np.vstack([u_app[:i], seq[i:]]), len(u))
+                    x, _, rob = self._evaluate(Pi, np.vstack([u_app[:i], seq[i:]]), u_app.shape[1])
                     plan = x[i:]
                 except MtlMilpError:
                     pass
+            if best is None or rob > best[0]:
+                best = (rob, kind, seq, plan)
+        if best is not None:
+            rob, kind, seq, plan = best
+            u = seq[i]
+            rob = None if not np.isfinite(rob) else float(rob)
+        else:
+            # brake: cancel the model's velocity as far as the input bounds allow
+            u, kind, rob, plan = self._brake(x_meas[i], u_lo, u_hi), "brake", None, x_meas[i:i + 1].copy()
+        u = np.clip(np.asarray(u, float), u_lo, u_hi)
         solve_s = (time.perf_counter() - t0) if elapsed is None else elapsed
         return StepRecord(i, t_i, solve_s, iters, True, rob, changed, status, kind, plan, u, solver_status,
                           f"{msg}; applied the {kind.replace('_', ' ')}")
@@ -523,10 +543,8 @@ class RecedingHorizonController:
             if state.get(key):
                 hints["active"] = set(state[key])
                 break
-        for key in ("commitments", "initial_commitments"):
-            if state.get(key) is not None:
-                hints["commitments"] = state[key]
-                break
+        if state.get("commitments") is not None:  # bnb: the whole state_out is its initial_commitments
+            hints["commitments"] = dict(state)
 
     def _finish(self, regions, x_meas, u_app, records) -> RecedingHorizonResult:
         P = self.problem
@@ -563,3 +581,13 @@ class RecedingHorizonController:
 def run_receding_horizon(problem: Problem, events: Sequence = (), **options) -> RecedingHorizonResult:
     """``RecedingHorizonController(problem, events, **options).run()``."""
     return RecedingHorizonController(problem, events, **options).run()
+
+
+def controller_for_scenario(scenario, **options) -> RecedingHorizonController:
+    """A controller for a loaded scenario (:func:`mtlmilp.scenarios.loader.load_scenario`).
+
+    The scenario's problem already holds placeholders for the regions its events introduce,
+    so its regions are the regions known at ``t = 0``.
+    """
+    options.setdefault("initial_regions", scenario.problem.regions)
+    return RecedingHorizonController(scenario.problem, scenario.events, **options)
