@@ -1,0 +1,119 @@
+"""``mtlmilp rhc SCENARIO``: run the receding-horizon controller (Algorithm 2) over a scenario's events."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from . import EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_OK, error
+
+RHC_EXIT_HELP = EXIT_CODES_HELP + """
+for rhc: 0 when the executed trajectory satisfies the formula with robustness >= rho_d,
+  3 when it does not (the steps say why: fallbacks, infeasible remainders)"""
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    from ..control.plants import PLANTS
+    from ..scenarios import list_scenarios
+    from ..solvers.api import METHODS
+
+    p = subparsers.add_parser(
+        "rhc", help="receding-horizon control in a changing world (Algorithm 2)",
+        description="Run the receding-horizon controller on a scenario, applying its [[events]] as they happen.",
+        epilog=RHC_EXIT_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scenario", metavar="SCENARIO",
+                   help=f"a scenario TOML file or a bundled name ({', '.join(list_scenarios())})")
+    p.add_argument("--method", choices=tuple(METHODS), default=None, help="synthesis method (default: bnb if available)")
+    p.add_argument("--budget", type=float, default=None, metavar="S", help="compute seconds per step (default dt)")
+    p.add_argument("--plant", choices=PLANTS, default="double_integrator", help="the plant driven (default the model)")
+    p.add_argument("--solver", choices=("highs", "gurobi"), default="highs")
+    p.add_argument("--json", metavar="PATH|-", default=None, help="write the run as JSON (to stdout with '-')")
+    p.add_argument("--animate", metavar="PATH.gif", default=None, help="write a GIF of the run")
+    p.add_argument("--plot", metavar="PATH.png", default=None, help="save a summary figure")
+    p.add_argument("--verbose", "-v", action="store_true", help="print every step")
+    p.set_defaults(func=run)
+    return p
+
+
+def _progress_bar(stream):
+    def show(rec, n):
+        done = rec.step + 1
+        width = 30
+        fill = int(width * done / n)
+        stream.write(f"\r[{'#' * fill}{'.' * (width - fill)}] step {done}/{n} {rec.status:<10}")
+        if done == n:
+            stream.write("\n")
+        stream.flush()
+    return show
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..control import controller_for_scenario
+    from ..scenarios import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    if args.budget is not None and not args.budget > 0:
+        error(f"--budget must be positive seconds, got {args.budget:g}")
+        return EXIT_BAD_INPUT
+    progress = _progress_bar(sys.stderr) if sys.stderr.isatty() else None
+    controller = controller_for_scenario(scenario, method=args.method, budget=args.budget, plant=args.plant,
+                                         solver=args.solver, progress=progress)
+    result = controller.run()
+    out = sys.stderr if args.json == "-" else sys.stdout
+    print(summary(result, scenario, verbose=args.verbose), file=out)
+    if args.json is not None:
+        record = result.to_dict()
+        record["scenario"] = {"name": scenario.name, "source": scenario.source}
+        text = json.dumps(record, indent=2)
+        if args.json == "-":
+            print(text)
+        else:
+            with open(args.json, "w", encoding="utf-8") as fh:
+                fh.write(text + "\n")
+    if args.plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from ..plotting.animation import plot_rhc
+
+        fig, ax = plt.subplots(figsize=(7, 5.5))
+        try:
+            plot_rhc(result, scenario, ax=ax)
+            fig.tight_layout()
+            fig.savefig(args.plot, dpi=120)
+        finally:
+            plt.close(fig)
+    if args.animate is not None:
+        from ..plotting.animation import animate_rhc
+
+        animate_rhc(result, scenario, args.animate)
+    return EXIT_OK if result.ok else EXIT_INFEASIBLE
+
+
+def summary(result, scenario, verbose: bool = False) -> str:
+    r = result
+    lat = r.latency()
+    counts: dict[str, int] = {}
+    for s in r.steps:
+        counts[s.status] = counts.get(s.status, 0) + 1
+    lines = [f"{scenario.name}: {r.status}  (receding horizon, method {r.method}, plant {r.plant}, "
+             f"{len(r.steps)} steps of {r.dt:g} s, budget {r.budget_s:g} s)",
+             f"  robustness of the executed trajectory = {r.robustness:.6g} (required rho_d = {r.rho_d:g})",
+             f"  steps: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())),
+             f"  per-step time: median {lat['median_s'] * 1e3:.2f} ms, p95 {lat['p95_s'] * 1e3:.2f} ms, "
+             f"max {lat['max_s'] * 1e3:.2f} ms, total {lat['total_s']:.3f} s"]
+    if r.plant != "double_integrator":
+        d = r.deviation
+        lines.append(f"  plant vs model: max open-loop deviation {d.get('max_open_loop_m', 0):.3g} m, "
+                     f"max one-step {d.get('max_one_step_m', 0):.3g} m, wheel saturation "
+                     f"{d.get('wheel_saturated_s', 0):.3g} s")
+    for s in r.steps:
+        if verbose or s.regions_changed or s.status not in ("kept", "planned"):
+            changed = f" regions changed: {', '.join(s.regions_changed)};" if s.regions_changed else ""
+            rob = "-" if s.robustness is None else f"{s.robustness:.4g}"
+            lines.append(f"  step {s.step:>3} t={s.time:5.1f}s {s.status:<10}{changed} rho(past+plan)={rob} "
+                         f"{s.solve_s * 1e3:.1f} ms{(' — ' + s.message) if s.message and s.status != 'kept' else ''}")
+    return "\n".join(lines)
