@@ -85,7 +85,7 @@ def main(argv=None) -> int:
 
     def progress(row):
         print(f"  {row['case']}: " + ", ".join(
-            f"{r['label']} {r['status']} {'' if r['time'] is None else f'{r['time']:.2f}s'}" for r in row["results"]),
+            f"{r['label']} {r['status']} " + ("" if r["time"] is None else f"{r['time']:.2f}s") for r in row["results"]),
             file=sys.stderr, flush=True)
 
     rows = run_scaling(cases, labels=args.methods, time_limit=limit, progress=progress)

@@ -13,8 +13,9 @@ Feasibility by construction: a *free lane* (a polyline from the start
 through two random waypoints to the goal's centre) is drawn first and
 every obstacle box is drawn uniformly (sides 1-3) and rejected while it
 comes within ``rho_d + 0.35`` of the lane, so a corridor always exists;
-obstacles are also biased to the band between start and goal (``x in [2, 7.5]``)
-so that they block the straight line and the search has choices to make.
+obstacles lie in the band ``x in [2, 7.5]``, their centres first drawn near
+the straight segment from start to goal (so that they block it and the
+search has choices to make), uniformly after 300 rejected draws.
 Everything is a pure function of ``(seed, N, n_obstacles, kind)``.
 
 :func:`run_scaling` solves each case with ``bnb``, ``full`` (Boolean encoding,
@@ -88,13 +89,19 @@ def make_case(seed: int, N: int, n_obstacles: int, kind: str = "reach") -> Scali
     start = np.array([0.5, rng.uniform(1.0, 9.0)])
     goal_lo = np.array([GOAL_LO[0], rng.uniform(0.5, 7.5)])
     goal = Polytope.box(goal_lo, goal_lo + GOAL_SIZE)
-    lane = _lane(rng, start, goal_lo + GOAL_SIZE / 2)
+    goal_c = goal_lo + GOAL_SIZE / 2
+    lane = _lane(rng, start, goal_c)
     clear = RHO_D + LANE_CLEARANCE
     regions = {"goal": goal}
     for i in range(n_obstacles):
-        for _ in range(10_000):
+        for attempt in range(10_000):
             size = rng.uniform(1.0, 3.0, 2)
-            lo = np.array([rng.uniform(2.0, 7.5 - size[0]), rng.uniform(0.0, 10.0 - size[1])])
+            if attempt < 300:  # centred near the straight line start -> goal, so that it blocks it
+                t = rng.uniform(0.25, 0.8)
+                centre = start + t * (goal_c - start) + rng.normal(0.0, 1.0, 2)
+                lo = np.clip(centre - size / 2, [2.0, 0.0], [7.5 - size[0], 10.0 - size[1]])
+            else:
+                lo = np.array([rng.uniform(2.0, 7.5 - size[0]), rng.uniform(0.0, 10.0 - size[1])])
             hi = lo + size
             near = np.all((lane > lo - clear) & (lane < hi + clear), axis=1).any()
             if not near:
@@ -160,6 +167,9 @@ def run_scaling(cases, labels=("bnb", "full", "full-rob", "critical", "full-guro
                 progress=None) -> list[dict]:
     """Solve every case with every available method; one dict per case with a ``results`` list."""
     labels = available_methods(labels)
+    if cases:  # warm-up (imports, first HiGHS/Gurobi environment), not timed
+        for label in labels:
+            run_one(cases[0], label, min(time_limit, 5.0))
     rows = []
     for case in cases:
         results = [run_one(case, label, time_limit) for label in labels]
