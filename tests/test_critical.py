@@ -254,3 +254,14 @@ def test_fragment():
     assert in_theorem1_fragment(mtlmilp.nnf(parse("!(F !goal)")))  # NNF: G goal
     assert not in_theorem1_fragment(mtlmilp.nnf(parse(PHI2)))
     assert not in_theorem1_fragment(mtlmilp.nnf(parse("G (goal | unsafe)")))
+
+
+def test_table1_rows_smoke():
+    from mtlmilp.bench.table1 import DEFAULT_METHODS, markdown_table, table1_rows
+
+    crit = [m for m in DEFAULT_METHODS if m.method == "critical"]
+    rows = table1_rows(repeats=2, methods=crit, specs=["phi2"])
+    assert len(rows) == 1 and rows[0]["spec"] == "phi2" and rows[0]["status"] == "feasible"
+    assert rows[0]["encode_mean"] > 0 and rows[0]["open_loop_std"] >= 0
+    text = markdown_table(rows)
+    assert text.splitlines()[0].startswith("| MTL spec | method | encode time (s)") and "phi2" in text

@@ -29,6 +29,7 @@ import statistics
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
+from ..errors import MtlMilpError
 from ..geometry import Polytope
 from ..problem import Problem
 from ..solvers.api import solve
@@ -104,7 +105,9 @@ def table1_rows(
     ``solver``, ``status`` (of the last run; ``statuses`` all distinct ones),
     ``encode_mean``, ``encode_std``, ``open_loop_mean``, ``open_loop_std``,
     ``solve_mean`` (seconds), ``cost``, ``robustness``, ``binaries``,
-    ``lps``, ``repeats``.
+    ``lps``, ``repeats``, ``message``.  A method that refuses the
+    problem or solver (a :class:`~mtlmilp.errors.MtlMilpError`) gives a row
+    with status ``"unsupported"``, ``None`` numbers and the reason.
     """
     if repeats < 1:
         raise ValueError(f"`repeats` must be at least 1, got {repeats}")
@@ -115,8 +118,18 @@ def table1_rows(
         for m in methods:
             enc, loop, sol, statuses = [], [], [], []
             res = None
-            for _ in range(repeats):
-                res = solve(problem, m.method, encoding=m.encoding, solver=solver, time_limit=time_limit)
+            try:
+                first = solve(problem, m.method, encoding=m.encoding, solver=solver, time_limit=time_limit)
+            except MtlMilpError as exc:  # e.g. bnb with solver="gurobi": a row that says why
+                rows.append({"spec": spec, "method": m.label, "solver_method": m.method, "encoding": m.encoding,
+                             "solver": solver, "status": "unsupported", "statuses": ["unsupported"],
+                             "encode_mean": None, "encode_std": None, "open_loop_mean": None,
+                             "open_loop_std": None, "solve_mean": None, "cost": None, "robustness": None,
+                             "binaries": None, "lps": None, "repeats": 0, "message": str(exc)})
+                continue
+            for i in range(repeats):
+                res = first if i == 0 else solve(problem, m.method, encoding=m.encoding, solver=solver,
+                                                 time_limit=time_limit)
                 enc.append(res.timings.encode_s)
                 loop.append(res.timings.total_s - res.timings.encode_s)
                 sol.append(res.timings.solve_s)
@@ -150,6 +163,9 @@ def markdown_table(rows: Sequence[dict]) -> str:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        if r["encode_mean"] is None:
+            lines.append(f"| {r['spec']} | {r['method']} | — | — | — | — | — | — | {r['status']} |")
+            continue
         lines.append(
             f"| {r['spec']} | {r['method']} | {r['encode_mean']:.4f} ± {r['encode_std']:.4f} | "
             f"{r['open_loop_mean']:.3f} ± {r['open_loop_std']:.3f} | {num(r['cost'], '.4f')} | "

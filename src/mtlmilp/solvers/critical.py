@@ -257,8 +257,8 @@ def solve_critical(
         receding-horizon steps).  Each must be a pair the formula can ask for.
     callback : callable, optional
         ``callback(record)`` after every solve with a trajectory; returning
-        ``True`` stops the loop (``TIME_LIMIT``, or ``FEASIBLE`` when the
-        last trajectory already satisfies the formula).
+        ``True`` stops the loop with ``TIME_LIMIT`` unless that trajectory
+        already satisfies the formula (then the result is as without it).
     state_out : dict, optional
         Receives ``"active"``: the frozenset of active (atom node, step)
         pairs at the end, to pass as ``initial_active`` next time.
@@ -290,6 +290,8 @@ def solve_critical(
     pairs = _pre_encode(problem, builder, traj)
     model = builder.build()
     encode_s = time.perf_counter() - t_start  # as for `full`: loading into the solver counts as solving
+    for pair in pairs.values():  # keep the face binaries only (not a column fixed to 0 by an impossible face)
+        pair.binaries = pair.binaries[model.integrality[pair.binaries]]
     backend = make_backend(solver, model, replace(options, time_limit=None))
     all_binaries = np.concatenate([p.binaries for p in pairs.values()] + [np.zeros(0, dtype=np.int64)])
     if all_binaries.size:
