@@ -160,7 +160,8 @@ def run_one(case: ScalingCase, label: str, time_limit: float) -> dict:
     wall = time.perf_counter() - t0
     return {"label": label, "status": r.status.value, "time": wall, "nodes": r.counts.nodes,
             "lps": r.counts.lps, "cost": r.cost, "gap": r.gap,
-            "timed_out": r.status in (Status.FEASIBLE, Status.TIME_LIMIT)}
+            # Algorithm 1 also says "feasible" when it stops unproven before the limit
+            "timed_out": r.status in (Status.FEASIBLE, Status.TIME_LIMIT) and wall >= 0.9 * time_limit}
 
 
 def run_scaling(cases, labels=("bnb", "full", "full-rob", "critical", "full-gurobi"), time_limit: float = 60.0,
@@ -185,7 +186,7 @@ def _fmt_time(r, time_limit):
     if r["time"] is None:
         return r["status"]
     s = f"{r['time']:.2f}"
-    if r["status"] in ("feasible", "time_limit"):
+    if r.get("timed_out"):
         s = f">{time_limit:g} ({r['status']})"
     elif r["status"] not in ("optimal", "infeasible"):
         s += f" ({r['status']})"

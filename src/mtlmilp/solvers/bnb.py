@@ -572,9 +572,12 @@ def solve_bnb(
         hint = _hint_node(S, initial_commitments)
         if hint is not None:
             stack = [hint]
-            while stack and time.perf_counter() < deadline and best_x is None:
-                kids, _ = process(stack.pop())
-                stack.extend(reversed(kids[:1]))
+            try:
+                while stack and time.perf_counter() < deadline and best_x is None:
+                    kids, _ = process(stack.pop())
+                    stack.extend(reversed(kids[:1]))
+            except (IndexError, KeyError, TypeError):
+                pass  # decisions of another problem that do not fit this one: only a heuristic was lost
 
     # 2. the exact search from the root
     root_node = _Node((-math.inf, 0, next(counter)), frozenset(), {}, -math.inf, 0)
