@@ -484,6 +484,8 @@ class RecedingHorizonController:
         iterate = None
         if res.u is not None and np.all(np.isfinite(res.u)) and not res.ok:
             iterate = np.asarray(res.u)[:, :m]
+        elif state.get("iterate") is not None:  # critical: its last MILP trajectory, unverified
+            iterate = np.asarray(state["iterate"][1])[:, :m]
         rec = self._fallback_record(i, t_i, changed, t0, x_meas, u_app, prev_u, iterate, status, msg, u_lo,
                                     u_hi, res.status.value, iters=iters, Pi=Pi, elapsed=elapsed)
         # the sequence applied is the "previous plan" of the next step; a late verified plan,

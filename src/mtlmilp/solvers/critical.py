@@ -261,7 +261,10 @@ def solve_critical(
         already satisfies the formula (then the result is as without it).
     state_out : dict, optional
         Receives ``"active"``: the frozenset of active (atom node, step)
-        pairs at the end, to pass as ``initial_active`` next time.
+        pairs at the end, to pass as ``initial_active`` next time, and
+        ``"iterate"``: ``(x, u)`` of the last MILP solution, verified or not
+        (None if there was none), which a receding-horizon controller applies
+        when the step's budget ends before a verified plan.
 
     Returns
     -------
@@ -316,6 +319,7 @@ def solve_critical(
             n_bin += pairs[key].binaries.size
 
     x = u = None
+    last_iterate = None  # the latest MILP trajectory, verified or not (the controller drives on it)
     status, message = Status.ERROR, ""
     last = None
     final_optimal = False
@@ -347,6 +351,7 @@ def solve_critical(
                 status, message = Status.ERROR, f"MILP solve {lps} failed ({res.raw_status})"
             break
         x, u, y = traj.extract(res.x)
+        last_iterate = (x, u)
         final_optimal = res.status is Status.OPTIMAL
         rob = monitor.evaluate(y)
         crit = rob.critical
@@ -399,6 +404,9 @@ def solve_critical(
         message = _NOT_OPTIMAL
     if state_out is not None:
         state_out["active"] = frozenset(k for k, p in pairs.items() if p.active)
+        # Unverified: a receding-horizon controller applies it only when nothing verified is at hand,
+        # as the paper's example does for three steps after the new region appears.
+        state_out["iterate"] = last_iterate
     extra = 0.0
     if status.has_solution and hasattr(problem.system, "E1"):
         extra = _base_violation(model, pairs, res.x)
