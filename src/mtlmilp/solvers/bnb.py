@@ -76,6 +76,23 @@ search stops with ``OPTIMAL`` when no open node has a bound below
 :math:`J^* - \\tau`, ``INFEASIBLE`` when it ends without incumbent, and at
 ``time_limit`` with ``FEASIBLE`` (incumbent) or ``TIME_LIMIT``.  The final
 ``bound`` is the least open bound (the incumbent's cost at optimality).
+
+**Implementation choices** (measured on the scaling family of
+:mod:`mtlmilp.bench.scaling`, 2 cores):
+
+* presolve off and one live HiGHS object: a re-solve without changes costs
+  0.8 ms at N = 80; a node LP ~3-6 ms there (30-40 dual simplex iterations);
+* the row bank is virtual: a bank row enters the live LP (free) the first
+  time some node commits it.  Against all 2600 bank rows pre-loaded, LP time
+  fell from 3.58 s to 2.19 s (eventually-stay, N = 80, 4 obstacles) and from
+  0.99 s to 0.58 s (reach-and-stay, N = 80, 8 obstacles);
+* all violated required safe atoms are committed in one re-solve, not one
+  per LP;
+* LP results are cached by the committed row set: choosing an arm, a step of
+  ``F`` or a release point changes no row, so such a child costs no LP;
+* the faces an unsafe region could use are filtered once, vectorised, by the
+  interval-reachable output box from ``x0`` (``reachability=True``); on the
+  scaling family it changed no node count (obstacles lie away from the start).
 """
 
 from __future__ import annotations
