@@ -35,12 +35,12 @@ _FEAS_TOL = 1e-9
 
 def box_extremes(a: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:
     """``(min, max)`` of ``a . y`` over the box ``lo <= y <= hi`` (±inf when a touched bound is infinite)."""
-    with np.errstate(invalid="ignore"):
-        p, q = a * lo, a * hi
     nz = a != 0
-    mn = float(np.minimum(p, q)[nz].sum()) if nz.any() else 0.0
-    mx = float(np.maximum(p, q)[nz].sum()) if nz.any() else 0.0
-    return mn, mx
+    if not nz.any():
+        return 0.0, 0.0
+    an = a[nz]
+    p, q = an * lo[nz], an * hi[nz]  # only touched outputs: no 0 * inf
+    return float(np.minimum(p, q).sum()), float(np.maximum(p, q).sum())
 
 
 @dataclass(frozen=True)
@@ -122,6 +122,23 @@ class AtomEncoder:
         self.sink = RowSink()
         self.n_steps = n
         self._cache: dict[object, HalfSpaces] = {}
+        # Hot-path caches (same rows, fewer numpy calls): per atom, the nonzeros of each face; per face and
+        # step, the extremes of a.y over the output box (one entry for all steps when the bounds are uniform).
+        self._uniform = bool(np.array_equal(self.y_lo, np.broadcast_to(self.y_lo[0], y.shape))
+                             and np.array_equal(self.y_hi, np.broadcast_to(self.y_hi[0], y.shape)))
+        self._faces: dict[object, list[tuple[np.ndarray, np.ndarray]]] = {}
+        self._extremes: dict[tuple, tuple[float, float]] = {}
+
+    def _face_nonzeros(self, node, hs: HalfSpaces) -> list[tuple[np.ndarray, np.ndarray]]:
+        key = node.operand if isinstance(node, Not) else node
+        faces = self._faces.get(key)
+        if faces is None:
+            faces = []
+            for a in hs.A:
+                nz = np.flatnonzero(a)
+                faces.append((nz, a[nz]))
+            self._faces[key] = faces
+        return faces
 
     def halfspaces(self, node) -> HalfSpaces:
         key = node.operand if isinstance(node, Not) else node
@@ -130,7 +147,11 @@ class AtomEncoder:
         return self._cache[key]
 
     def _bounds(self, a: np.ndarray, k: int, label: str, need: str) -> tuple[float, float]:
-        mn, mx = box_extremes(a, self.y_lo[k], self.y_hi[k])
+        key = (a.tobytes(), -1 if self._uniform else k)
+        ext = self._extremes.get(key)
+        if ext is None:
+            ext = self._extremes[key] = box_extremes(a, self.y_lo[k], self.y_hi[k])
+        mn, mx = ext
         if (need == "max" and not np.isfinite(mx)) or (need == "min" and not np.isfinite(mn)):
             bad = [self.output_names[j] for j in np.flatnonzero(a)
                    if not (np.isfinite(self.y_lo[k, j]) and np.isfinite(self.y_hi[k, j]))]
@@ -144,17 +165,16 @@ class AtomEncoder:
         """``a_i . y_k <= b_i - rho`` for every row, switched on by ``guard`` (None: always)."""
         hs = self.halfspaces(node)
         cols_k = self.y[k]
-        for a, b in zip(hs.A, hs.b):
+        for a, b, (nz, a_nz) in zip(hs.A, hs.b, self._face_nonzeros(node, hs)):
             thr = b - self.rho
-            nz = np.flatnonzero(a)
             if guard is None:
-                self.sink.add(cols_k[nz], a[nz], -np.inf, thr)
+                self.sink.add(cols_k[nz], a_nz, -np.inf, thr)
                 continue
             _, mx = self._bounds(a, k, hs.label, "max")
             M = mx - thr
             if M <= _FEAS_TOL:
                 continue  # the bounds already imply the row
-            self.sink.add(np.append(cols_k[nz], guard), np.append(a[nz], M), -np.inf, thr + M)
+            self.sink.add(np.append(cols_k[nz], guard), np.append(a_nz, M), -np.inf, thr + M)
 
     def unsafe(self, node, k: int, guard: int | None) -> np.ndarray | None:
         """Some face of the bloated region separates ``y_k`` (when ``guard`` = 1); returns the face binaries.
@@ -182,10 +202,10 @@ class AtomEncoder:
             self.sink.add(w, np.ones(len(faces)), 1.0, np.inf)
         else:
             self.sink.add(np.append(w, guard), np.append(np.ones(len(faces)), -1.0), 0.0, np.inf)
+        nonzeros = self._face_nonzeros(node, hs)
         for wi, i, M in zip(w, faces, Ms):
-            a, b = hs.A[i], hs.b[i]
-            nz = np.flatnonzero(a)
-            self.sink.add(np.append(cols_k[nz], wi), np.append(a[nz], -M), b + self.rho - M, np.inf)
+            nz, a_nz = nonzeros[i]
+            self.sink.add(np.append(cols_k[nz], wi), np.append(a_nz, -M), hs.b[i] + self.rho - M, np.inf)
         return w
 
     def false(self, guard: int | None) -> None:
