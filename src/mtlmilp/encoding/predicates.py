@@ -69,18 +69,20 @@ def atom_halfspaces(node, regions: dict[str, Polytope], output_names: tuple[str,
 
 @dataclass
 class RowSink:
-    """Collects COO triplets of many rows so that they are added to the builder in one call."""
+    """Collects COO triplets of many rows so that they are added to the builder in one call.
 
-    rows: list[np.ndarray] = field(default_factory=list)
+    ``sizes[r]`` is the number of entries of row ``r``; the row indices are made at :meth:`flush`.
+    """
+
+    sizes: list[int] = field(default_factory=list)
     cols: list[np.ndarray] = field(default_factory=list)
     vals: list[np.ndarray] = field(default_factory=list)
     lo: list[float] = field(default_factory=list)
     hi: list[float] = field(default_factory=list)
 
     def add(self, cols, vals, lo: float, hi: float) -> None:
-        r = len(self.lo)
         cols = np.asarray(cols, dtype=np.int64)
-        self.rows.append(np.full(cols.size, r, dtype=np.int64))
+        self.sizes.append(cols.size)
         self.cols.append(cols)
         self.vals.append(np.asarray(vals, dtype=float))
         self.lo.append(lo)
@@ -89,9 +91,11 @@ class RowSink:
     def flush(self, builder: MilpBuilder, name: str) -> np.ndarray:
         if not self.lo:
             return np.zeros(0, dtype=np.int64)
+        n = len(self.lo)
+        rows = np.repeat(np.arange(n, dtype=np.int64), np.asarray(self.sizes, dtype=np.int64))
         out = builder.add_rows(
-            np.concatenate(self.rows), np.concatenate(self.cols), np.concatenate(self.vals),
-            np.array(self.lo), np.array(self.hi), name=name, n_rows=len(self.lo),
+            rows, np.concatenate(self.cols), np.concatenate(self.vals),
+            np.array(self.lo), np.array(self.hi), name=name, n_rows=n,
         )
         self.__init__()  # type: ignore[misc]
         return out

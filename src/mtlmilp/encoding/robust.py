@@ -73,6 +73,9 @@ class RobustnessEncoder:
         self.N = horizon_steps
         self.sink = RowSink()
         self._memo: dict[tuple[object, int], Expr] = {}
+        self._uniform = bool(np.array_equal(self.y_lo, np.broadcast_to(self.y_lo[0], self.y_lo.shape))
+                             and np.array_equal(self.y_hi, np.broadcast_to(self.y_hi[0], self.y_hi.shape)))
+        self._face_cache: dict[tuple[object, int], list] = {}
 
     # --- min / max of expressions -------------------------------------------------
     def _extreme(self, ops: list[Expr], kind: str) -> Expr:
@@ -113,12 +116,22 @@ class RobustnessEncoder:
                 self.sink.add(cols + [int(pj)], vals + [M], -np.inf, o.const + M)  # r <= o + M(1-p)
         return Expr.column(r, lo, hi)
 
+    def _faces(self, node, k: int) -> list[tuple[np.ndarray, float, np.ndarray, float, float]]:
+        """Per face ``(a, b, nonzeros, min a.y, max a.y)`` at step ``k`` (cached; the bounds are often uniform)."""
+        key = (node, -1 if self._uniform else k)
+        faces = self._face_cache.get(key)
+        if faces is None:
+            hs = atom_halfspaces(node, self.regions, self.output_names)
+            faces = []
+            for a, b in zip(hs.A, hs.b):
+                mn, mx = box_extremes(a, self.y_lo[k], self.y_hi[k])
+                faces.append((a, b, np.flatnonzero(a), mn, mx))
+            self._face_cache[key] = faces
+        return faces
+
     def _face_exprs(self, node, k: int, sign: float) -> list[Expr]:
-        hs = atom_halfspaces(node, self.regions, self.output_names)
         out = []
-        for a, b in zip(hs.A, hs.b):
-            nz = np.flatnonzero(a)
-            mn, mx = box_extremes(a, self.y_lo[k], self.y_hi[k])
+        for a, b, nz, mn, mx in self._faces(node, k):
             # sign = +1: b - a.y ;  sign = -1: a.y - b
             if sign > 0:
                 out.append(Expr(tuple(self.y[k, nz]), tuple(-a[nz]), b, b - mx, b - mn))
