@@ -30,7 +30,7 @@ import numpy as np
 from .errors import SpecError, SystemModelError, TrajectoryError
 from .geometry import Polytope
 from .logic import Formula, Monitor, check_bounds, check_regions, horizon, nnf, parse, polarity
-from .logic.transform import output_names as formula_output_names, seconds_to_steps
+from .logic.transform import minimum_horizon, output_names as formula_output_names, seconds_to_steps
 
 # A solution passes when its recomputed robustness is at least rho_d minus this.
 ROBUSTNESS_TOLERANCE = 1e-6
@@ -122,8 +122,9 @@ class Problem:
             steps = seconds_to_steps(own, dt, "horizon")
         else:
             steps = seconds_to_steps(float(horizon), dt, "horizon")
-            if not math.isinf(own) and steps < seconds_to_steps(own, dt, "horizon"):
-                raise SpecError(f"the horizon {horizon:g} s is shorter than the formula's horizon {own:g} s")
+            need = own if not math.isinf(own) else minimum_horizon(formula)
+            if steps < seconds_to_steps(need, dt, "horizon"):
+                raise SpecError(f"the horizon {horizon:g} s is shorter than the formula's horizon {need:g} s")
         if steps < 1:
             raise SpecError("the horizon must be at least one sample step")
         x0 = np.asarray(x0, dtype=float).reshape(-1)

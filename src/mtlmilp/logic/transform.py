@@ -84,6 +84,24 @@ def horizon(formula: Formula) -> float:
     raise TypeError(f"horizon has no case for formula node {type(f).__name__}")
 
 
+def minimum_horizon(formula: Formula) -> float:
+    """Seconds a trajectory must cover for every window to be non-empty: :func:`horizon` with an
+    unbounded operator counting only its lower bound (it runs to whatever horizon is chosen)."""
+    f = formula
+    if isinstance(f, (Constant, Region, LinearPredicate)):
+        return 0.0
+    if isinstance(f, Not):
+        return minimum_horizon(f.operand)
+    if isinstance(f, (And, Or, Implies)):
+        return max(minimum_horizon(f.left), minimum_horizon(f.right))
+    reach = f.interval.hi if f.interval.bounded else f.interval.lo
+    if isinstance(f, (Always, Eventually)):
+        return reach + minimum_horizon(f.operand)
+    if isinstance(f, (Until, Release)):
+        return reach + max(minimum_horizon(f.left), minimum_horizon(f.right))
+    raise TypeError(f"minimum_horizon has no case for formula node {type(f).__name__}")
+
+
 def seconds_to_steps(seconds: float, dt: float, what: str) -> int:
     """``seconds / dt`` as an integer, or a :class:`SpecError` naming ``what``."""
     if not (dt > 0 and math.isfinite(dt)):
