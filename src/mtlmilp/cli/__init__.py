@@ -61,6 +61,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def write_record(record: dict, scenario, destination: str) -> None:
+    """Write a result's JSON record (with the scenario's name and source) to a file, or stdout for ``-``."""
+    import json
+
+    record = {**record, "scenario": {"name": scenario.name, "source": scenario.source}}
+    text = json.dumps(record, indent=2)
+    if destination == "-":
+        print(text)
+    else:
+        with open(destination, "w", encoding="utf-8") as fh:
+            fh.write(text + "\n")
+
+
 def error(message: str) -> None:
     """Print the one-line error the CLI uses for every failure."""
     print(f"mtlmilp: error: {' '.join(str(message).split())}", file=sys.stderr)

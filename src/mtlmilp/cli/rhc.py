@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
-from . import EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_OK, error
+from . import EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_OK, error, write_record
 
 RHC_EXIT_HELP = EXIT_CODES_HELP + """
 for rhc: 0 when the executed trajectory satisfies the formula with robustness >= rho_d,
@@ -63,14 +62,7 @@ def run(args: argparse.Namespace) -> int:
     out = sys.stderr if args.json == "-" else sys.stdout
     print(summary(result, scenario, verbose=args.verbose), file=out)
     if args.json is not None:
-        record = result.to_dict()
-        record["scenario"] = {"name": scenario.name, "source": scenario.source}
-        text = json.dumps(record, indent=2)
-        if args.json == "-":
-            print(text)
-        else:
-            with open(args.json, "w", encoding="utf-8") as fh:
-                fh.write(text + "\n")
+        write_record(result.to_dict(), scenario, args.json)
     if args.plot is not None:
         import matplotlib
 
