@@ -137,3 +137,26 @@ def test_warm_starts_keep_the_optimum():
     q = p.with_fixed_inputs(first.u[:3])
     r = mtlmilp.solve(q, method="bnb", initial_commitments=state)
     assert r.status is Status.OPTIMAL and r.cost == pytest.approx(first.cost, rel=REL)
+
+
+def test_a_failing_node_lp_is_an_error_result_not_an_exception(monkeypatch):
+    """A node LP the solver cannot finish ends the search with a typed status and a message."""
+    from mtlmilp.solvers.backends.base import BackendResult
+    from mtlmilp.solvers.backends.highs import HighsBackend
+
+    calls = {"n": 0}
+    real_solve = HighsBackend.solve
+
+    def flaky(self):
+        calls["n"] += 1
+        if calls["n"] > 3:
+            return BackendResult(status=Status.ERROR, raw_status="kSolveError", x=None, objective=None,
+                                 bound=None, gap=None, iterations=0, nodes=0, solve_s=0.0)
+        return real_solve(self)
+
+    monkeypatch.setattr(HighsBackend, "solve", flaky)
+    r = mtlmilp.solve(paper_problem("G !unsafe & F[5.5,7.5] G[0,1.5] goal"), method="bnb")
+    assert r.status in (Status.ERROR, Status.FEASIBLE)
+    assert "kSolveError" in r.message
+    if r.status is Status.FEASIBLE:
+        assert r.robustness >= 0.5 - 1e-6

@@ -106,7 +106,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..encoding.predicates import atom_halfspaces
-from ..errors import SolverOptionsError, SpecError
+from ..errors import SolverError, SolverOptionsError, SpecError
 from ..logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
 from ..logic.transform import interval_steps
 from ..problem import Problem
@@ -324,7 +324,7 @@ class _Search:
         elif res.status is Status.INFEASIBLE:
             out = (None, None, None)
         else:
-            raise RuntimeError(f"node LP ended with {res.status} ({res.raw_status})")
+            raise SolverError(f"a node LP ended with status {res.status} ({res.raw_status})")
         if len(self.cache) >= _LP_CACHE_SIZE:
             self.cache.clear()
         self.cache[rows] = out
@@ -609,47 +609,55 @@ def solve_bnb(
             return False
         return best_x is None and ext_incumbent is None
 
-    while stack or heap:
-        if time.perf_counter() >= deadline:
-            timed_out = True
-            break
-        if not depth_mode() and stack:
-            for n in stack:
-                heapq.heappush(heap, n)
-            stack = []
-        if stack:
-            node = stack.pop()
-        else:
-            node = heapq.heappop(heap)
-            if node.bound >= prune_level():
-                heap.clear()
+    failure = ""  # a node LP the solver could not finish (numerical trouble, its own limit)
+    try:
+        while stack or heap:
+            if time.perf_counter() >= deadline:
+                timed_out = True
                 break
-        # plunge: follow the best child while in best-bound mode
-        while node is not None:
-            if node.bound >= prune_level():
-                break
-            kids, obj = process(node)
-            if root_bound is None:
-                root_bound = obj
-            if not kids:
-                break
-            if depth_mode():
-                stack.extend(reversed(kids))
-                break
-            for n in kids[1:]:
-                heapq.heappush(heap, n)
-            if plunge:
-                node = kids[0]
-                if time.perf_counter() >= deadline:
-                    heapq.heappush(heap, node)
-                    break
+            if not depth_mode() and stack:
+                for n in stack:
+                    heapq.heappush(heap, n)
+                stack = []
+            if stack:
+                node = stack.pop()
             else:
-                heapq.heappush(heap, kids[0])
-                break
+                node = heapq.heappop(heap)
+                if node.bound >= prune_level():
+                    heap.clear()
+                    break
+            # plunge: follow the best child while in best-bound mode
+            while node is not None:
+                if node.bound >= prune_level():
+                    break
+                kids, obj = process(node)
+                if root_bound is None:
+                    root_bound = obj
+                if not kids:
+                    break
+                if depth_mode():
+                    stack.extend(reversed(kids))
+                    break
+                for n in kids[1:]:
+                    heapq.heappush(heap, n)
+                if plunge:
+                    node = kids[0]
+                    if time.perf_counter() >= deadline:
+                        heapq.heappush(heap, node)
+                        break
+                else:
+                    heapq.heappush(heap, kids[0])
+                    break
+    except SolverError as exc:
+        failure = str(exc)
 
     open_bounds = [n.bound for n in itertools.chain(stack, heap) if n.bound < prune_level()]
     have = best_x is not None or ext_incumbent is not None
-    if timed_out and open_bounds:
+    if failure:
+        status = Status.FEASIBLE if have else (Status.TIME_LIMIT if time.perf_counter() >= deadline
+                                               else Status.ERROR)
+        bound = None
+    elif timed_out and open_bounds:
         status = Status.FEASIBLE if have else Status.TIME_LIMIT
         bound = min(min(open_bounds), best_cost)
     else:
@@ -673,8 +681,10 @@ def solve_bnb(
     counts = Counts(binaries=0, rows=S.lp.n_rows, columns=S.lp.n_cols, iterations=S.iterations,
                     nodes=S.nodes, lps=S.lps)
     timings = Timings(encode_s=S.encode_s, solve_s=t_end - t_start - S.encode_s, total_s=t_end - t_start)
-    message = ""
-    if status is Status.INFEASIBLE:
+    message = f"the search stopped early: {failure}" if failure else ""
+    if failure:
+        pass  # the message says why
+    elif status is Status.INFEASIBLE:
         message = "the search tree is exhausted: no trajectory satisfies the formula with the required robustness"
     elif status is Status.TIME_LIMIT:
         message = "the time limit was reached before any solution was found"
