@@ -363,6 +363,151 @@ def write_scenario_files(folder: Path | None = None) -> list[Path]:
     return paths
 
 
+# --- the suite ----------------------------------------------------------------
+
+#: Per-solve time limit of the suite (seconds); ``--quick``: the shorter one.
+STLPY_TIME_LIMIT = 300.0
+STLPY_QUICK_TIME_LIMIT = 30.0
+COST_TOLERANCE = 1e-6
+
+
+def stlpy_problem(name: str, horizon: int | None = None):
+    """The bundled scenario ``name`` as a :class:`~mtlmilp.Problem`, optionally at another horizon (steps)."""
+    from ..problem import Problem
+    from ..scenarios import load_scenario
+
+    p = load_scenario(name).problem
+    if horizon is None or int(horizon) == p.horizon_steps:
+        return p
+    return Problem.create(p.system, p.x0, p.formula, p.regions, rho_d=p.rho_d, horizon=float(horizon) * p.dt,
+                          input_weights=p.input_weights, state_weights=p.state_weights, x_ref=p.x_ref,
+                          name=p.name)
+
+
+def _solve_row(problem, spec, time_limit: float, repeats: int):
+    """Solve ``problem`` ``repeats`` times with one method: ``(row, last result or None)``; never raises."""
+    from ..solvers.api import solve
+
+    times, res = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        try:
+            res = solve(problem, spec.method, time_limit=time_limit, **spec.solve_kwargs)
+        except Exception as exc:  # noqa: BLE001 - a benchmark reports, it does not stop
+            return {"status": f"error: {type(exc).__name__}: {exc}", "time_s": None, "time_std_s": None,
+                    "time_limited": False, "cost": None, "robustness": None, "binaries": None, "nodes": None,
+                    "lps": None}, None
+        times.append(time.perf_counter() - t0)
+    mean = statistics.fmean(times)
+    std = statistics.stdev(times) if len(times) > 1 else 0.0
+    status = res.status.value
+    limited = status == "time_limit" or (status == "feasible" and max(times) >= 0.9 * time_limit)
+    return {"status": status, "time_s": mean, "time_std_s": std, "time_limited": limited, "cost": res.cost,
+            "robustness": res.robustness, "binaries": res.counts.binaries, "nodes": res.counts.nodes,
+            "lps": res.counts.lps, "gap": res.gap, "message": res.message}, res
+
+
+def agreement(results: dict[str, dict]) -> str:
+    """``same cost`` when every exact method proved the same optimum; otherwise what happened."""
+    exact = {k: r for k, r in results.items() if not k.startswith("critical")}
+    statuses = {r["status"] for r in exact.values()}
+    if statuses == {"optimal"}:
+        costs = [r["cost"] for r in exact.values()]
+        spread = max(costs) - min(costs)
+        if spread <= COST_TOLERANCE * max(1.0, abs(min(costs))):
+            return "same cost"
+        return f"DIFFERENT costs (spread {spread:.2e})"
+    if statuses == {"infeasible"}:
+        return "all infeasible"
+    if all(r["time_limited"] for r in exact.values()):
+        return "all hit the time limit"
+    return "/".join(f"{k} {r['status']}" for k, r in exact.items())
+
+
+def run_stlpy_suite(options, progress):
+    """``mtlmilp bench stlpy``: every scenario with every method, side by side (see the module docstring)."""
+    from .runner import SuiteResult, fmt_num, fmt_time, markdown_table
+
+    limit = options.time_limit or (STLPY_QUICK_TIME_LIMIT if options.quick else STLPY_TIME_LIMIT)
+    repeats = options.repeats or 1
+    specs, notes = options.specs("stlpy")
+    scenarios = stlpy_scenarios()
+    bar = progress(len(scenarios) * len(specs), "stlpy")
+    rows, lines, solved = [], [], {}
+    for sc in scenarios:
+        problem = stlpy_problem(sc.name, options.horizon)
+        results, shown = {}, None
+        for spec in specs:
+            bar.advance(f"{sc.name} {spec.label}")
+            results[spec.label], res = _solve_row(problem, spec, limit, repeats)
+            if shown is None and res is not None and res.ok:
+                shown = (spec.label, res)
+        verdict = agreement(results)
+        for label, r in results.items():
+            rows.append({"scenario": sc.name, "horizon_steps": problem.horizon_steps, "rho_d": problem.rho_d,
+                         "method": label, **r, "agreement": verdict})
+            lines.append([sc.name, problem.horizon_steps, f"{problem.rho_d:g}", label,
+                          fmt_time(r["time_s"], r["time_std_s"] if repeats > 1 else None,
+                                   limited=r["time_limited"], limit=limit),
+                          r["status"], fmt_num(r["cost"]), fmt_num(r["robustness"], ".3f"),
+                          "—" if r["binaries"] is None else r["binaries"],
+                          "—" if r["nodes"] is None else r["nodes"], verdict])
+        solved[sc.name] = (problem, shown)
+    bar.close()
+    header = ["scenario", "N", "rho_d", "method", "time (s)", "status", "cost J", "robustness", "binaries",
+              "nodes", "bnb vs full"]
+    notes = [
+        "Scenarios: stlpy's benchmarks (Kurtz & Lin 2022) from their published geometry, bundled as "
+        "`scenarios/data/stlpy_*.toml`; dt = 1, u in [-0.5,0.5]^2, positions in [0,10]^2, velocities in "
+        "[-1,1]^2 (door puzzle: [0,15]x[0,10], [-2,2]^2).",
+        "Objective: stlpy maximises robustness (plus a quadratic cost); we solve min sum_k |u_k|_1 subject to "
+        "robustness >= rho_d, so bnb and full must reach the same optimum J.",
+        f"time: wall seconds per solve ({'mean ± std of ' + str(repeats) if repeats > 1 else 'one run'}); "
+        f">{limit:g} = stopped by the per-solve time limit.",
+        *notes,
+    ]
+    return SuiteResult(
+        name="stlpy", title="stlpy benchmark scenarios" + (" (quick)" if options.quick else ""),
+        markdown=markdown_table(header, lines), rows=rows,
+        settings={"time limit per solve (s)": f"{limit:g}", "repeats": repeats,
+                  "horizon": "scenario default" if options.horizon is None else f"{options.horizon} steps",
+                  "methods": ", ".join(s.label for s in specs)},
+        notes=notes, figures={"stlpy_trajectories.png": trajectory_figure(solved)},
+    )
+
+
+def trajectory_figure(solved):
+    """One panel per scenario: regions and the trajectory of the first method with a verified solution."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(solved)
+    cols = 3
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 4.6 * rows), squeeze=False)
+    for ax, (name, (problem, shown)) in zip(axes.flat, solved.items()):
+        _plot_one(ax, name, problem, shown)
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    return fig
+
+
+def _plot_one(ax, name, problem, shown) -> None:
+    from ..plotting.trajectory import plot_scenario
+    from ..scenarios import load_scenario
+
+    ws = load_scenario(name).workspace
+    if shown is None:
+        plot_scenario(None, problem, ax=ax, workspace=ws, title=f"{name}: no solution")
+        return
+    label, res = shown
+    plot_scenario(res, problem, ax=ax, workspace=ws,
+                  title=f"{name} ({label}, J = {res.cost:.4g}, rho = {res.robustness:.3g})")
+
+
 if __name__ == "__main__":  # pragma: no cover - maintenance entry point
     for p in write_scenario_files():
         print(p)
