@@ -26,7 +26,9 @@ def test_solve_json_stdout_in_process(capsys):
     assert {"encode_s", "solve_s", "total_s"} <= set(data["timings"])
     assert {"binaries", "rows", "columns", "iterations"} <= set(data["counts"])
     assert {"t", "x", "u"} <= set(data["trajectory"])
-    assert data["status"] == "optimal" and data["method"] == "full" and data["solver"] == "highs"
+    # the scenario asks for method "auto": bnb on a linear system with HiGHS
+    assert data["status"] == "optimal" and data["method"] == "bnb" and data["solver"] == "highs"
+    assert abs(data["cost"] - 7.355897435897) < 1e-6
     assert data["horizon_steps"] == 20 and len(data["trajectory"]["x"]) == 21 and len(data["trajectory"]["u"]) == 20
     assert data["robustness"] >= 0.5 - 1e-6
     assert "phi1: optimal" in err  # the summary goes to stderr when stdout carries the JSON

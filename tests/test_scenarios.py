@@ -47,7 +47,7 @@ def test_phi1_matches_the_issue_layout():
     np.testing.assert_array_equal(s.workspace[0], [0, 0])
     np.testing.assert_array_equal(s.workspace[1], [10, 10])
     np.testing.assert_array_equal(p.system.C, np.eye(4)[:2])
-    assert s.solver.method == "full" and s.solver.encoding == "boolean"
+    assert s.solver.method == "auto" and s.solver.encoding == "boolean"
 
 
 def test_phi2_and_m3pi_settings():

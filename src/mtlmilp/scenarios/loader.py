@@ -23,7 +23,7 @@ The layout (issue 3, part 6) is::
     input_weights = [1.0, 1.0]        # R of J = sum_k ||diag(R) u_k||_1
     state_weights = [...]; x_ref = [...]   # optional L1 tracking term
     [solver]                          # defaults for `mtlmilp solve`
-    method = "full"; encoding = "boolean"; solver = "highs"; time_limit = 60.0
+    method = "auto"; encoding = "boolean"; solver = "highs"; time_limit = 60.0
     [workspace]
     box = [[lo, hi], ...]             # the plotted area (output space)
     [[events]]                        # receding horizon: a region appears, moves or goes
@@ -122,7 +122,7 @@ class RegionEvent:
 class SolverDefaults:
     """The ``[solver]`` table: what ``mtlmilp solve`` uses unless told otherwise."""
 
-    method: str = "full"
+    method: str = "auto"
     encoding: str = "boolean"
     solver: str = "highs"
     time_limit: float | None = None

@@ -11,15 +11,34 @@ from .result import SynthesisResult
 
 #: method name -> "module:function"; each function takes (problem, *, encoding, solver, options, **options).
 METHODS = {
+    "auto": "mtlmilp.solvers.api:solve_auto",
     "full": "mtlmilp.solvers.full:solve_full",
     "critical": "mtlmilp.solvers.critical:solve_critical",
     "bnb": "mtlmilp.solvers.bnb:solve_bnb",
 }
 
 
+def solve_auto(problem: Problem, *, encoding: str = "boolean", solver: str = "highs",
+               options: SolverOptions | None = None, **method_options) -> SynthesisResult:
+    """``bnb`` where it applies (a linear system, HiGHS, no encoding asked for but the Boolean one), else ``full``.
+
+    An explicit ``encoding="robustness"`` means the full MILP in BluSTL's encoding.  The result's
+    ``method`` says which method ran.
+    """
+    from ..systems import LinearSystem
+
+    if isinstance(problem.system, LinearSystem) and solver == "highs" and encoding == "boolean":
+        from .bnb import solve_bnb
+
+        return solve_bnb(problem, encoding=encoding, solver=solver, options=options, **method_options)
+    from .full import solve_full
+
+    return solve_full(problem, encoding=encoding, solver=solver, options=options, **method_options)
+
+
 def solve(
     problem: Problem,
-    method: str = "full",
+    method: str = "auto",
     *,
     encoding: str = "boolean",
     solver: str = "highs",
@@ -35,7 +54,9 @@ def solve(
     Parameters
     ----------
     problem : Problem
-    method : {"full", "critical", "bnb"}
+    method : {"auto", "full", "critical", "bnb"}
+        ``auto`` (default): ``bnb`` for a linear system on HiGHS with the
+        Boolean encoding, else ``full``.
         ``full``: one MILP of the whole formula (exact); ``critical``: the
         paper's Algorithm 1 (lazy, exact only for ``G``/``&`` formulas);
         ``bnb``: critical-point branch-and-bound over LPs (exact, no big-M).
