@@ -528,6 +528,7 @@ def _scaling_figures(rows, labels, grid, limit) -> dict:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
 
     figures = {}
     for fname, xkey, fixed_key, fixed, xs, xlabel in (
@@ -560,6 +561,7 @@ def _scaling_figures(rows, labels, grid, limit) -> dict:
             ax.set_yscale("log")
             ax.set_xticks(xs)
             ax.set_xticklabels([str(x) for x in xs])
+            ax.xaxis.set_minor_formatter(NullFormatter())
             ax.set_xlabel(xlabel)
             ax.set_title(f"{kind}, {fixed_key} = {fixed}", fontsize=10)
             ax.grid(True, which="both", lw=0.3, alpha=0.5)
