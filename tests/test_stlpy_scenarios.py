@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from mtlmilp import solve
-from mtlmilp.bench import stlpy_suite
 from mtlmilp.bench.stlpy_suite import (
     BUILDERS, SCENARIOS, multitarget_geometry, render_toml, scenario_path, stepping_stones_geometry, stlpy_problem,
 )

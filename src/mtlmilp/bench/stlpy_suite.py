@@ -38,10 +38,9 @@ followed by ``uniform(0, 9)`` calls, here through a private
 
 from __future__ import annotations
 
-import math
 import statistics
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
