@@ -59,7 +59,7 @@ SCENARIOS = (
 #: Required robustness of every scenario (stlpy maximises it instead).
 RHO_D = 0.1
 
-#: Stepping stones' required robustness: 0.1 is infeasible there (checked with ``full`` for T = 15, 20, 25).
+#: Stepping stones' required robustness: 0.1 is infeasible there (proven with ``full`` for T = 15 and 20).
 STEPPING_STONES_RHO_D = 0.05
 
 Box = tuple[float, float, float, float]  # stlpy's (xmin, xmax, ymin, ymax)
@@ -254,8 +254,8 @@ def stepping_stones(seed: int = 1, num_stones: int = 15) -> StlpyScenario:
                      f"(stlpy SteppingStones({num_stones}, T = 15, seed = {seed}), x0 = (2, 1.3); geometry from "
                      "stlpy's seeded draws). stlpy: G[0,T](|_i S_i) & F[0,T] G with maximal robustness; "
                      f"here: min sum |u|_1 subject to robustness >= {STEPPING_STONES_RHO_D} (the suite's "
-                     f"{RHO_D} is infeasible for T = 15..25: the 1 m stones, sampled every second at most "
-                     "1 m/s apart, leave no 0.1 margin on some step)."),
+                     f"{RHO_D} was proven infeasible by full for T = 15 and 20, and not decided within "
+                     "the time limit for T = 25 and 30)."),
         formula=f"G ({on_stone}) & F goal",
         regions=regions,
         x0=(2.0, 1.3),
