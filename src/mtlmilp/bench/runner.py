@@ -528,7 +528,7 @@ def _scaling_figures(rows, labels, grid, limit) -> dict:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.ticker import NullFormatter
+    from matplotlib.ticker import NullFormatter, NullLocator
 
     figures = {}
     for fname, xkey, fixed_key, fixed, xs, xlabel in (
@@ -562,6 +562,7 @@ def _scaling_figures(rows, labels, grid, limit) -> dict:
             ax.set_xticks(xs)
             ax.set_xticklabels([str(x) for x in xs])
             ax.xaxis.set_minor_formatter(NullFormatter())
+            ax.xaxis.set_minor_locator(NullLocator())  # no "3 x 10^0" labels between the measured values
             ax.set_xlabel(xlabel)
             ax.set_title(f"{kind}, {fixed_key} = {fixed}", fontsize=10)
             ax.grid(True, which="both", lw=0.3, alpha=0.5)
