@@ -71,11 +71,11 @@ def test_edge_cases_against_brute_force(case):
     _assert_ok(_instance(*case))
 
 
-def test_boolean_big_m_leak_stays_within_the_verifier_tolerance():
-    """Known tolerance effect (not a wrong optimum): HiGHS accepts a guard binary at 1 - 1.2e-7, so
-    the big-M row ``-x + M g <= -7.1 + M`` (M = 7.1) is violated by ~8.7e-7, and full/boolean reports
-    a cost 1e-6 below the true optimum with robustness rho_d - 8.7e-7 (accepted: >= rho_d - 1e-6).
-    bnb (no big-M) and full/robustness hit the exact optimum, which the brute force confirms."""
+def test_boolean_big_m_leak_is_polished_away():
+    """HiGHS accepts a guard binary at 1 - 1.2e-7, so the big-M row ``-x + M g <= -7.1 + M``
+    (M = 7.1) gave way by ~8.7e-7 and full/boolean reported a cost 1e-6 below the true optimum.
+    ``full`` now re-solves the LP with the integers fixed, which lands on the exact optimum; bnb
+    (no big-M) and the brute force agree."""
     inst = _instance(1, 0.5, 4, [6.65, 0.0], {"r0": ([1.08], [2.61])},
                      ("F", 0, 3, ("F", 0, None, ("lin", (-1.0,), -7.0, True))), 0.1)
     problem = inst.problem()
@@ -85,14 +85,15 @@ def test_boolean_big_m_leak_stays_within_the_verifier_tolerance():
         r = mtlmilp.solve(problem, method=method, encoding=enc, mip_gap=1e-9)
         assert r.status is Status.OPTIMAL
         assert r.robustness >= inst.rho_d - 1e-6
-        assert r.cost == pytest.approx(exact, rel=1e-5)
-        if method == "bnb":
-            assert r.cost == pytest.approx(exact, rel=1e-9)
+        assert r.cost == pytest.approx(exact, rel=1e-9)
 
 
-def test_absolute_mip_gap_near_zero_cost_is_classified_as_tolerance():
-    """Known tolerance effect: HiGHS stops within its default mip_abs_gap (1e-6), so near a zero
-    optimum full/robustness may report 3.5e-7 where the optimum (bnb, full/boolean, brute force) is 0."""
+def test_absolute_mip_gap_near_zero_cost():
+    """HiGHS's default mip_abs_gap (1e-6) let full/robustness stop at 3.5e-7 where the optimum
+    (bnb, full/boolean, brute force) is 0; the backend now sets mip_abs_gap = 1e-9."""
     info = _assert_ok(stress.random_instance(60496, hard=True))
+    r = mtlmilp.solve(stress.random_instance(60496, hard=True).problem(), method="full", encoding="robustness",
+                      mip_gap=1e-9)
+    assert r.cost == pytest.approx(0.0, abs=1e-9)
     assert info["opt"] == pytest.approx(0.0, abs=1e-9)
     assert info["brute"] == pytest.approx(0.0, abs=1e-9)

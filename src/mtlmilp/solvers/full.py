@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from ..encoding.boolean import BooleanEncoder
 from ..encoding.dynamics import TrajectoryVars, encode_dynamics
 from ..encoding.model import MilpBuilder, MilpModel
@@ -78,6 +80,8 @@ def solve_full(problem: Problem, *, encoding: str = "boolean", solver: str = "hi
     t1 = time.perf_counter()
     backend = make_backend(solver, model, options)
     res = backend.solve()
+    if res.status.has_solution and res.x is not None and model.n_integers:
+        res = _polish(backend, model, res)
     t2 = time.perf_counter()
     x = u = None
     extra = 0.0
@@ -92,6 +96,28 @@ def solve_full(problem: Problem, *, encoding: str = "boolean", solver: str = "hi
         timings=timings, counts=counts, bound=res.bound, gap=res.gap, raw_status=res.raw_status,
         message="" if res.status.has_solution else _message(res.status),
     )
+
+
+def _polish(backend, model: MilpModel, res):
+    """Re-solve the LP with the integers fixed at their rounded values.
+
+    A MIP solver accepts an integer at ``1 - 1e-7`` or so; through a big-M of
+    a few units that lets a guarded row give way by about 1e-6, so the
+    reported optimum can be slightly cheaper than any trajectory that really
+    satisfies the rows.  With the binaries fixed the LP has no such slack.
+    The polished point is used only if that LP is optimal; the MIP's own
+    bound and gap are kept.
+    """
+    from dataclasses import replace
+
+    ints = np.flatnonzero(model.integrality)
+    values = np.round(res.x[ints])
+    backend.change_col_bounds(ints, values, values)
+    backend.set_integrality(ints, False)
+    lp = backend.solve()
+    if lp.status is not Status.OPTIMAL or lp.x is None:
+        return res
+    return replace(res, x=lp.x, objective=lp.objective, iterations=(res.iterations or 0) + (lp.iterations or 0))
 
 
 def _message(status: Status) -> str:

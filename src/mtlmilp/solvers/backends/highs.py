@@ -129,6 +129,8 @@ class HighsBackend(Backend):
         h.setOptionValue("log_to_console", bool(self.options.verbose))
         h.setOptionValue("random_seed", int(self.options.seed))
         h.setOptionValue("mip_rel_gap", float(self.options.mip_gap))
+        # HiGHS's default absolute gap (1e-6) would override a tight relative gap near a zero optimum.
+        h.setOptionValue("mip_abs_gap", 1e-9)
         if self.relax:
             h.setOptionValue("solver", "simplex")
         self._h = h
