@@ -27,9 +27,10 @@ from typing import Mapping
 
 import numpy as np
 
-from .errors import SpecError, SystemModelError, TrajectoryError
+from .errors import SpecError, SystemModelError
 from .geometry import Polytope
-from .logic import Formula, Monitor, check_bounds, check_regions, horizon, nnf, parse, polarity
+from .logic import Formula, Monitor, check_bounds, check_regions, nnf, parse, polarity
+from .logic import horizon as formula_horizon
 from .logic.transform import minimum_horizon, output_names as formula_output_names, seconds_to_steps
 
 # A solution passes when its recomputed robustness is at least rho_d minus this.
@@ -115,7 +116,7 @@ class Problem:
                 raise SpecError(f"unknown output '{out}' in the formula (outputs: {', '.join(names)})")
         if not (isinstance(rho_d, (int, float)) and math.isfinite(rho_d)):
             raise SpecError(f"the required robustness rho_d must be a finite number, got {rho_d!r}")
-        own = horizon_of(formula)
+        own = formula_horizon(formula)
         if horizon is None:
             if math.isinf(own):
                 raise SpecError("the formula has an unbounded operator: give the horizon in seconds")
@@ -193,13 +194,3 @@ class Problem:
     def outputs(self, x: np.ndarray, u: np.ndarray | None = None) -> np.ndarray:
         """Output trajectory ``y_k = C x_k`` (for MLD systems without feed-through)."""
         return np.asarray(x) @ np.asarray(self.system.C).T
-
-    def check_trajectory(self, x: np.ndarray) -> None:
-        if x.shape != (self.horizon_steps + 1, self.system.n_states):
-            raise TrajectoryError(
-                f"the state trajectory has shape {x.shape}, expected {(self.horizon_steps + 1, self.system.n_states)}"
-            )
-
-
-def horizon_of(formula: Formula) -> float:
-    return horizon(formula)

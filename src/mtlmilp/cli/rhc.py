@@ -94,7 +94,7 @@ def summary(result, scenario, verbose: bool = False) -> str:
     lines = [f"{scenario.name}: {r.status}  (receding horizon, method {r.method}, plant {r.plant}, "
              f"{len(r.steps)} steps of {r.dt:g} s, budget {r.budget_s:g} s)",
              f"  robustness of the executed trajectory = {r.robustness:.6g} (required rho_d = {r.rho_d:g})",
-             f"  steps: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())),
+             "  steps: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())),
              f"  per-step time: median {lat['median_s'] * 1e3:.2f} ms, p95 {lat['p95_s'] * 1e3:.2f} ms, "
              f"max {lat['max_s'] * 1e3:.2f} ms, total {lat['total_s']:.3f} s"]
     if r.plant != "double_integrator":

@@ -68,12 +68,12 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from ..errors import MtlMilpError, SpecError, SystemModelError
+from ..errors import MtlMilpError, SpecError
 from ..geometry import Polytope
 from ..problem import ROBUSTNESS_TOLERANCE, Problem
 from ..solvers.api import METHODS, solve
 from ..status import Status
-from .plants import DoubleIntegratorPlant, make_plant
+from .plants import make_plant
 
 __all__ = [
     "RecedingHorizonController", "RecedingHorizonResult", "StepRecord", "absent_region",
@@ -420,7 +420,7 @@ class RecedingHorizonController:
     def _step(self, i, t_i, regions, changed, x_meas, u_app, w_past, mismatch, prev_u, prev_optimal,
               hints, u_lo, u_hi):
         P = self.problem
-        N, m = P.horizon_steps, P.system.n_inputs
+        m = P.system.n_inputs
         rho_d = P.rho_d
         t0 = time.perf_counter()
         try:

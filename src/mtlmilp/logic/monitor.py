@@ -37,7 +37,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ..errors import SpecError, TrajectoryError, UnknownRegionError
+from ..errors import SpecError, TrajectoryError
 from ..geometry import Polytope
 from .ast import (
     Always, And, Constant, Eventually, Formula, LinearPredicate, Not, Or, Region, Release, Until,

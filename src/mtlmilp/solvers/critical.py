@@ -407,31 +407,13 @@ def solve_critical(
         # Unverified: a receding-horizon controller applies it only when nothing verified is at hand,
         # as the paper's example does for three steps after the new region appears.
         state_out["iterate"] = last_iterate
-    extra = 0.0
-    if status.has_solution and hasattr(problem.system, "E1"):
-        extra = _base_violation(model, pairs, res.x)
+    aux = None
+    if status.has_solution and hasattr(problem.system, "E1"):  # MLD: checked by the system's own equations
+        aux = traj.extract_aux(res.x)
     counts = Counts(binaries=n_bin, rows=backend.n_rows, columns=backend.n_cols, iterations=simplex,
                     nodes=nodes, lps=lps)
     timings = Timings(encode_s=encode_s, solve_s=solve_s, total_s=time.perf_counter() - t_start)
     return verified_result(
-        problem, status, x, u, method="critical", solver=solver, encoding=encoding, extra_residual=extra,
+        problem, status, x, u, method="critical", solver=solver, encoding=encoding, aux=aux,
         timings=timings, counts=counts, raw_status=raw, message=message, iterations=tuple(records),
     )
-
-
-def _base_violation(model, pairs: dict, x: np.ndarray) -> float:
-    """Largest violation of the rows, bounds and integrality of the base model and the active pairs (MLD check)."""
-    lo = np.array(model.row_lo, dtype=float)
-    hi = np.array(model.row_hi, dtype=float)
-    integer = np.array(model.integrality, dtype=bool)
-    for p in pairs.values():
-        if p.active:
-            lo[p.rows], hi[p.rows] = p.row_lo, p.row_hi
-        else:
-            integer[p.binaries] = False
-    ax = model.A @ x
-    xi = x[integer]
-    viol = [np.max(lo - ax, initial=0.0), np.max(ax - hi, initial=0.0),
-            np.max(model.col_lo - x, initial=0.0), np.max(x - model.col_hi, initial=0.0),
-            np.max(np.abs(xi - np.round(xi)), initial=0.0)]
-    return float(max(viol))

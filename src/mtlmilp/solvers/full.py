@@ -83,16 +83,16 @@ def solve_full(problem: Problem, *, encoding: str = "boolean", solver: str = "hi
     if res.status.has_solution and res.x is not None and model.n_integers:
         res = _polish(backend, model, res)
     t2 = time.perf_counter()
-    x = u = None
-    extra = 0.0
+    x = u = aux = None
     if res.status.has_solution and res.x is not None:
         x, u, _ = traj.extract(res.x)
-        extra = model.max_violation(res.x) if hasattr(problem.system, "E1") else 0.0
+        if hasattr(problem.system, "E1"):  # MLD: verified against the system's own equations
+            aux = traj.extract_aux(res.x)
     counts = Counts(binaries=model.n_binaries, rows=model.n_rows, columns=model.n_cols,
                     iterations=int(res.iterations or 0), nodes=int(res.nodes or 0), lps=0)
     timings = Timings(encode_s=t1 - t0, solve_s=t2 - t1, total_s=time.perf_counter() - t0)
     return verified_result(
-        problem, res.status, x, u, method="full", solver=solver, encoding=encoding, extra_residual=extra,
+        problem, res.status, x, u, method="full", solver=solver, encoding=encoding, aux=aux,
         timings=timings, counts=counts, bound=res.bound, gap=res.gap, raw_status=res.raw_status,
         message="" if res.status.has_solution else _message(res.status),
     )

@@ -143,13 +143,18 @@ def problem_cost(problem: Problem, x: np.ndarray, u: np.ndarray) -> float:
 
 
 def dynamics_residual(problem: Problem, x: np.ndarray, u: np.ndarray) -> float:
-    """Largest ``|x_{k+1} - A x_k - B u_k|`` (linear systems), or the MLD residual when aux values are given."""
+    """Largest ``|x_0 - x0|`` and ``|x_{k+1} - A x_k - B u_k|`` (linear systems).
+
+    An MLD system's equations need the auxiliary variables: :func:`verified_result` checks them
+    with ``aux``; here only the initial state is compared.
+    """
     sysm = problem.system
+    start = float(np.abs(x[0] - problem.x0).max())
     if hasattr(sysm, "B"):
         pred = x[:-1] @ np.asarray(sysm.A).T + u @ np.asarray(sysm.B).T
         res = float(np.abs(x[1:] - pred).max()) if len(u) else 0.0
-        return max(res, float(np.abs(x[0] - problem.x0).max()))
-    return 0.0  # MLD: checked by the caller with the auxiliary variables
+        return max(res, start)
+    return start
 
 
 def verified_result(
@@ -162,6 +167,7 @@ def verified_result(
     solver: str,
     encoding: str | None = None,
     extra_residual: float = 0.0,
+    aux: tuple[np.ndarray, np.ndarray] | None = None,
     message: str = "",
     **fields: Any,
 ) -> SynthesisResult:
@@ -170,7 +176,9 @@ def verified_result(
     A solution whose robustness is below ``rho_d - 1e-6`` or whose dynamics
     residual exceeds ``1e-7`` (scaled by the state's magnitude) becomes an
     ``ERROR`` result with the reason in ``message``; its trajectory is kept
-    for inspection.
+    for inspection.  For an MLD system pass ``aux = (delta, z)``: the outputs
+    (with their feed-through terms) and the residual of every MLD equation,
+    inequality, bound and integrality come from the system itself.
     """
     base = dict(method=method, solver=solver, encoding=encoding, horizon_steps=problem.horizon_steps,
                 dt=problem.dt, rho_d=problem.rho_d, name=problem.name)
@@ -178,11 +186,18 @@ def verified_result(
         return SynthesisResult(status=status, message=message, **base, **fields)
     x = np.asarray(x, dtype=float)
     u = np.asarray(u, dtype=float)
-    y = problem.outputs(x, u)
+    mld_residual = 0.0
+    if aux is not None and hasattr(problem.system, "check_trajectory"):
+        delta, z = aux
+        sysm = problem.system
+        y = np.vstack([sysm.outputs(x, u, delta, z), x[-1:] @ np.asarray(sysm.C).T])
+        mld_residual = sysm.check_trajectory(x, u, delta, z).max
+    else:
+        y = problem.outputs(x, u)
     rob = problem.monitor().evaluate(y)
     rob_e = problem.monitor(semantics="euclidean").evaluate(y, witness=False).value
     cost = problem_cost(problem, x, u)
-    residual = max(dynamics_residual(problem, x, u), extra_residual)
+    residual = max(dynamics_residual(problem, x, u), extra_residual, mld_residual)
     scale = 1.0 + float(np.abs(x).max())
     if residual > DYNAMICS_TOLERANCE * scale:
         status, message = Status.ERROR, f"the solver's trajectory violates the dynamics by {residual:.3g}"
