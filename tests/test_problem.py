@@ -53,3 +53,19 @@ def test_fixed_inputs_fix_the_past():
     assert r.ok
     np.testing.assert_allclose(r.u[:2], past, atol=1e-9)
     assert r.robustness >= 0.5 - 1e-6
+
+
+def test_mld_feedthrough_outputs_are_verified_with_their_d_terms():
+    """y_k = x_k + u_k (D1 = 1): the goal must be reached by the output, not the state."""
+    from mtlmilp.systems import MLDSystem
+
+    sysm = MLDSystem(A=[[1.0]], B1=[[1.0]], C=[[1.0]], D1=[[1.0]], dt=1.0, state_lower=[-5.0], state_upper=[5.0],
+                     input_lower=[-1.0], input_upper=[1.0])
+    goal = {"goal": m.Polytope.box([2.0], [3.0])}
+    # y_1 = x_1 + u_1 = (x0 + u0) + u1 must lie in [2, 3]: from x0 = 0, u0 = u1 = 1 gives y_1 = 2.
+    p = m.Problem.create(sysm, [0.0], "F[1,1] goal", goal, horizon=2)
+    r = m.solve(p, method="full")
+    assert r.status is m.Status.OPTIMAL, r.message
+    assert abs(r.cost - 2.0) < 1e-7
+    assert r.y[1, 0] == pytest.approx(r.x[1, 0] + r.u[1, 0])
+    assert r.robustness >= -1e-6
