@@ -243,6 +243,7 @@ class _Search:
         h = self.lp.highs
         h.setOptionValue("presolve", "off")
         self.monitor = problem.monitor()
+        self._compile()
         self.encode_s = time.perf_counter() - t0
         # live state
         self.active: frozenset = frozenset()   # committed row sides: 2 * row + (0: lo, 1: hi)
@@ -284,6 +285,66 @@ class _Search:
                 x_hi = np.minimum(a_hi + b_hi, sysm.state_upper)
         return y_lo, y_hi
 
+    # --- the formula as integer-indexed nodes ------------------------------------
+    def _compile(self):
+        """Number the NNF nodes as the monitor's signals are ordered (equal subformulas share a number).
+
+        Formula nodes are frozen dataclasses whose hash walks the whole subtree, so
+        the search keys its sets and maps by these integers (node * (N + 1) + step)
+        instead: on stepping stones hashing nodes took ~13 s of a 25 s solve.
+        """
+        N = self.N
+        T = N + 1
+        dt = self.problem.dt
+        ny = len(self.traj.y[0])
+        keys = list(self.monitor.evaluate(np.zeros((T, ny)), witness=False).signals)
+        index = {g: i for i, g in enumerate(keys)}
+        self.formulas = keys
+        self.index = index
+        self.root = index[self.f]
+        M = len(keys)
+        self.kind = [0] * M
+        self.left = [-1] * M
+        self.right = [-1] * M
+        self.win = [None] * M          # G/F/U/R: per step k, (start, stop) of the window's steps
+        self.safe_sides = [None] * M   # safe atom: per step k, the "hi" row sides of its faces
+        self.atom = [None] * M         # safe atom or !p: the positive atom node
+        for i, g in enumerate(keys):
+            if isinstance(g, (Region, LinearPredicate)):
+                self.kind[i] = _K_ATOM
+                self.atom[i] = g
+                rows = self.bank.rows.get(g)
+                if rows is not None:
+                    self.safe_sides[i] = [(2 * r + 1).tolist() for r in rows]
+            elif isinstance(g, Not):
+                self.kind[i] = _K_NOT
+                self.atom[i] = g.operand
+            elif isinstance(g, Constant):
+                self.kind[i] = _K_CONST
+            elif isinstance(g, (And, Or)):
+                self.kind[i] = _K_AND if isinstance(g, And) else _K_OR
+                self.left[i], self.right[i] = index[g.left], index[g.right]
+            elif isinstance(g, (Always, Eventually, Until, Release)):
+                if isinstance(g, (Always, Eventually)):
+                    self.kind[i] = _K_G if isinstance(g, Always) else _K_F
+                    self.left[i] = index[g.operand]
+                else:
+                    self.kind[i] = _K_U if isinstance(g, Until) else _K_R
+                    self.left[i], self.right[i] = index[g.left], index[g.right]
+                lo, hi = interval_steps(g.interval, dt)
+                self.win[i] = [(W.start, W.stop) for W in (_window(k, lo, hi, N) for k in range(T))]
+            else:
+                raise SpecError(f"bnb has no case for formula node {type(g).__name__}")
+
+    def key_of(self, g, k: int) -> int:
+        """The integer key of the instance ``(g, k)`` (``g`` a formula node)."""
+        return self.index[g] * (self.N + 1) + k
+
+    def instance(self, key: int):
+        """The ``(node, step)`` of an integer instance key."""
+        g, k = divmod(key, self.N + 1)
+        return self.formulas[g], k
+
     # --- LP -------------------------------------------------------------------
     def solve_lp(self, rows: frozenset):
         hit = self.cache.get(rows)
@@ -318,7 +379,8 @@ class _Search:
             x = res.x
             t1 = time.perf_counter()
             Y = x[self.traj.y]
-            sig = self.monitor.evaluate(Y, witness=False).signals
+            # the signals in node-number order, as lists of floats (fast scalar reads)
+            sig = [a.tolist() for a in self.monitor.evaluate(Y, witness=False).signals.values()]
             self.monitor_s += time.perf_counter() - t1
             out = (res.objective, x, sig)
         elif res.status is Status.INFEASIBLE:
@@ -332,120 +394,135 @@ class _Search:
 
     # --- the walk through required instances ------------------------------------
     def collect(self, sig, rows: frozenset, D: dict):
-        """Violated required safe rows to commit, and the branching candidate ``(value, node, k)``."""
-        thr = self.thr
-        N = self.N
-        dt = self.problem.dt
-        commits: set = set()
-        best = [math.inf, None, 0]
-        dead = [False]
-        seen: set = set()
-        bank = self.bank
+        """Violated required safe rows to commit, and the branching candidate ``(value, node, k)``.
 
-        def visit(g, k):
-            if (g, k) in seen:
-                return
-            seen.add((g, k))
-            if isinstance(g, (Region, LinearPredicate)):
-                r = bank.rows[g][k]
-                for s in (2 * r + 1).tolist():
+        ``sig[g][k]`` is the signal of node number ``g``; ``D`` maps instance keys
+        ``g * (N + 1) + k`` to choices.  The walk is a preorder from ``(root, 0)``.
+        """
+        thr = self.thr
+        T = self.N + 1
+        kind, left, right, win, safe_sides = self.kind, self.left, self.right, self.win, self.safe_sides
+        commits: set = set()
+        best_v, best_g, best_k = math.inf, None, 0
+        seen: set = set()
+        stack = [(self.root, 0)]
+        pop, push = stack.pop, stack.append
+        while stack:
+            g, k = pop()
+            key = g * T + k
+            if key in seen:
+                continue
+            seen.add(key)
+            kd = kind[g]
+            if kd == _K_ATOM:
+                for s in safe_sides[g][k]:
                     if s not in rows:
                         commits.add(s)
-                return
-            if isinstance(g, Constant):
-                dead[0] = True
-                return
-            if isinstance(g, And):
-                for c in (g.left, g.right):
-                    if sig[c][k] < thr:
-                        visit(c, k)
-                return
-            if isinstance(g, Always):
-                lo, hi = interval_steps(g.interval, dt)
-                W = _window(k, lo, hi, N)
-                s = sig[g.operand][W.start:W.stop]
-                for j in (np.flatnonzero(s < thr) + W.start).tolist():
-                    visit(g.operand, j)
-                return
-            choice = D.get((g, k), _UNDECIDED)
+                continue
+            if kd == _K_CONST:
+                return commits, None, True
+            if kd == _K_AND:
+                r = right[g]
+                if sig[r][k] < thr:
+                    push((r, k))
+                c = left[g]
+                if sig[c][k] < thr:
+                    push((c, k))
+                continue
+            if kd == _K_G:
+                c = left[g]
+                sc = sig[c]
+                a, b = win[g][k]
+                for j in range(b - 1, a - 1, -1):
+                    if sc[j] < thr:
+                        push((c, j))
+                continue
+            choice = D.get(key, _UNDECIDED)
             if choice is _UNDECIDED:
                 v = sig[g][k]
-                if v < best[0]:
-                    best[0], best[1], best[2] = v, g, k
-                return
-            if isinstance(g, Not):
-                return  # its face row is committed; a residual violation is LP tolerance
-            for h, j in self.obligations(g, k, choice, sig):
-                visit(h, j)
-
-        visit(self.f, 0)
-        return commits, (best if best[1] is not None else None), dead[0]
+                if v < best_v:
+                    best_v, best_g, best_k = v, g, k
+                continue
+            if kd == _K_NOT:
+                continue  # its face row is committed; a residual violation is LP tolerance
+            for item in reversed(self.obligations(g, k, choice, sig)):
+                push(item)
+        return commits, ((best_v, best_g, best_k) if best_g is not None else None), False
 
     def obligations(self, g, k, choice, sig):
         """Violated operand instances that the alternative ``choice`` of ``(g, k)`` requires."""
         thr = self.thr
-        if isinstance(g, Or):
-            c = g.left if choice == 0 else g.right
+        kd = self.kind[g]
+        if kd == _K_OR:
+            c = self.left[g] if choice == 0 else self.right[g]
             return [(c, k)] if sig[c][k] < thr else []
-        if isinstance(g, Eventually):
-            return [(g.operand, choice)] if sig[g.operand][choice] < thr else []
-        if isinstance(g, Until):
+        if kd == _K_F:
+            c = self.left[g]
+            return [(c, choice)] if sig[c][choice] < thr else []
+        if kd == _K_U:
             j = choice
-            out = [(g.right, j)] if sig[g.right][j] < thr else []
-            s = sig[g.left][k:j]
-            return out + [(g.left, int(i) + k) for i in np.flatnonzero(s < thr)]
-        if isinstance(g, Release):
-            lo, hi = interval_steps(g.interval, self.problem.dt)
-            W = _window(k, lo, hi, self.N)
-            last = W[-1] if choice is None else min(choice, W[-1])
+            lft, rgt = self.left[g], self.right[g]
+            out = [(rgt, j)] if sig[rgt][j] < thr else []
+            sl = sig[lft]
+            return out + [(lft, i) for i in range(k, j) if sl[i] < thr]
+        if kd == _K_R:
+            start, stop = self.win[g][k]
+            lft, rgt = self.left[g], self.right[g]
+            last = stop - 1 if choice is None else min(choice, stop - 1)
             out = []
-            if choice is not None and sig[g.left][choice] < thr:
-                out.append((g.left, choice))
-            if last >= W.start:
-                s = sig[g.right][W.start:last + 1]
-                out += [(g.right, int(j) + W.start) for j in np.flatnonzero(s < thr)]
+            if choice is not None and sig[lft][choice] < thr:
+                out.append((lft, choice))
+            sr = sig[rgt]
+            out += [(rgt, j) for j in range(start, last + 1) if sr[j] < thr]
             return out
-        raise TypeError(type(g).__name__)  # pragma: no cover
+        raise TypeError(type(self.formulas[g]).__name__)  # pragma: no cover
 
     def alternatives(self, g, k, sig, x):
         """``[(value, choice, extra_row_side | None)]`` of an undecided instance, best first."""
-        N, dt = self.N, self.problem.dt
+        kd = self.kind[g]
         alts = []
-        if isinstance(g, Not):
-            atom = g.operand
+        if kd == _K_NOT:
+            atom = self.atom[g]
             A, b = self.bank.A[atom], self.bank.b[atom]
             y = x[self.traj.y[k]]
             slack = A @ y - b  # > rho: face i separates
             rows = self.bank.rows[atom][k]
             for i in np.flatnonzero(self.bank.can_separate[atom][k]).tolist():
                 alts.append((float(slack[i]), i, 2 * int(rows[i])))
-        elif isinstance(g, Or):
-            alts = [(float(sig[g.left][k]), 0, None), (float(sig[g.right][k]), 1, None)]
-        elif isinstance(g, Eventually):
-            lo, hi = interval_steps(g.interval, dt)
-            W = _window(k, lo, hi, N)
-            s = sig[g.operand]
-            alts = [(float(s[j]), j, None) for j in W]
-        elif isinstance(g, Until):
-            lo, hi = interval_steps(g.interval, dt)
-            W = _window(k, lo, hi, N)
-            if len(W):
-                left, right = sig[g.left], sig[g.right]
-                prefix = np.minimum.accumulate(np.concatenate([[np.inf], left[k:W[-1]]]))
-                alts = [(float(min(right[j], prefix[j - k])), j, None) for j in W]
-        elif isinstance(g, Release):
-            lo, hi = interval_steps(g.interval, dt)
-            W = _window(k, lo, hi, N)
-            left, right = sig[g.left], sig[g.right]
-            rpre = np.minimum.accumulate(np.concatenate([[np.inf] * (W.start - k + 1), right[W.start:W[-1] + 1]]))
-            # rpre[i - k + 1] = min of r over window steps <= i
-            for i in range(k, W[-1]):
-                alts.append((float(min(left[i], rpre[i - k + 1])), i, None))
-            alts.append((float(rpre[-1]), None, None))
+        elif kd == _K_OR:
+            alts = [(sig[self.left[g]][k], 0, None), (sig[self.right[g]][k], 1, None)]
+        elif kd == _K_F:
+            start, stop = self.win[g][k]
+            s = sig[self.left[g]]
+            alts = [(s[j], j, None) for j in range(start, stop)]
+        elif kd == _K_U:
+            start, stop = self.win[g][k]
+            if stop > start:
+                left, right = sig[self.left[g]], sig[self.right[g]]
+                pre = math.inf  # min of left over [k, j)
+                for i in range(k, start):
+                    pre = min(pre, left[i])
+                for j in range(start, stop):
+                    alts.append((min(right[j], pre), j, None))
+                    pre = min(pre, left[j])
+        elif kd == _K_R:
+            start, stop = self.win[g][k]
+            left, right = sig[self.left[g]], sig[self.right[g]]
+            rpre = math.inf  # min of r over window steps <= i
+            for i in range(k, stop - 1):
+                if i >= start:
+                    rpre = min(rpre, right[i])
+                alts.append((min(left[i], rpre), i, None))
+            for j in range(max(start, stop - 1), stop):
+                rpre = min(rpre, right[j])
+            alts.append((rpre, None, None))
         else:
-            raise TypeError(type(g).__name__)  # pragma: no cover
+            raise TypeError(type(self.formulas[g]).__name__)  # pragma: no cover
         alts.sort(key=lambda a: -a[0])
         return alts
+
+
+_K_ATOM, _K_NOT, _K_CONST, _K_AND, _K_OR, _K_G, _K_F, _K_U, _K_R = range(9)
 
 
 class _Undecided:
@@ -550,6 +627,7 @@ def solve_bnb(
 
     counter = itertools.count()
     timed_out = False
+    T = S.N + 1
 
     def process(node: _Node):
         """Solve, tighten and branch one node; returns its children (best first)."""
@@ -560,7 +638,7 @@ def solve_bnb(
             obj, x, sig = S.solve_lp(rows)
             if obj is None or obj >= prune_level():
                 return [], obj
-            root = sig[S.f][0]
+            root = sig[S.root][0]
             if root >= S.thr:
                 best_cost, best_x, best_state = obj, x, (rows, D)
                 return [], obj
@@ -577,9 +655,10 @@ def solve_bnb(
                 return [], obj
             _, g, k = cand
             kids = []
+            key = g * T + k
             for rank, (val, choice, extra) in enumerate(S.alternatives(g, k, sig, x)):
                 D2 = dict(D)
-                D2[(g, k)] = choice
+                D2[key] = choice
                 r2 = rows | {extra} if extra is not None else rows
                 kids.append(_Node((obj, -(node.depth + 1), next(counter)), r2, D2, obj, node.depth + 1))
             return kids, obj
@@ -705,7 +784,7 @@ def _describe_state(S: _Search, state) -> dict:
     for s in sorted(rows):
         atom, k, i = where[s >> 1]
         commitments.append((atom, k, i, "hi" if s & 1 else "lo"))
-    return {"commitments": commitments, "decisions": dict(D)}
+    return {"commitments": commitments, "decisions": {S.instance(key): c for key, c in D.items()}}
 
 
 def _hint_node(S: _Search, state: dict) -> _Node | None:
@@ -715,8 +794,8 @@ def _hint_node(S: _Search, state: dict) -> _Node | None:
         if idx is None or not (0 <= k <= S.N) or i >= idx.shape[1] or idx[k, i] < 0:
             continue
         rows.add(2 * int(idx[k, i]) + (1 if side == "hi" else 0))
-    D = {key: c for key, c in dict(state.get("decisions", {})).items()
-         if isinstance(key, tuple) and len(key) == 2 and 0 <= key[1] <= S.N}
+    D = {S.key_of(*key): c for key, c in dict(state.get("decisions", {})).items()
+         if isinstance(key, tuple) and len(key) == 2 and key[0] in S.index and 0 <= key[1] <= S.N}
     if not rows and not D:
         return None
     return _Node((-math.inf, 0, -1), frozenset(rows), D, -math.inf, 0)
