@@ -36,6 +36,17 @@ from .logic.transform import minimum_horizon, output_names as formula_output_nam
 # A solution passes when its recomputed robustness is at least rho_d minus this.
 ROBUSTNESS_TOLERANCE = 1e-6
 
+#: The longest trajectory (in sample steps) a problem may ask for; beyond it the MILP does not fit in memory.
+MAX_HORIZON_STEPS = 100_000
+
+
+def _floats(value, what: str) -> np.ndarray:
+    """``value`` as a float array, or a :class:`SystemModelError` naming the argument."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise SystemModelError(f"`{what}` must be numeric, got {value!r:.60}: {exc}") from None
+
 
 @dataclass(frozen=True)
 class Problem:
@@ -100,8 +111,19 @@ class Problem:
             otherwise the formula's own horizon is used, and a longer one may
             be given (a shorter one is an error).
         """
+        for attr in ("dt", "n_states", "n_inputs", "n_outputs", "output_names", "C"):
+            if not hasattr(system, attr):
+                raise SystemModelError(f"`system` must be a LinearSystem or MLDSystem, got {type(system).__name__} "
+                                       f"(it has no `{attr}`)")
         if isinstance(formula, str):
             formula = parse(formula)
+        if not isinstance(formula, Formula):
+            raise SpecError(f"`formula` must be a Formula or its text, got {type(formula).__name__}")
+        if regions is not None and not isinstance(regions, Mapping):
+            raise SpecError(f"`regions` must be a mapping of names to Polytope, got {type(regions).__name__}")
+        for key, poly in dict(regions or {}).items():
+            if not isinstance(poly, Polytope):
+                raise SpecError(f"region '{key}' must be a Polytope, got {type(poly).__name__}")
         regions = {k: (v if v.name == k else v.renamed(k)) for k, v in dict(regions or {}).items()}
         dt = float(system.dt)
         check_regions(formula, regions)
@@ -122,22 +144,30 @@ class Problem:
                 raise SpecError("the formula has an unbounded operator: give the horizon in seconds")
             steps = seconds_to_steps(own, dt, "horizon")
         else:
+            if isinstance(horizon, bool) or not isinstance(horizon, (int, float)) or not math.isfinite(horizon):
+                raise SpecError(f"the horizon must be a finite number of seconds, got {horizon!r}")
             steps = seconds_to_steps(float(horizon), dt, "horizon")
             need = own if not math.isinf(own) else minimum_horizon(formula)
             if steps < seconds_to_steps(need, dt, "horizon"):
                 raise SpecError(f"the horizon {horizon:g} s is shorter than the formula's horizon {need:g} s")
         if steps < 1:
             raise SpecError("the horizon must be at least one sample step")
-        x0 = np.asarray(x0, dtype=float).reshape(-1)
+        if steps > MAX_HORIZON_STEPS:
+            raise SpecError(f"the horizon is {float(steps):.4g} steps of dt = {dt:g} s; "
+                            f"at most {MAX_HORIZON_STEPS} are supported")
+        x0 = _floats(x0, "x0").reshape(-1)
         if x0.size != system.n_states:
             raise SystemModelError(f"`x0` has {x0.size} entries, the system has {system.n_states} states")
 
         def vec(value, size, what):
             if value is None:
                 return None
-            arr = np.broadcast_to(np.asarray(value, dtype=float), (size,)) if np.ndim(value) == 0 else np.asarray(value, dtype=float)
+            arr = _floats(value, what)
+            arr = np.broadcast_to(arr, (size,)) if arr.ndim == 0 else arr
             if arr.shape != (size,):
                 raise SystemModelError(f"`{what}` has {arr.size} entries, expected {size}")
+            if not np.all(np.isfinite(arr)):
+                raise SystemModelError(f"`{what}` must be finite")
             if np.any(arr < 0):
                 raise SystemModelError(f"`{what}` must be non-negative")
             return np.array(arr)
@@ -151,7 +181,7 @@ class Problem:
             rho_d=float(rho_d),
             input_weights=vec(input_weights, system.n_inputs, "input_weights"),
             state_weights=vec(state_weights, system.n_states, "state_weights"),
-            x_ref=None if x_ref is None else np.asarray(x_ref, dtype=float),
+            x_ref=None if x_ref is None else _floats(x_ref, "x_ref"),
             name=name,
         )
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from typing import Sequence
 
@@ -18,6 +19,7 @@ from ..errors import MtlMilpError, SolverError, SolverOptionsError
 SUBCOMMANDS = ["solve", "rhc", "bench", "demo"]
 
 EXIT_OK = 0
+EXIT_INTERNAL = 1
 EXIT_BAD_INPUT = 2
 EXIT_INFEASIBLE = 3
 EXIT_TIME_LIMIT = 4
@@ -25,6 +27,7 @@ EXIT_SOLVER_ERROR = 5
 
 EXIT_CODES_HELP = """exit codes:
   0  success (optimal, or feasible when a limit stopped the search)
+  1  internal error (a bug in mtlmilp; one line on stderr, MTLMILP_TRACEBACK=1 shows the traceback)
   2  bad input (unreadable or invalid scenario, bad option); one line on stderr
   3  infeasible: no trajectory satisfies the formula with the required robustness
   4  time limit reached without any solution
@@ -74,6 +77,42 @@ def write_record(record: dict, scenario, destination: str) -> None:
             fh.write(text + "\n")
 
 
+#: Image formats PIL's GIF/animation writer takes (``--animate``).
+ANIMATION_SUFFIXES = (".gif", ".webp", ".png")
+
+
+def check_output(path: str | None, option: str, suffixes: tuple[str, ...] | None = None) -> str | None:
+    """Why ``path`` cannot be written by ``option`` (a one-line message), or ``None`` when it can.
+
+    Checked before any solving, so that a typo in an output path does not cost a whole solve:
+    the folder must exist, and the extension must be one of ``suffixes`` (``None``: any).
+    """
+    import os
+    from pathlib import Path
+
+    if path is None or path == "-":
+        return None
+    target = Path(path)
+    if target.is_dir():
+        return f"{option} {path}: is a folder, give a file name"
+    folder = target.parent if str(target.parent) else Path(".")
+    if not folder.is_dir():
+        return f"{option} {path}: the folder {folder} does not exist"
+    if not os.access(folder, os.W_OK):
+        return f"{option} {path}: the folder {folder} is not writable"
+    if suffixes is not None and target.suffix.lower() not in suffixes:
+        return (f"{option} {path}: unsupported file type {target.suffix or '(none)'!r}, "
+                f"use one of {', '.join(x for x in suffixes if x)}")
+    return None
+
+
+def plot_suffixes() -> tuple[str, ...]:
+    """The file extensions matplotlib can save a figure as (``--plot``; none at all means PNG)."""
+    from matplotlib.figure import Figure
+
+    return ("", *sorted(f".{ext}" for ext in Figure().canvas.get_supported_filetypes()))
+
+
 def error(message: str) -> None:
     """Print the one-line error the CLI uses for every failure."""
     print(f"mtlmilp: error: {' '.join(str(message).split())}", file=sys.stderr)
@@ -106,3 +145,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         error("interrupted")
         return 130
+    except MemoryError:
+        error("out of memory: the problem is too large (a shorter horizon or a smaller system may fit)")
+        return EXIT_INTERNAL
+    except Exception as exc:  # noqa: BLE001 - a bug of ours: still one line, never a traceback
+        if os.environ.get("MTLMILP_TRACEBACK"):
+            raise
+        error(f"internal error: {type(exc).__name__}: {exc} (this is a bug in mtlmilp; "
+              "set MTLMILP_TRACEBACK=1 to see the traceback)")
+        return EXIT_INTERNAL

@@ -5,7 +5,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_OK, error, write_record
+from . import (
+    ANIMATION_SUFFIXES, EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_OK, check_output, error,
+    plot_suffixes, write_record,
+)
 
 RHC_EXIT_HELP = EXIT_CODES_HELP + """
 for rhc: 0 when the executed trajectory satisfies the formula with robustness >= rho_d,
@@ -54,6 +57,12 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     if args.budget is not None and not args.budget > 0:
         error(f"--budget must be positive seconds, got {args.budget:g}")
+        return EXIT_BAD_INPUT
+    problem = (check_output(args.json, "--json")
+               or (check_output(args.plot, "--plot", plot_suffixes()) if args.plot is not None else None)
+               or check_output(args.animate, "--animate", ANIMATION_SUFFIXES))
+    if problem:
+        error(problem)
         return EXIT_BAD_INPUT
     progress = _progress_bar(sys.stderr) if sys.stderr.isatty() else None
     controller = controller_for_scenario(scenario, method=args.method, budget=args.budget, plant=args.plant,

@@ -6,8 +6,8 @@ import argparse
 import sys
 
 from . import (
-    EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_OK, EXIT_SOLVER_ERROR, EXIT_TIME_LIMIT, error,
-    write_record,
+    EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_OK, EXIT_SOLVER_ERROR, EXIT_TIME_LIMIT, check_output,
+    error, plot_suffixes, write_record,
 )
 from ..status import Status
 
@@ -59,6 +59,11 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     if args.time_limit is not None and not args.time_limit > 0:
         error(f"--time-limit must be positive, got {args.time_limit:g}")
+        return EXIT_BAD_INPUT
+    problem = (check_output(args.json, "--json")
+               or (check_output(args.plot, "--plot", plot_suffixes()) if args.plot is not None else None))
+    if problem:
+        error(problem)
         return EXIT_BAD_INPUT
     defaults = scenario.solver
     method = args.method or defaults.method

@@ -42,9 +42,9 @@ class Polytope:
     name: str = ""
 
     def __init__(self, A, b, name: str = ""):
-        A = np.array(A, dtype=float, ndmin=2)
-        b = np.array(b, dtype=float).reshape(-1)
         label = f"region {name!r}" if name else "polytope"
+        A = _floats(A, "A", label, ndmin=2)
+        b = _floats(b, "b", label).reshape(-1)
         if A.ndim != 2 or A.shape[0] == 0 or A.shape[1] == 0:
             raise RegionError(f"{label}: `A` must be a non-empty (faces x dimension) matrix, got shape {A.shape}")
         if b.shape[0] != A.shape[0]:
@@ -67,9 +67,9 @@ class Polytope:
     @classmethod
     def box(cls, lo: Sequence[float], hi: Sequence[float], name: str = "") -> "Polytope":
         """The axis-aligned box ``lo <= y <= hi`` (faces ordered +e0, -e0, +e1, -e1, ...)."""
-        lo = np.asarray(lo, dtype=float).reshape(-1)
-        hi = np.asarray(hi, dtype=float).reshape(-1)
         label = f"region {name!r}" if name else "box"
+        lo = _floats(lo, "lo", label).reshape(-1)
+        hi = _floats(hi, "hi", label).reshape(-1)
         if lo.shape != hi.shape:
             raise RegionError(f"{label}: `lo` has {lo.size} entries, `hi` has {hi.size}")
         bad = np.flatnonzero(lo > hi)
@@ -257,3 +257,11 @@ class Polytope:
         centre = P.mean(axis=0)
         order = np.argsort(np.arctan2(P[:, 1] - centre[1], P[:, 0] - centre[0]))
         return P[order]
+
+
+def _floats(value, what: str, label: str, ndmin: int = 0) -> np.ndarray:
+    """``value`` as a float array, or a :class:`RegionError` naming the argument."""
+    try:
+        return np.array(value, dtype=float, ndmin=ndmin)
+    except (TypeError, ValueError) as exc:
+        raise RegionError(f"{label}: `{what}` must be numeric, got {value!r:.60}: {exc}") from None

@@ -209,6 +209,11 @@ class Monitor:
 
         if isinstance(formula, str):
             formula = parse(formula)
+        if not isinstance(formula, Formula):
+            raise SpecError(f"`formula` must be a Formula or its text, got {type(formula).__name__}")
+        for key, poly in dict(regions or {}).items():
+            if not isinstance(poly, Polytope):
+                raise SpecError(f"region '{key}' must be a Polytope, got {type(poly).__name__}")
         if semantics not in SEMANTICS:
             raise SpecError(f"semantics must be one of {', '.join(SEMANTICS)}, got {semantics!r}")
         self.formula = nnf(formula)
@@ -255,7 +260,10 @@ class Monitor:
 
     # --- evaluation ---------------------------------------------------------
     def _trajectory(self, trajectory, regions: Mapping[str, Polytope], allow_partial: bool) -> np.ndarray:
-        Y = np.asarray(trajectory, dtype=float)
+        try:
+            Y = np.asarray(trajectory, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise TrajectoryError(f"a trajectory must be a numeric (steps x outputs) array: {exc}") from None
         if Y.ndim == 1:
             Y = Y[:, None]
         if Y.ndim != 2 or Y.shape[0] == 0:

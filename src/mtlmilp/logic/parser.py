@@ -94,7 +94,25 @@ def _parser() -> Lark:
 
 
 def _number(token: Token) -> float:
-    return float(str(token))
+    value = float(str(token))
+    if not math.isfinite(value):
+        raise ParseError(f"line {token.line}, column {token.column}: the number {str(token)!r} is too large",
+                         token.line, token.column, ())
+    return value
+
+
+#: Deepest nesting of operators a formula may have (the evaluators recurse once per level).
+MAX_DEPTH = 200
+
+
+def _depth(formula: Formula) -> int:
+    """Nesting depth of ``formula``, without recursion."""
+    deepest, stack = 0, [(formula, 1)]
+    while stack:
+        node, d = stack.pop()
+        deepest = max(deepest, d)
+        stack.extend((child, d + 1) for child in node.children())
+    return deepest
 
 
 @v_args(inline=True)
@@ -146,8 +164,10 @@ class _Build(Transformer):
     def interval(self, lo, hi):
         try:
             return Interval(_number(lo), hi)
+        except ParseError:
+            raise
         except SpecError as exc:
-            raise SpecError(f"line {lo.line}, column {lo.column}: {exc}") from None
+            raise ParseError(f"line {lo.line}, column {lo.column}: {exc}", lo.line, lo.column, ()) from None
 
     def upper(self, token):
         return math.inf if token.type == "INF" else _number(token)
@@ -188,12 +208,13 @@ class _Build(Transformer):
                 const -= coeff
             else:
                 coeffs[name] = coeffs.get(name, 0.0) - coeff
-        op = str(op)
+        op_token, op = op, str(op)
         flipped = op in (">=", ">")
         sign = -1.0 if flipped else 1.0
         terms = tuple((name, sign * c) for name, c in coeffs.items() if c != 0.0)
         if not terms:
-            raise SpecError(f"comparison '{op}' has no output in it")
+            raise ParseError(f"line {op_token.line}, column {op_token.column}: comparison '{op}' has no output in it",
+                             op_token.line, op_token.column, ())
         return LinearPredicate(terms, -sign * const, op in ("<", ">"), flipped)
 
 
@@ -213,16 +234,24 @@ def parse(text: str) -> Formula:
         raise SpecError(f"a formula must be text, got {type(text).__name__}")
     if not text.strip():
         raise ParseError("line 1, column 1: the formula is empty", 1, 1, ())
+    too_deep = ParseError(f"line 1, column 1: the formula is nested too deeply (at most {MAX_DEPTH} levels)",
+                          1, 1, ())
     try:
         tree = _parser().parse(text)
         formula = _Build().transform(tree)
     except UnexpectedInput as exc:
         raise _parse_error(text, exc) from None
+    except RecursionError:
+        raise too_deep from None
     except Exception as exc:  # lark wraps transformer errors in VisitError
         inner = getattr(exc, "orig_exc", None)
         if isinstance(inner, SpecError):
             raise inner from None
+        if isinstance(inner, RecursionError):
+            raise too_deep from None
         raise
+    if _depth(formula) > MAX_DEPTH:
+        raise too_deep
     return formula
 
 

@@ -106,7 +106,10 @@ def seconds_to_steps(seconds: float, dt: float, what: str) -> int:
     """``seconds / dt`` as an integer, or a :class:`SpecError` naming ``what``."""
     if not (dt > 0 and math.isfinite(dt)):
         raise SpecError(f"the sample time dt must be a positive number, got {dt!r}")
-    steps = round(seconds / dt)
+    ratio = seconds / dt
+    if not math.isfinite(ratio):
+        raise SpecError(f"{what} {seconds:g} s is not a finite number of steps of dt = {dt:g} s")
+    steps = round(ratio)
     if abs(steps * dt - seconds) > DT_TOLERANCE * max(1.0, abs(seconds)):
         raise SpecError(f"{what} {seconds:g} s is not a multiple of dt = {dt:g} s")
     return int(steps)

@@ -72,7 +72,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..errors import MtlMilpError, ParseError, ScenarioError
+from ..errors import MtlMilpError, ScenarioError, SpecError
 from ..geometry import Polytope
 from ..logic import parse, polarity
 from ..logic import regions as formula_regions
@@ -87,6 +87,10 @@ __all__ = [
     "RegionEvent", "Scenario", "SolverDefaults", "list_scenarios", "load_scenario", "parse_scenario",
     "placeholder_polytope",
 ]
+
+#: The largest magnitude a finite number in a scenario may have: beyond it, products in the MILP leave the
+#: solvers' range (HiGHS treats 1e20 as infinite) and double precision leaves nothing of the solver tolerances.
+MAX_MAGNITUDE = 1e12
 
 #: Side length of a placeholder box, and how far beyond the output space it is put (relative + absolute).
 PLACEHOLDER_SIDE = 1e-3
@@ -198,11 +202,16 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
         If the file does not exist (and no bundled scenario has that name), is not
         valid TOML, or does not describe a valid problem; the message names the key path.
     """
+    if not str(path_or_name).strip():
+        raise ScenarioError("the scenario name is empty")
     path = Path(path_or_name)
     if path.exists() and not path.is_file():
         raise ScenarioError(f"'{path}' is not a file")
     if path.is_file():
-        text, source = path.read_text(encoding="utf-8"), str(path)
+        try:
+            text, source = path.read_text(encoding="utf-8"), str(path)
+        except UnicodeDecodeError as exc:
+            raise ScenarioError(f"{path}: not a UTF-8 text file (byte {exc.start}: {exc.reason})") from None
     else:
         name = str(path_or_name)
         stem = name[:-5] if name.endswith(".toml") else name
@@ -268,6 +277,8 @@ class _Parser:
         v = float(value)
         if not math.isfinite(v):
             raise self.fail(path, f"must be finite, got {v}")
+        if abs(v) > MAX_MAGNITUDE:
+            raise self.fail(path, f"{v:g} is too large (at most {MAX_MAGNITUDE:g} in magnitude)")
         if positive and v <= 0:
             raise self.fail(path, f"must be positive, got {v:g}")
         if nonneg and v < 0:
@@ -299,6 +310,11 @@ class _Parser:
             raise self.fail(path, f"has {arr.size} entries, {what or f'expected {size}'}")
         if np.any(np.isnan(arr)) or (not allow_inf and not np.all(np.isfinite(arr))):
             raise self.fail(path, "must contain finite numbers")
+        big = np.flatnonzero(np.isfinite(arr) & (np.abs(arr) > MAX_MAGNITUDE))
+        if big.size:
+            j = int(big[0])
+            raise self.fail(f"{path}[{j}]", f"= {arr[j]:g} is too large (at most {MAX_MAGNITUDE:g} in magnitude"
+                                            f"{'; use inf for no bound' if allow_inf else ''})")
         return arr
 
     def matrix(self, value, path: str, rows: int | None = None, cols: int | None = None,
@@ -387,8 +403,8 @@ class _Parser:
         text = self.string(spec["formula"], "spec.formula")
         try:
             formula = parse(text)
-        except ParseError as exc:
-            raise self.fail("spec.formula", f"{exc} in {text!r}") from None
+        except SpecError as exc:  # ParseError, and the checks of intervals and comparisons
+            raise self.fail("spec.formula", f"{exc} in {_short(text)}") from None
         rho_d = self.number(spec.get("robustness", 0.0), "spec.robustness")
         horizon = self.number(spec["horizon"], "spec.horizon", positive=True) if "horizon" in spec else None
 
@@ -430,7 +446,8 @@ class _Parser:
                                      **weights)
         except MtlMilpError as exc:
             msg = str(exc)
-            path = "spec.horizon" if "horizon" in msg else "spec"
+            path = ("spec.horizon" if "horizon" in msg else
+                    "spec.formula" if "bound of" in msg or "unknown output" in msg else "spec")
             raise self.fail(path, msg) from None
         last = max((ev.step for ev in events), default=0)
         if last > problem.horizon_steps:
@@ -475,6 +492,8 @@ class _Parser:
                     raise self.fail(f"{path}.{key}", "is missing")
             time = self.number(t["time"], f"{path}.time", nonneg=True)
             steps = time / dt
+            if not math.isfinite(steps) or steps > 1e9:
+                raise self.fail(f"{path}.time", f"{time:g} s is too far beyond the horizon (dt = {dt:g} s)")
             if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
                 raise self.fail(f"{path}.time", f"{time:g} s is not a multiple of dt = {dt:g} s")
             region = self.string(t["region"], f"{path}.region")
@@ -513,7 +532,7 @@ class _Parser:
                 if key in t:
                     size = n if key.startswith("state") else m
                     out[key] = self.vector(t[key], f"system.{key}", size,
-                                           f"the system has {size} {'states' if size == n else 'inputs'}",
+                                           f"the system has {size} {'states' if key.startswith('state') else 'inputs'}",
                                            allow_inf=True)
             for a, b in (("state_lower", "state_upper"), ("input_lower", "input_upper")):
                 if a in out and b in out:

@@ -73,6 +73,8 @@ def solve(
     SynthesisResult
         Always re-checked by the robustness monitor.
     """
+    if not isinstance(problem, Problem):
+        raise SpecError(f"`problem` must be a Problem (build one with Problem.create), got {type(problem).__name__}")
     if method not in METHODS:
         raise SpecError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
     module, func = METHODS[method].split(":")

@@ -187,8 +187,17 @@ def zoh(Ac: np.ndarray, Bc: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarr
     block = np.zeros((n + m, n + m))
     block[:n, :n] = Ac
     block[:n, n:] = Bc
-    E = scipy.linalg.expm(block * dt)
+    with np.errstate(over="ignore", invalid="ignore"):
+        E = scipy.linalg.expm(block * dt)
+    # e^{A_c dt} is too large to be a usable model long before it overflows (cf. the loader's 1e12 limit)
+    if not np.all(np.isfinite(E)) or np.max(np.abs(E)) > ZOH_MAX_ENTRY:
+        raise SystemModelError(f"the zero-order hold of `Ac` over dt = {dt:g} s has entries beyond "
+                               f"{ZOH_MAX_ENTRY:g} (the largest eigenvalue of Ac * dt is too large)")
     return E[:n, :n].copy(), E[:n, n:].copy()
+
+
+#: Largest entry of e^{A_c dt} accepted by :func:`zoh`.
+ZOH_MAX_ENTRY = 1e12
 
 
 @dataclass(frozen=True, eq=False)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
+from numbers import Real
 
 import numpy as np
 
@@ -26,6 +27,10 @@ from mtlmilp.errors import SolverOptionsError
 from mtlmilp.status import Status
 
 __all__ = ["Backend", "BackendResult", "SolverOptions", "csr_pieces"]
+
+
+#: Most solver threads accepted (far above any machine here; HiGHS kills the process near 100000).
+MAX_THREADS = 1024
 
 
 @dataclass(frozen=True)
@@ -53,10 +58,18 @@ class SolverOptions:
     verbose: bool = False
 
     def __post_init__(self) -> None:
+        for name in ("time_limit", "mip_gap"):
+            value = getattr(self, name)
+            if (value is not None or name == "mip_gap") and (isinstance(value, bool) or not isinstance(value, Real)):
+                raise SolverOptionsError(f"`{name}` must be a number, got {value!r}")
+        if isinstance(self.threads, bool) or not isinstance(self.threads, Real):
+            raise SolverOptionsError(f"`threads` must be a positive integer, got {self.threads!r}")
         if self.time_limit is not None and not self.time_limit > 0:
             raise SolverOptionsError(f"`time_limit` must be positive seconds or None, got {self.time_limit}")
         if int(self.threads) != self.threads or self.threads < 1:
             raise SolverOptionsError(f"`threads` must be a positive integer, got {self.threads}")
+        if self.threads > MAX_THREADS:  # HiGHS aborts the process (std::terminate) with ~100000
+            raise SolverOptionsError(f"`threads` must be at most {MAX_THREADS}, got {self.threads}")
         if not 0 <= self.mip_gap < 1:
             raise SolverOptionsError(f"`mip_gap` must lie in [0, 1), got {self.mip_gap}")
 
