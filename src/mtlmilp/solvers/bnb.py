@@ -92,7 +92,15 @@ search stops with ``OPTIMAL`` when no open node has a bound below
   ``F`` or a release point changes no row, so such a child costs no LP;
 * the faces an unsafe region could use are filtered once, vectorised, by the
   interval-reachable output box from ``x0`` (``reachability=True``); on the
-  scaling family it changed no node count (obstacles lie away from the start).
+  scaling family it changed no node count (obstacles lie away from the start);
+* implied output boxes (``implied_bounds=True``): the box each step's outputs
+  must lie in for the formula to hold (``&``/``G`` intersect, ``|``/``F`` take
+  the bounding box of the alternatives the reachable box allows) bounds the
+  output columns of every node's LP, tightens that face filter, and drops the
+  alternatives of ``|``, ``F`` and ``U`` that cannot hold in it.  Stepping
+  stones (N = 15): 33307 nodes / 17133 LPs -> 17265 / 7684, 14.2 s -> 6.4 s;
+  door puzzle 28424 -> 27623 LPs; the quick obstacle family unchanged or
+  fewer LPs.
 """
 
 from __future__ import annotations
@@ -178,11 +186,123 @@ def _reached_atoms(f, N: int, dt: float) -> dict:
     return out
 
 
+def _atom_box(atom, problem: Problem, rho: float):
+    """The box ``[lo, hi]`` on the outputs that a safe atom's axis-aligned faces give (tightened by ``rho``)."""
+    hs = atom_halfspaces(atom, problem.regions, problem.output_names)
+    A, b = np.asarray(hs.A, float), np.asarray(hs.b, float)
+    ny = A.shape[1]
+    lo, hi = np.full(ny, -np.inf), np.full(ny, np.inf)
+    for a, c in zip(A, b - rho):
+        nz = np.flatnonzero(a)
+        if nz.size != 1:
+            continue  # an oblique face gives no box bound (the box is only an outer bound)
+        j = nz[0]
+        if a[j] > 0:
+            hi[j] = min(hi[j], c / a[j])
+        else:
+            lo[j] = max(lo[j], c / a[j])
+    return lo, hi
+
+
+def _implied_output_box(f, problem: Problem, N: int, y_lo: np.ndarray, y_hi: np.ndarray):
+    """Tighten the output box ``[y_lo[k], y_hi[k]]`` by what the formula implies at every step.
+
+    ``imp(g, k)`` is a map step -> box that every trajectory satisfying ``g`` at ``k``
+    (robustness >= rho_d) has its outputs in: a safe atom gives its tightened region's
+    axis-aligned faces, ``&`` and ``G`` intersect, ``|`` and ``F`` take the bounding box of
+    the union of their alternatives at the steps all of them constrain; an alternative
+    whose box misses the (reachable) output box is impossible and is left out.  ``!p``,
+    ``U``, ``R`` and ``true`` give nothing (an outer bound is always allowed), ``false``
+    is impossible (``None``).  The root's map holds for every solution, so it may bound
+    the LP's output columns at every node.
+    """
+    rho = problem.rho_d
+    dt = problem.dt
+    memo: dict = {}
+    atom_boxes: dict = {}
+
+    def fits(box):
+        for j, (lo, hi) in box.items():
+            if np.any(np.maximum(lo, y_lo[j]) > np.minimum(hi, y_hi[j]) + 1e-9):
+                return False
+        return True
+
+    def meet(boxes):
+        out: dict = {}
+        for box in boxes:
+            if box is None:
+                return None
+            for j, (lo, hi) in box.items():
+                if j in out:
+                    olo, ohi = out[j]
+                    out[j] = (np.maximum(olo, lo), np.minimum(ohi, hi))
+                else:
+                    out[j] = (lo, hi)
+        return out
+
+    def join(boxes):
+        alts = [b for b in boxes if b is not None and fits(b)]
+        if not alts:
+            return None
+        steps = set(alts[0])
+        for b in alts[1:]:
+            steps &= set(b)
+        out = {}
+        for j in steps:
+            lo = np.min([np.maximum(b[j][0], y_lo[j]) for b in alts], axis=0)
+            hi = np.max([np.minimum(b[j][1], y_hi[j]) for b in alts], axis=0)
+            out[j] = (lo, hi)
+        return out
+
+    def imp(g, k):
+        key = (id(g), k)
+        if key in memo:
+            return memo[key]
+        if isinstance(g, (Region, LinearPredicate)):
+            if g not in atom_boxes:
+                atom_boxes[g] = _atom_box(g, problem, rho)
+            lo, hi = atom_boxes[g]
+            out = {k: (lo, hi)} if np.isfinite(lo).any() or np.isfinite(hi).any() else {}
+        elif isinstance(g, Constant):
+            out = {} if g.value else None
+        elif isinstance(g, And):
+            out = meet([imp(g.left, k), imp(g.right, k)])
+        elif isinstance(g, Or):
+            out = join([imp(g.left, k), imp(g.right, k)])
+        elif isinstance(g, (Always, Eventually)):
+            lo, hi = interval_steps(g.interval, dt)
+            W = _window(k, lo, hi, N)
+            if isinstance(g, Always):
+                out = meet([imp(g.operand, j) for j in W])
+            else:
+                out = join([imp(g.operand, j) for j in W]) if len(W) else {}
+        else:  # !p, U, R: no bound
+            out = {}
+        memo[key] = out
+        return out
+
+    def possible(g, k) -> bool:
+        """False when ``g`` at ``k`` cannot hold inside the implied output box (then no solution uses it)."""
+        box = imp(g, k)
+        return box is not None and fits(box)
+
+    root = imp(f, 0)
+    if not root or not fits(root):
+        return y_lo, y_hi, [], possible  # nothing implied (or no solution: the search proves it)
+    y_lo, y_hi = y_lo.copy(), y_hi.copy()
+    steps = sorted(root)
+    for j in steps:
+        lo, hi = root[j]
+        y_lo[j] = np.maximum(y_lo[j], lo)
+        y_hi[j] = np.minimum(y_hi[j], hi)
+    return y_lo, y_hi, steps, possible
+
+
 class _Search:
     """The live LP, the row bank and the branch-and-bound (see the module docstring)."""
 
     def __init__(self, problem: Problem, options: SolverOptions, node_selection: str, plunge: bool,
-                 reachability: bool):
+                 reachability: bool, implied_bounds: bool = True):
         self.problem = problem
         self.options = options
         self.node_selection = node_selection
@@ -195,6 +315,11 @@ class _Search:
         builder, traj = base_model(problem)
         self.traj = traj
         y_lo, y_hi = self._output_box(problem, reachability)
+        self.implied_steps = []
+        self._possible_fn = None
+        if implied_bounds:
+            y_lo, y_hi, self.implied_steps, self._possible_fn = _implied_output_box(self.f, problem, self.N, y_lo, y_hi)
+        self._possible: dict = {}
         bank = _Bank(first_row=builder.n_rows)
         reached = _reached_atoms(self.f, self.N, problem.dt)
         coo_r, coo_c, coo_v, lo_thr, hi_thr = [], [], [], [], []
@@ -242,6 +367,13 @@ class _Search:
         self.lp = HighsBackend(self.model, lp_options, relax=True)
         h = self.lp.highs
         h.setOptionValue("presolve", "off")
+        if self.implied_steps:
+            # the output box the formula implies at these steps (see _implied_output_box)
+            ks = np.asarray(self.implied_steps, dtype=np.int64)
+            cols = traj.y[ks].reshape(-1)
+            lo = np.maximum(self.model.col_lo[cols], y_lo[ks].reshape(-1) - 1e-9)
+            hi = np.minimum(self.model.col_hi[cols], y_hi[ks].reshape(-1) + 1e-9)
+            self.lp.change_col_bounds(cols, lo, hi)
         self.monitor = problem.monitor()
         self._compile()
         self.encode_s = time.perf_counter() - t0
@@ -335,6 +467,16 @@ class _Search:
                 self.win[i] = [(W.start, W.stop) for W in (_window(k, lo, hi, N) for k in range(T))]
             else:
                 raise SpecError(f"bnb has no case for formula node {type(g).__name__}")
+
+    def possible(self, g: int, k: int) -> bool:
+        """Whether node number ``g`` can hold at step ``k`` within the implied output box (static)."""
+        if self._possible_fn is None:
+            return True
+        key = g * (self.N + 1) + k
+        ok = self._possible.get(key)
+        if ok is None:
+            ok = self._possible[key] = self._possible_fn(self.formulas[g], k)
+        return ok
 
     def key_of(self, g, k: int) -> int:
         """The integer key of the instance ``(g, k)`` (``g`` a formula node)."""
@@ -490,11 +632,15 @@ class _Search:
             for i in np.flatnonzero(self.bank.can_separate[atom][k]).tolist():
                 alts.append((float(slack[i]), i, 2 * int(rows[i])))
         elif kd == _K_OR:
-            alts = [(sig[self.left[g]][k], 0, None), (sig[self.right[g]][k], 1, None)]
+            # an arm that cannot hold inside the implied output box is dropped (no solution takes it)
+            possible = self.possible
+            alts = [(sig[c][k], i, None) for i, c in enumerate((self.left[g], self.right[g])) if possible(c, k)]
         elif kd == _K_F:
             start, stop = self.win[g][k]
-            s = sig[self.left[g]]
-            alts = [(s[j], j, None) for j in range(start, stop)]
+            c = self.left[g]
+            s = sig[c]
+            possible = self.possible
+            alts = [(s[j], j, None) for j in range(start, stop) if possible(c, j)]
         elif kd == _K_U:
             start, stop = self.win[g][k]
             if stop > start:
@@ -502,8 +648,10 @@ class _Search:
                 pre = math.inf  # min of left over [k, j)
                 for i in range(k, start):
                     pre = min(pre, left[i])
+                r, possible = self.right[g], self.possible
                 for j in range(start, stop):
-                    alts.append((min(right[j], pre), j, None))
+                    if possible(r, j):
+                        alts.append((min(right[j], pre), j, None))
                     pre = min(pre, left[j])
         elif kd == _K_R:
             start, stop = self.win[g][k]
@@ -550,6 +698,7 @@ def solve_bnb(
     node_selection: str = "hybrid",
     plunge: bool = True,
     reachability: bool = True,
+    implied_bounds: bool = True,
     incumbent=None,
     initial_commitments=None,
     state_out: dict | None = None,
@@ -576,6 +725,10 @@ def solve_bnb(
     reachability : bool
         Drop the faces of an unsafe region that cannot separate inside the
         interval-reachable output box at that step (from ``x0``).
+    implied_bounds : bool
+        Bound the output columns at every node by the box the formula implies
+        at each step (bounding boxes of the alternatives of ``|`` and ``F``
+        that the reachable box allows; see :func:`_implied_output_box`).
     incumbent : tuple (x, u), optional
         A known trajectory; when it satisfies the formula its cost is the
         first upper bound (and it is returned if nothing better is found).
@@ -602,7 +755,7 @@ def solve_bnb(
         raise SpecError("bnb needs a linear system (an MLD system has integer auxiliaries): use method='full'")
     t_start = time.perf_counter()
     deadline = math.inf if options.time_limit is None else t_start + options.time_limit
-    S = _Search(problem, options, node_selection, plunge, reachability)
+    S = _Search(problem, options, node_selection, plunge, reachability, implied_bounds)
     tol_rel = 0.1 * options.mip_gap
 
     best_cost = math.inf
