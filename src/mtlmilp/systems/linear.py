@@ -21,6 +21,7 @@ import numpy as np
 import scipy.linalg
 
 from mtlmilp.errors import SystemModelError
+from mtlmilp.logic.monitor import default_output_names
 
 __all__ = ["DiscreteSystem", "LinearSystem", "default_output_names", "interval_image"]
 
@@ -60,13 +61,6 @@ class DiscreteSystem(Protocol):
     output_names: tuple[str, ...]
 
     def output_bounds(self) -> tuple[np.ndarray, np.ndarray]: ...
-
-
-def default_output_names(n_outputs: int) -> tuple[str, ...]:
-    """``("x", "y", "z")[:p]`` when ``p <= 3``, otherwise ``("y0", "y1", ...)``."""
-    if n_outputs <= 3:
-        return ("x", "y", "z")[:n_outputs]
-    return tuple(f"y{i}" for i in range(n_outputs))
 
 
 def interval_image(
