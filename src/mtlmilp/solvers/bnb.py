@@ -113,6 +113,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..encoding.boolean import window
 from ..encoding.predicates import atom_halfspaces
 from ..errors import SolverError, SolverOptionsError, SpecError
 from ..logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
@@ -132,11 +133,6 @@ NODE_SELECTIONS = ("hybrid", "best", "depth")
 # primal tolerance is 1e-7; the verifier accepts rho_d - 1e-6).
 _VIOLATION_TOL = 5e-7
 _LP_CACHE_SIZE = 50_000
-
-
-def _window(k: int, lo: int, hi: int | None, N: int) -> range:
-    end = N if hi is None else min(k + hi, N)
-    return range(k + lo, end + 1)
 
 
 @dataclass
@@ -174,10 +170,10 @@ def _reached_atoms(f, N: int, dt: float) -> dict:
             stack += [(g.left, k), (g.right, k)]
         elif isinstance(g, (Always, Eventually)):
             lo, hi = interval_steps(g.interval, dt)
-            stack += [(g.operand, j) for j in _window(k, lo, hi, N)]
+            stack += [(g.operand, j) for j in window(k, lo, hi, N)]
         elif isinstance(g, (Until, Release)):
             lo, hi = interval_steps(g.interval, dt)
-            W = _window(k, lo, hi, N)
+            W = window(k, lo, hi, N)
             if len(W):
                 stack += [(g.right, j) for j in W]
                 stack += [(g.left, i) for i in range(k, W[-1] + 1)]
@@ -271,7 +267,7 @@ def _implied_output_box(f, problem: Problem, N: int, y_lo: np.ndarray, y_hi: np.
             out = join([imp(g.left, k), imp(g.right, k)])
         elif isinstance(g, (Always, Eventually)):
             lo, hi = interval_steps(g.interval, dt)
-            W = _window(k, lo, hi, N)
+            W = window(k, lo, hi, N)
             if isinstance(g, Always):
                 out = meet([imp(g.operand, j) for j in W])
             else:
@@ -464,7 +460,7 @@ class _Search:
                     self.kind[i] = _K_U if isinstance(g, Until) else _K_R
                     self.left[i], self.right[i] = index[g.left], index[g.right]
                 lo, hi = interval_steps(g.interval, dt)
-                self.win[i] = [(W.start, W.stop) for W in (_window(k, lo, hi, N) for k in range(T))]
+                self.win[i] = [(W.start, W.stop) for W in (window(k, lo, hi, N) for k in range(T))]
             else:
                 raise SpecError(f"bnb has no case for formula node {type(g).__name__}")
 

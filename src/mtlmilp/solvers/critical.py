@@ -69,6 +69,7 @@ from typing import Callable, Collection, Hashable
 
 import numpy as np
 
+from ..encoding.boolean import window
 from ..encoding.predicates import AtomEncoder
 from ..errors import SpecError
 from ..logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
@@ -89,11 +90,6 @@ _NOT_OPTIMAL = "Algorithm 1 is optimal only for G/& formulas"
 
 
 # --- the pairs the formula can ask for ---------------------------------------------
-
-
-def _window(k: int, lo: int, hi: int | None, N: int) -> range:
-    end = N if hi is None else min(k + hi, N)
-    return range(k + lo, end + 1)
 
 
 def candidate_steps(formula, dt: float, N: int) -> dict[Hashable, frozenset[int]]:
@@ -129,8 +125,8 @@ def candidate_steps(formula, dt: float, N: int) -> dict[Hashable, frozenset[int]
             right = set()
             left = set()
             for k in new:
-                right.update(_window(k, lo, hi, N))
-                left.update(_window(k, 0, hi, N))
+                right.update(window(k, lo, hi, N))
+                left.update(window(k, 0, hi, N))
             if isinstance(f, (Always, Eventually)):
                 visit(f.operand, right)
             else:
