@@ -42,7 +42,7 @@ class Polytope:
     name: str = ""
 
     def __init__(self, A, b, name: str = ""):
-        label = f"region {name!r}" if name else "polytope"
+        label = _label(name)
         A = _floats(A, "A", label, ndmin=2)
         b = _floats(b, "b", label).reshape(-1)
         if A.ndim != 2 or A.shape[0] == 0 or A.shape[1] == 0:
@@ -67,7 +67,7 @@ class Polytope:
     @classmethod
     def box(cls, lo: Sequence[float], hi: Sequence[float], name: str = "") -> "Polytope":
         """The axis-aligned box ``lo <= y <= hi`` (faces ordered +e0, -e0, +e1, -e1, ...)."""
-        label = f"region {name!r}" if name else "box"
+        label = _label(name, "box")
         lo = _floats(lo, "lo", label).reshape(-1)
         hi = _floats(hi, "hi", label).reshape(-1)
         if lo.shape != hi.shape:
@@ -123,8 +123,7 @@ class Polytope:
         single = Y.ndim == 1
         Y = Y.reshape(1, -1) if single else Y
         if Y.ndim != 2 or Y.shape[1] != self.dim:
-            label = f"region {self.name!r}" if self.name else "polytope"
-            raise RegionError(f"{label} is {self.dim}-dimensional, points have shape {np.shape(y)}")
+            raise RegionError(f"{_label(self.name)} is {self.dim}-dimensional, points have shape {np.shape(y)}")
         return Y, single
 
     def slacks(self, y) -> np.ndarray:
@@ -217,13 +216,11 @@ class Polytope:
 
     def require_nonempty(self) -> None:
         if self.is_empty():
-            label = f"region {self.name!r}" if self.name else "polytope"
-            raise RegionError(f"{label} is empty: no point satisfies all {self.n_faces} faces")
+            raise RegionError(f"{_label(self.name)} is empty: no point satisfies all {self.n_faces} faces")
 
     def require_bounded(self) -> None:
         if not self.is_bounded():
-            label = f"region {self.name!r}" if self.name else "polytope"
-            raise RegionError(f"{label} is unbounded, but a bounded region is needed here")
+            raise RegionError(f"{_label(self.name)} is unbounded, but a bounded region is needed here")
 
     def bounding_box(self) -> tuple[np.ndarray, np.ndarray]:
         """Per-dimension [lo, hi] by LP (may be infinite)."""
@@ -257,6 +254,11 @@ class Polytope:
         centre = P.mean(axis=0)
         order = np.argsort(np.arctan2(P[:, 1] - centre[1], P[:, 0] - centre[0]))
         return P[order]
+
+
+def _label(name: str, unnamed: str = "polytope") -> str:
+    """How error messages name a polytope: ``region 'name'``, or ``unnamed`` when it has no name."""
+    return f"region {name!r}" if name else unnamed
 
 
 def _floats(value, what: str, label: str, ndmin: int = 0) -> np.ndarray:
