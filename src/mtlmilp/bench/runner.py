@@ -22,8 +22,10 @@ every solver of ``--solvers`` (``highs`` is the default; ``bnb`` and
 from __future__ import annotations
 
 import csv
+import importlib.metadata
 import math
 import os
+import platform
 import statistics
 import sys
 import time
@@ -238,9 +240,17 @@ def write_csv(rows: Sequence[dict], path: Path) -> Path:
 
 
 def machine_summary() -> str:
-    from .table1 import machine_summary as summary
-
-    return summary()
+    """Platform, Python, CPU count and solver versions, for the benchmark's header."""
+    parts = [platform.platform(), f"Python {platform.python_version()}", f"{os.cpu_count()} CPUs"]
+    proc = platform.processor()
+    if proc:
+        parts.insert(1, proc)
+    for dist, name in (("highspy", "HiGHS"), ("gurobipy", "gurobipy")):
+        try:
+            parts.append(f"{name} {importlib.metadata.version(dist)}")
+        except importlib.metadata.PackageNotFoundError:
+            pass
+    return ", ".join(parts)
 
 
 def render_markdown(result: SuiteResult, machine: str) -> str:

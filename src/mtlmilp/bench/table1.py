@@ -22,9 +22,6 @@ process; the first run is not discarded.
 from __future__ import annotations
 
 import importlib
-import importlib.metadata
-import os
-import platform
 import statistics
 from dataclasses import dataclass
 from typing import Iterable, Sequence
@@ -34,6 +31,7 @@ from ..geometry import Polytope
 from ..problem import Problem
 from ..solvers.api import solve
 from ..systems import double_integrator
+from .runner import machine_summary, mean_std
 
 __all__ = ["TABLE1_FORMULAS", "Table1Method", "DEFAULT_METHODS", "available_methods", "paper_problem",
            "table1_rows", "markdown_table", "machine_summary"]
@@ -86,11 +84,6 @@ def paper_problem(spec: str) -> Problem:
                           horizon=10.0, name=spec)
 
 
-def _mean_std(values: Sequence[float]) -> tuple[float, float]:
-    mean = statistics.fmean(values)
-    return mean, (statistics.stdev(values) if len(values) > 1 else 0.0)
-
-
 def table1_rows(
     repeats: int = 10,
     methods: Iterable[Table1Method] | None = None,
@@ -134,8 +127,8 @@ def table1_rows(
                 loop.append(res.timings.total_s - res.timings.encode_s)
                 sol.append(res.timings.solve_s)
                 statuses.append(res.status.value)
-            e_mean, e_std = _mean_std(enc)
-            l_mean, l_std = _mean_std(loop)
+            e_mean, e_std = mean_std(enc)
+            l_mean, l_std = mean_std(loop)
             rows.append({
                 "spec": spec, "method": m.label, "solver_method": m.method, "encoding": m.encoding,
                 "solver": solver, "status": res.status.value, "statuses": sorted(set(statuses)),
@@ -172,17 +165,3 @@ def markdown_table(rows: Sequence[dict]) -> str:
             f"{num(r['robustness'], '.3f')} | {r['binaries']} | {r['lps'] or 1} | {'/'.join(r['statuses'])} |"
         )
     return "\n".join(lines)
-
-
-def machine_summary() -> str:
-    """Platform, Python, CPU count and solver versions, for the benchmark's header."""
-    parts = [platform.platform(), f"Python {platform.python_version()}", f"{os.cpu_count()} CPUs"]
-    proc = platform.processor()
-    if proc:
-        parts.insert(1, proc)
-    for dist, name in (("highspy", "HiGHS"), ("gurobipy", "gurobipy")):
-        try:
-            parts.append(f"{name} {importlib.metadata.version(dist)}")
-        except importlib.metadata.PackageNotFoundError:
-            pass
-    return ", ".join(parts)
