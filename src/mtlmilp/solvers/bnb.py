@@ -761,7 +761,7 @@ def solve_bnb(
     if incumbent is not None:
         xi, ui = (np.asarray(a, float) for a in incumbent)
         try:
-            rob = problem.monitor().evaluate(problem.outputs(xi, ui), witness=False).value
+            rob = S.monitor.evaluate(problem.outputs(xi, ui), witness=False).value
         except Exception:  # noqa: BLE001 - a malformed warm start is only ignored
             rob = -math.inf
         if rob >= problem.rho_d:
