@@ -201,7 +201,9 @@ def markdown_table(rows: list[dict], time_limit: float) -> str:
     head = ["case"]
     for lab in labels:
         head += [f"{lab} s", f"{lab} nodes", f"{lab} cost"] + ([] if lab == "bnb" else [f"{lab}/bnb"])
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    from .runner import markdown_table as pipe_table
+
+    lines = []
     for row in rows:
         res = {r["label"]: r for r in row["results"]}
         tb = res.get("bnb", {}).get("time")
@@ -216,5 +218,5 @@ def markdown_table(rows: list[dict], time_limit: float) -> str:
                 else:
                     ratio = r["time"] / tb
                     cells.append((">" if r.get("timed_out") else "") + f"{ratio:.1f}x")
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+        lines.append(cells)
+    return pipe_table(head, lines)
