@@ -69,3 +69,20 @@ def test_mld_feedthrough_outputs_are_verified_with_their_d_terms():
     assert abs(r.cost - 2.0) < 1e-7
     assert r.y[1, 0] == pytest.approx(r.x[1, 0] + r.u[1, 0])
     assert r.robustness >= -1e-6
+
+
+@pytest.mark.parametrize("encoding", ["boolean", "robustness"])
+def test_mld_terminal_output_range_sets_the_big_m(encoding):
+    """y_k = x_k + u_k with u in [1, 2], but y_N = x_N has no input term: its range reaches 1 lower.
+
+    The big-M of ``x >= 3`` at step N must come from y_N's own bounds; taken from the range of
+    y_0..y_{N-1} it was 1 too small, and the Boolean encoding called this feasible problem infeasible.
+    """
+    from mtlmilp.systems import MLDSystem
+
+    sysm = MLDSystem(A=[[1.0]], B1=[[-1.0]], C=[[1.0]], D1=[[1.0]], dt=1.0, state_lower=[-5.0],
+                     state_upper=[5.0], input_lower=[1.0], input_upper=[2.0])
+    p = m.Problem.create(sysm, [-3.0], "F[1,1] (x >= 3 | x <= -4.5)", {}, horizon=1)
+    r = m.solve(p, method="full", encoding=encoding)
+    assert r.status is m.Status.OPTIMAL, r.message
+    assert r.cost == pytest.approx(1.5, abs=1e-7)  # x_1 = -3 - u_0 <= -4.5

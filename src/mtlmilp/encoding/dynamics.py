@@ -63,6 +63,10 @@ class TrajectoryVars:
         L1 slacks of the state-tracking term, for :math:`k = 1 .. N`.
     dt : float
         Sampling period (s) of the system.
+    y_lower, y_upper : numpy.ndarray, shape (N + 1, p)
+        The bounds put on the output columns (per step: ``y_N`` of an MLD
+        system with feed-through has its own range); the encoders take their
+        big-M values from these.
     """
 
     x: np.ndarray
@@ -73,6 +77,8 @@ class TrajectoryVars:
     input_slack: np.ndarray
     state_slack: np.ndarray
     dt: float
+    y_lower: np.ndarray
+    y_upper: np.ndarray
 
     @property
     def horizon_steps(self) -> int:
@@ -229,12 +235,9 @@ def encode_dynamics(
         yN_lo, yN_hi = np.minimum(y_lo, c_lo), np.maximum(y_hi, c_hi)
     else:
         yN_lo, yN_hi = y_lo, y_hi
-    y = builder.add_vars(
-        (N + 1) * p,
-        np.concatenate([np.tile(y_lo, N), yN_lo]),
-        np.concatenate([np.tile(y_hi, N), yN_hi]),
-        name="y",
-    ).reshape(N + 1, p)
+    y_lower = np.vstack([np.tile(y_lo, (N, 1)), yN_lo])
+    y_upper = np.vstack([np.tile(y_hi, (N, 1)), yN_hi])
+    y = builder.add_vars((N + 1) * p, y_lower.reshape(-1), y_upper.reshape(-1), name="y").reshape(N + 1, p)
 
     # -- dynamics: x_{k+1} - A x_k - B1 u_k - B2 delta_k - B3 z_k = 0 -----
     parts = [
@@ -287,6 +290,7 @@ def encode_dynamics(
                                 "state_slack", "state_cost")
 
     return TrajectoryVars(x=x, u=u, y=y, delta=delta, z=z, input_slack=input_slack,
+                          y_lower=y_lower, y_upper=y_upper,
                           state_slack=state_slack, dt=system.dt)
 
 

@@ -117,14 +117,12 @@ class AtomEncoder:
     def __init__(self, builder: MilpBuilder, y: np.ndarray, y_lo, y_hi, regions, output_names, rho_d: float):
         self.builder = builder
         self.y = y
-        n = y.shape[0]
         self.y_lo = np.broadcast_to(np.asarray(y_lo, dtype=float), y.shape)
         self.y_hi = np.broadcast_to(np.asarray(y_hi, dtype=float), y.shape)
         self.regions = regions
         self.output_names = tuple(output_names)
         self.rho = float(rho_d)
         self.sink = RowSink()
-        self.n_steps = n
         self._cache: dict[object, HalfSpaces] = {}
         # Hot-path caches (same rows, fewer numpy calls): per atom, the nonzeros of each face; per face and
         # step, the extremes of a.y over the output box (one entry for all steps when the bounds are uniform).

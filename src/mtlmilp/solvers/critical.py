@@ -77,7 +77,7 @@ from ..logic.transform import interval_steps
 from ..problem import ROBUSTNESS_TOLERANCE, Problem
 from ..status import Status
 from .backends import SolverOptions, make_backend
-from .full import base_model, output_bounds
+from .full import base_model
 from .result import Counts, IterationRecord, SynthesisResult, Timings, verified_result
 
 __all__ = ["solve_critical", "candidate_steps", "in_theorem1_fragment", "LOOP_TOLERANCE"]
@@ -174,8 +174,7 @@ def _atom_label(node) -> str:
 
 def _pre_encode(problem: Problem, builder, traj) -> dict[tuple[Hashable, int], _Pair]:
     """Encode every candidate pair once into ``builder``, with its rows switched off."""
-    y_lo, y_hi = output_bounds(problem)
-    enc = AtomEncoder(builder, traj.y, y_lo, y_hi, problem.regions, problem.output_names, problem.rho_d)
+    enc = AtomEncoder(builder, traj.y, traj.y_lower, traj.y_upper, problem.regions, problem.output_names, problem.rho_d)
     cands = candidate_steps(problem.normal_form, problem.dt, problem.horizon_steps)
     spans = []  # (atom, step, safe, first local row, end local row, first col, end col)
     for atom in sorted(cands, key=str):

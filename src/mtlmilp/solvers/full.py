@@ -49,16 +49,12 @@ def base_model(problem: Problem, builder: MilpBuilder | None = None) -> tuple[Mi
     return builder, traj
 
 
-def output_bounds(problem: Problem):
-    return problem.system.output_bounds()
-
-
 def build_full_model(problem: Problem, encoding: str = "boolean") -> tuple[MilpModel, TrajectoryVars]:
     """The complete MILP of ``problem`` in the chosen encoding."""
     if encoding not in ENCODINGS:
         raise SpecError(f"encoding must be one of {', '.join(ENCODINGS)}, got {encoding!r}")
     builder, traj = base_model(problem)
-    y_lo, y_hi = output_bounds(problem)
+    y_lo, y_hi = traj.y_lower, traj.y_upper
     if encoding == "boolean":
         atoms = AtomEncoder(builder, traj.y, y_lo, y_hi, problem.regions, problem.output_names, problem.rho_d)
         BooleanEncoder(builder, atoms, problem.dt, problem.horizon_steps).encode(problem.normal_form)
