@@ -1,0 +1,250 @@
+"""``method="bnb"``: exact critical-point branch-and-bound over linear programs.
+
+The problem (the paper's Problem 1, section 3) is
+
+.. math::
+
+    \\min_u J(u) \\quad \\text{s.t.} \\quad \\text{dynamics, bounds}, \\quad
+    \\rho_\\varphi(y(u)) \\ge \\rho_d .
+
+With the margin semantics, :math:`\\rho_\\varphi \\ge \\rho_d` is the Boolean
+formula :math:`\\varphi` over *tightened* atoms: a safe region ``p`` holds at
+step ``k`` iff :math:`a_i^\\top y_k \\le b_i - \\rho_d` for all faces ``i``
+(a conjunction of linear rows), an unsafe region ``!p`` iff *some* face
+separates, :math:`\\exists i: a_i^\\top y_k \\ge b_i + \\rho_d` (a
+disjunction), a linear atom ``a.y <= c`` iff :math:`a^\\top y_k \\le c - \\rho_d`.
+
+**The live LP.**  One HiGHS LP holds ``base_model(problem)`` (dynamics,
+bounds, L1 cost) plus a bank of atom rows :math:`a_i^\\top y_k` for every
+(atom, face ``i``, step ``k``) the formula can reach, all with bounds
+:math:`(-\\infty, \\infty)` (off).  A *commitment* switches one side of a row
+on: ``hi = b_i - rho_d`` (a safe atom's face) or ``lo = b_i + rho_d`` (the
+chosen separating face of an unsafe region).  No big-M and no binaries: a
+search node differs from another only in row bounds, and HiGHS re-solves
+with warm dual simplex from the last basis (presolve off).
+
+**A node** is a pair ``(C, D)``: ``C`` a set of committed row sides, ``D`` a
+map from disjunctive *instances* ``(psi, k)`` (``psi`` an NNF node of kind
+``!p``, ``|``, ``F``, ``U``, ``R``) to the chosen alternative.  Its LP is
+
+.. math::
+
+    \\beta(C) = \\min_u J(u) \\ \\text{s.t. dynamics, bounds, and the rows of } C,
+
+a lower bound on every solution in the node's subtree.  Processing a node:
+
+1. Solve the LP (results cached by ``C``).  Infeasible, or
+   :math:`\\beta(C) \\ge J^* - \\tau`, prunes the node (:math:`J^*` the
+   incumbent, :math:`\\tau` a tolerance of ``0.1 * mip_gap`` relative).
+2. Evaluate the robustness signals :math:`\\rho_\\psi(k)` of the LP
+   trajectory for every NNF node.  If :math:`\\rho_\\varphi(0) \\ge \\rho_d`
+   the trajectory is a new incumbent (it is the LP optimum of the node, so
+   the node is closed).
+3. Otherwise walk the formula from :math:`(\\varphi, 0)` through the
+   *required* instances only: below ``&`` and ``G`` into every violated
+   operand instance (:math:`\\rho < \\rho_d`), below a disjunction decided in
+   ``D`` into the obligations of the chosen alternative.  Every violated
+   safe atom met this way is required in the whole subtree: its rows are
+   committed at this node and the LP re-solved (step 1, no branching).
+   Only when none is left does the node branch, on the undecided violated
+   disjunctive instance of least robustness (the critical witness of the
+   constrained search), one child per alternative:
+
+   * ``!p`` at ``k``: face ``i`` (faces that cannot separate inside the
+     output bounds are dropped), committing ``lo = b_i + rho_d`` on row ``(p, i, k)``;
+   * ``l | r``: the arm;  ``F[a,b] f`` at ``k``: ``j`` in ``[k+a, k+b]`` (cut at ``N``);
+   * ``l U[a,b] r`` at ``k``: the release point ``j`` (``r`` at ``j``, ``l`` on ``[k, j)``);
+   * ``l R[a,b] r`` at ``k``: "``l`` first holds at ``i``" for ``i`` in
+     ``[k, k+b)`` (``l`` at ``i``, ``r`` at the window's steps ``<= i``), or
+     "never" (``r`` on the whole window),
+
+   exactly the alternatives of :mod:`mtlmilp.encoding.boolean`.  Children
+   are ordered by the robustness of each alternative at the current LP
+   point, best first.
+
+Every row a node adds is implied by the formula together with the
+decisions on its path, and the alternatives of a disjunction cover it, so
+the search is exact for the whole language; a search that ends without an
+incumbent is a proof of infeasibility.
+
+**Node selection.** ``"hybrid"`` (default): depth-first dives until the
+first incumbent, then best-bound (a heap keyed by the parent's LP bound,
+deeper first on ties) with *plunging*: after a node branches its best child
+is processed next and the siblings go to the heap.  ``"best"``: best-bound
+from the start (with plunging); ``"depth"``: depth-first throughout.  The
+search stops with ``OPTIMAL`` when no open node has a bound below
+:math:`J^* - \\tau`, ``INFEASIBLE`` when it ends without incumbent, and at
+``time_limit`` with ``FEASIBLE`` (incumbent) or ``TIME_LIMIT``.  The final
+``bound`` is the least open bound (the incumbent's cost at optimality).
+
+**Implementation choices** (measured on the scaling family of
+:mod:`mtlmilp.bench.scaling`, 2 cores):
+
+* presolve off and one live HiGHS object: a re-solve without changes costs
+  0.8 ms at N = 80; a node LP ~3-6 ms there (30-40 dual simplex iterations);
+* the row bank is virtual: a bank row enters the live LP (free) the first
+  time some node commits it.  Against all 2600 bank rows pre-loaded, LP time
+  fell from 3.58 s to 2.19 s (eventually-stay, N = 80, 4 obstacles) and from
+  0.99 s to 0.58 s (reach-and-stay, N = 80, 8 obstacles);
+* all violated required safe atoms are committed in one re-solve, not one
+  per LP;
+* LP results are cached by the committed row set: choosing an arm, a step of
+  ``F`` or a release point changes no row, so such a child costs no LP;
+* the faces an unsafe region could use are filtered once, vectorised, by the
+  interval-reachable output box from ``x0`` (``reachability=True``); on the
+  scaling family it changed no node count (obstacles lie away from the start);
+* implied output boxes (``implied_bounds=True``): the box each step's outputs
+  must lie in for the formula to hold (``&``/``G`` intersect, ``|``/``F`` take
+  the bounding box of the alternatives the reachable box allows) bounds the
+  output columns of every node's LP, tightens that face filter, and drops the
+  alternatives of ``|``, ``F`` and ``U`` that cannot hold in it.  Stepping
+  stones (N = 15): 33307 nodes / 17133 LPs -> 17265 / 7684, 14.2 s -> 6.4 s;
+  door puzzle 28424 -> 27623 LPs; the quick obstacle family unchanged or
+  fewer LPs.
+
+**Where the parts live.**  :mod:`.bounds` (the reachable and implied output
+boxes), :mod:`.bank` (the virtual row bank and the live LP with its cache),
+:mod:`.search` (the integer formula tables, the walk and the driver),
+:mod:`.warmstart` (incumbents and earlier commitments as warm starts); this
+module validates the call and builds the result.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from ...errors import SolverOptionsError, SpecError
+from ...problem import Problem
+from ...status import Status
+from ..backends import SolverOptions
+from ..result import Counts, SynthesisResult, Timings, verified_result
+from .search import NODE_SELECTIONS, Search
+from .warmstart import describe_state, external_incumbent, hint_node
+
+__all__ = ["solve_bnb", "NODE_SELECTIONS"]
+
+
+def solve_bnb(
+    problem: Problem,
+    *,
+    encoding: str = "boolean",
+    solver: str = "highs",
+    options: SolverOptions | None = None,
+    node_selection: str = "hybrid",
+    plunge: bool = True,
+    reachability: bool = True,
+    implied_bounds: bool = True,
+    incumbent=None,
+    initial_commitments=None,
+    state_out: dict | None = None,
+) -> SynthesisResult:
+    """Critical-point branch-and-bound over LPs (see the module docstring for the search).
+
+    Parameters
+    ----------
+    problem : Problem
+        A linear system (MLD systems need integer auxiliaries: use ``full``).
+    encoding : str
+        Ignored (the method has its own, big-M-free rows); reported as ``None``.
+    solver : {"highs"}
+        The node LPs run on HiGHS (warm dual simplex).
+    options : SolverOptions
+        ``time_limit`` (seconds, whole search), ``threads``, ``seed``, and
+        ``mip_gap``: nodes whose bound is within ``0.1 * mip_gap`` (relative)
+        of the incumbent are pruned.
+    node_selection : {"hybrid", "best", "depth"}
+        ``hybrid``: depth-first until the first incumbent, then best-bound;
+        ``best``: best-bound throughout; ``depth``: depth-first throughout.
+    plunge : bool
+        In best-bound mode, process the best child of a node next.
+    reachability : bool
+        Drop the faces of an unsafe region that cannot separate inside the
+        interval-reachable output box at that step (from ``x0``).
+    implied_bounds : bool
+        Bound the output columns at every node by the box the formula implies
+        at each step (bounding boxes of the alternatives of ``|`` and ``F``
+        that the reachable box allows; see :func:`.bounds.implied_output_box`).
+    incumbent : tuple (x, u), optional
+        A known trajectory; when it satisfies the formula its cost is the
+        first upper bound (and it is returned if nothing better is found).
+    initial_commitments : dict, optional
+        A ``state_out`` of an earlier solve (e.g. the previous receding-horizon
+        step): a dive through those decisions is tried first, as a heuristic
+        (the search stays exact).
+    state_out : dict, optional
+        Filled with ``"commitments"`` (``[(atom, step, face, side)]``) and
+        ``"decisions"`` (``{(node, step): choice}``) of the incumbent's node.
+
+    Returns
+    -------
+    SynthesisResult
+        ``method="bnb"``; ``counts.nodes`` (nodes processed), ``counts.lps``
+        (LPs solved), ``counts.iterations`` (simplex), ``bound``, ``gap``.
+    """
+    options = options or SolverOptions()
+    if node_selection not in NODE_SELECTIONS:
+        raise SolverOptionsError(f"`node_selection` must be one of {', '.join(NODE_SELECTIONS)}, got {node_selection!r}")
+    if solver != "highs":
+        raise SolverOptionsError(f"bnb solves its node LPs with HiGHS only, got solver={solver!r}")
+    if hasattr(problem.system, "E1"):
+        raise SpecError("bnb needs a linear system (an MLD system has integer auxiliaries): use method='full'")
+    t_start = time.perf_counter()
+    deadline = math.inf if options.time_limit is None else t_start + options.time_limit
+    search = Search(problem, options, node_selection, plunge, reachability, implied_bounds)
+    ext_incumbent = external_incumbent(search, problem, incumbent) if incumbent is not None else None
+
+    # 1. warm-start dive through the previous commitments (heuristic only)
+    if initial_commitments:
+        hint = hint_node(search, initial_commitments)
+        if hint is not None:
+            search.dive(hint, deadline)
+    # 2. the exact search from the root
+    search.run(deadline)
+
+    best_cost, best_x, failure = search.best_cost, search.best_x, search.failure
+    open_bounds = search.open_bounds()
+    have = best_x is not None or ext_incumbent is not None
+    if failure:
+        status = Status.FEASIBLE if have else (Status.TIME_LIMIT if time.perf_counter() >= deadline
+                                               else Status.ERROR)
+        bound = None
+    elif search.timed_out and open_bounds:
+        status = Status.FEASIBLE if have else Status.TIME_LIMIT
+        bound = min(min(open_bounds), best_cost)
+    else:
+        status = Status.OPTIMAL if have else Status.INFEASIBLE
+        bound = best_cost if have else None
+    if bound is not None and not math.isfinite(bound):
+        root_bound = search.root_bound
+        bound = root_bound if root_bound is not None and math.isfinite(root_bound) else None
+    gap = None
+    if have and bound is not None:
+        gap = max(0.0, (best_cost - bound) / max(abs(best_cost), 1e-9))
+    x = u = None
+    if best_x is not None:
+        x, u, _ = search.traj.extract(best_x)
+    elif ext_incumbent is not None:
+        x, u = ext_incumbent
+    if state_out is not None:
+        state_out.clear()
+        state_out.update(describe_state(search, search.best_state))
+    t_end = time.perf_counter()
+    lp = search.lp
+    counts = Counts(binaries=0, rows=lp.n_rows, columns=lp.n_cols, iterations=lp.iterations,
+                    nodes=search.nodes, lps=lp.lps)
+    timings = Timings(encode_s=search.encode_s, solve_s=t_end - t_start - search.encode_s, total_s=t_end - t_start)
+    if failure:
+        message = f"the search stopped early: {failure}"
+    elif status is Status.INFEASIBLE:
+        message = "the search tree is exhausted: no trajectory satisfies the formula with the required robustness"
+    elif status is Status.TIME_LIMIT:
+        message = "the time limit was reached before any solution was found"
+    else:
+        message = ""
+    return verified_result(
+        problem, status, x, u, method="bnb", solver="highs", encoding=None, timings=timings, counts=counts,
+        bound=bound, gap=gap,
+        raw_status=f"nodes={search.nodes} lps={lp.lps} lp_s={lp.lp_s:.3f} monitor_s={lp.monitor_s:.3f}",
+        message=message,
+    )

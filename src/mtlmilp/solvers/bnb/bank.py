@@ -1,0 +1,260 @@
+"""The virtual row bank of ``bnb`` and the live node LP it feeds.
+
+**The bank.**  For every atom the formula can read (positive form: a region
+``p`` or a linear predicate) and every step ``k`` at which it can be read,
+one row :math:`a_i^\\top y_k` per face ``i`` of its half-space form.  Bank rows
+are numbered after the rows of ``base_model(problem)``
+(``first_row, first_row + 1, ...``); ``RowBank.rows[atom][k, i]`` is that
+number (``-1`` if step ``k`` is never read).
+
+**Row sides.**  A commitment switches one side of a bank row on:
+
+* *lo* (side 0): :math:`a_i^\\top y_k \\ge b_i + \\rho_d` -- the chosen
+  separating face of an unsafe region ``!p``;
+* *hi* (side 1): :math:`a_i^\\top y_k \\le b_i - \\rho_d` -- a face of a safe atom.
+
+The search keeps sets of row sides as plain integers packed as
+``2 * row + side`` (see :func:`lo_side`, :func:`hi_side`, :func:`side_row`):
+``s >> 1`` is the row and ``s & 1`` the side, so a node's commitments are a
+``frozenset`` of ints that hashes fast and doubles as the LP cache key.
+
+**The live LP.**  :class:`LiveLP` holds one HiGHS LP of the base model.  The
+bank is *virtual*: a bank row enters the live LP (free, then bounded) the
+first time some node commits it, so the LP only carries rows some node has
+needed (measured at N = 80 with 8 obstacles: 0.1 ms -> 0.03 ms per simplex
+iteration against all 2600 bank rows).  Moving from one node to the next only
+changes the bounds of the rows whose sides differ; HiGHS re-solves with warm
+dual simplex from the last basis (presolve off).  Results, including the
+robustness signals of the LP trajectory, are cached by the set of row sides.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ...encoding.boolean import window
+from ...encoding.predicates import atom_halfspaces
+from ...errors import SolverError, SpecError
+from ...logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
+from ...logic.transform import interval_steps
+from ...problem import Problem
+from ...status import Status
+from ..backends import SolverOptions
+from ..backends.highs import HighsBackend
+
+__all__ = ["LiveLP", "RowBank", "build_bank", "hi_side", "lo_side", "side_row"]
+
+_LP_CACHE_SIZE = 50_000
+
+#: the side bit of a packed row side ``2 * row + side``
+LO, HI = 0, 1
+
+
+def lo_side(row: int) -> int:
+    """The packed side "``a . y >= b + rho_d``" (an unsafe region's separating face) of bank row ``row``."""
+    return 2 * row + LO
+
+
+def hi_side(row: int) -> int:
+    """The packed side "``a . y <= b - rho_d``" (a safe atom's face) of bank row ``row``."""
+    return 2 * row + HI
+
+
+def side_row(side: int) -> int:
+    """The bank row of a packed row side."""
+    return side >> 1
+
+
+@dataclass
+class RowBank:
+    """Pre-encoded atom rows: ``rows[atom][k, i]`` is the LP row of ``a_i . y_k`` (-1 if the step is never reached)."""
+
+    rows: dict = field(default_factory=dict)          # atom node -> int array (N+1, faces)
+    A: dict = field(default_factory=dict)             # atom node -> (faces, p)
+    b: dict = field(default_factory=dict)             # atom node -> (faces,)
+    can_separate: dict = field(default_factory=dict)  # atom node -> bool array (N+1, faces)
+    thr_lo: np.ndarray | None = None                  # per bank row: the "lo" value of an unsafe commitment
+    thr_hi: np.ndarray | None = None                  # per bank row: the "hi" value of a safe commitment
+    first_row: int = 0
+    n: int = 0                                        # number of bank rows
+    # CSR of the bank rows (local row i = bank row first_row + i): ptr[i]:ptr[i+1] into cols/vals
+    ptr: np.ndarray | None = None
+    cols: np.ndarray | None = None
+    vals: np.ndarray | None = None
+
+
+def _positive(atom):
+    return atom.operand if isinstance(atom, Not) else atom
+
+
+def _reached_atoms(f, N: int, dt: float) -> dict:
+    """Every atom (positive form) and the steps at which the formula can read it."""
+    seen: set = set()
+    out: dict = {}
+    stack = [(f, 0)]
+    while stack:
+        g, k = stack.pop()
+        if (g, k) in seen:
+            continue
+        seen.add((g, k))
+        if isinstance(g, (Region, LinearPredicate)) or (isinstance(g, Not) and isinstance(g.operand, Region)):
+            out.setdefault(_positive(g), set()).add(k)
+        elif isinstance(g, Constant):
+            pass
+        elif isinstance(g, (And, Or)):
+            stack += [(g.left, k), (g.right, k)]
+        elif isinstance(g, (Always, Eventually)):
+            lo, hi = interval_steps(g.interval, dt)
+            stack += [(g.operand, j) for j in window(k, lo, hi, N)]
+        elif isinstance(g, (Until, Release)):
+            lo, hi = interval_steps(g.interval, dt)
+            W = window(k, lo, hi, N)
+            if len(W):
+                stack += [(g.right, j) for j in W]
+                stack += [(g.left, i) for i in range(k, W[-1] + 1)]
+        else:
+            raise SpecError(f"bnb has no case for formula node {type(g).__name__}")
+    return out
+
+
+def build_bank(problem: Problem, f, y_y, first_row: int, y_lo: np.ndarray, y_hi: np.ndarray) -> RowBank:
+    """The bank rows of NNF formula ``f`` (columns ``y_y[k]`` hold ``y_k``), numbered from ``first_row``.
+
+    ``can_separate[atom][k, i]`` says whether face ``i`` can separate (``>= b_i + rho_d``)
+    anywhere inside the output box ``[y_lo[k], y_hi[k]]``; the search offers only those
+    faces as alternatives of ``!p``.
+    """
+    N = problem.horizon_steps
+    rho = problem.rho_d
+    bank = RowBank(first_row=first_row)
+    reached = _reached_atoms(f, N, problem.dt)
+    coo_r, coo_c, coo_v, lo_thr, hi_thr = [], [], [], [], []
+    n = 0
+    for atom, steps in reached.items():
+        hs = atom_halfspaces(atom, problem.regions, problem.output_names)
+        A, b = np.asarray(hs.A, float), np.asarray(hs.b, float)
+        nf = A.shape[0]
+        idx = np.full((N + 1, nf), -1, dtype=np.int64)
+        ks = np.array(sorted(steps), dtype=np.int64)
+        block = np.arange(ks.size * nf).reshape(ks.size, nf) + n
+        idx[ks] = block + bank.first_row
+        for i in range(nf):
+            nz = np.flatnonzero(A[i])
+            # rows block[:, i], one entry per (step, nonzero output)
+            coo_r.append(np.repeat(block[:, i], nz.size))
+            coo_c.append(y_y[ks][:, nz].reshape(-1))
+            coo_v.append(np.tile(A[i, nz], ks.size))
+        lo_thr.append(np.broadcast_to(b + rho, (ks.size, nf)).reshape(-1))
+        hi_thr.append(np.broadcast_to(b - rho, (ks.size, nf)).reshape(-1))
+        n += ks.size * nf
+        # max of a_i . y_k over the output box at step k, for all (k, i) at once
+        with np.errstate(invalid="ignore"):
+            hi_part = np.maximum(A[None, :, :] * y_lo[:, None, :], A[None, :, :] * y_hi[:, None, :])
+        mx = np.where(A[None, :, :] != 0, hi_part, 0.0).sum(axis=2)
+        sep = mx >= b[None, :] + rho - 1e-9
+        bank.rows[atom], bank.A[atom], bank.b[atom], bank.can_separate[atom] = idx, A, b, sep
+    pad = np.full(bank.first_row, np.nan)
+    bank.thr_lo = np.concatenate([pad, *lo_thr]) if n else pad
+    bank.thr_hi = np.concatenate([pad, *hi_thr]) if n else pad
+    bank.n = n
+    if n:
+        r_all, c_all, v_all = np.concatenate(coo_r), np.concatenate(coo_c), np.concatenate(coo_v)
+        order = np.argsort(r_all, kind="stable")
+        bank.ptr = np.searchsorted(r_all[order], np.arange(n + 1))
+        bank.cols, bank.vals = c_all[order], v_all[order]
+    return bank
+
+
+class LiveLP:
+    """The node LP: the base model plus the committed bank rows, re-solved warm (see the module docstring).
+
+    :meth:`solve` returns ``(objective, x, signals)`` for a set of packed row
+    sides, or ``(None, None, None)`` when that LP is infeasible; ``signals[g][k]``
+    is the robustness of monitor node number ``g`` at step ``k`` on the LP
+    trajectory.  Counters: ``lps`` (LPs solved), ``iterations`` (simplex),
+    ``lp_s`` and ``monitor_s`` (seconds).
+    """
+
+    def __init__(self, model, bank: RowBank, y_cols, monitor, options: SolverOptions,
+                 implied_steps, y_lo: np.ndarray, y_hi: np.ndarray):
+        self.bank = bank
+        self.y_cols = y_cols
+        self.monitor = monitor
+        self.live = np.full(bank.first_row + bank.n, -1, dtype=np.int64)  # virtual bank row -> live LP row
+        self.live[: bank.first_row] = np.arange(bank.first_row)
+        lp_options = SolverOptions(time_limit=None, threads=options.threads, seed=options.seed,
+                                   mip_gap=options.mip_gap, verbose=options.verbose)
+        self.lp = HighsBackend(model, lp_options, relax=True)
+        h = self.lp.highs
+        h.setOptionValue("presolve", "off")
+        if implied_steps:
+            # the output box the formula implies at these steps (see bounds.implied_output_box)
+            ks = np.asarray(implied_steps, dtype=np.int64)
+            cols = y_cols[ks].reshape(-1)
+            lo = np.maximum(model.col_lo[cols], y_lo[ks].reshape(-1) - 1e-9)
+            hi = np.minimum(model.col_hi[cols], y_hi[ks].reshape(-1) + 1e-9)
+            self.lp.change_col_bounds(cols, lo, hi)
+        self.active: frozenset = frozenset()   # the packed row sides now switched on
+        self.cache: dict = {}
+        self.lps = 0
+        self.iterations = 0
+        self.lp_s = 0.0
+        self.monitor_s = 0.0
+
+    @property
+    def n_rows(self) -> int:
+        return self.lp.n_rows
+
+    @property
+    def n_cols(self) -> int:
+        return self.lp.n_cols
+
+    def solve(self, rows: frozenset):
+        """The LP with exactly the row sides ``rows`` switched on (cached)."""
+        hit = self.cache.get(rows)
+        if hit is not None:
+            return hit
+        bank = self.bank
+        changed = np.fromiter({s >> 1 for s in (rows ^ self.active)}, dtype=np.int64)
+        new = changed[self.live[changed] < 0]
+        if new.size:
+            local = new - bank.first_row
+            starts, stops = bank.ptr[local], bank.ptr[local + 1]
+            sel = np.concatenate([np.arange(a, b) for a, b in zip(starts.tolist(), stops.tolist())])
+            lrows = np.repeat(np.arange(new.size), stops - starts)
+            self.live[new] = self.lp.add_rows(lrows, bank.cols[sel], bank.vals[sel],
+                                              np.full(new.size, -np.inf), np.inf)
+        if changed.size:
+            lo = np.full(changed.size, -np.inf)
+            hi = np.full(changed.size, np.inf)
+            for j, r in enumerate(changed.tolist()):
+                if 2 * r in rows:          # lo_side(r)
+                    lo[j] = bank.thr_lo[r]
+                if 2 * r + 1 in rows:      # hi_side(r)
+                    hi[j] = bank.thr_hi[r]
+            self.lp.change_row_bounds(self.live[changed], lo, hi)
+        self.active = rows
+        t0 = time.perf_counter()
+        res = self.lp.solve()
+        self.lp_s += time.perf_counter() - t0
+        self.lps += 1
+        self.iterations += res.iterations
+        if res.status is Status.OPTIMAL and res.x is not None:
+            x = res.x
+            t1 = time.perf_counter()
+            Y = x[self.y_cols]
+            # the signals in node-number order, as lists of floats (fast scalar reads)
+            sig = [a.tolist() for a in self.monitor.evaluate(Y, witness=False).signals.values()]
+            self.monitor_s += time.perf_counter() - t1
+            out = (res.objective, x, sig)
+        elif res.status is Status.INFEASIBLE:
+            out = (None, None, None)
+        else:
+            raise SolverError(f"a node LP ended with status {res.status} ({res.raw_status})")
+        if len(self.cache) >= _LP_CACHE_SIZE:
+            self.cache.clear()
+        self.cache[rows] = out
+        return out

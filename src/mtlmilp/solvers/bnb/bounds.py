@@ -1,0 +1,177 @@
+"""Static output boxes for ``bnb``: what the system can reach and what the formula implies.
+
+Both are outer bounds on the outputs :math:`y_k` of *every* solution, computed
+once before the search:
+
+* :func:`output_box` -- the system's output bounds, cut (for a linear system,
+  ``reachability=True``) by the interval-reachable box from ``x0``;
+* :func:`implied_output_box` -- that box cut further by what the formula
+  implies at each step, with a predicate telling which subformula instances
+  can hold in it at all (the search drops the alternatives that cannot).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...encoding.boolean import window
+from ...encoding.predicates import atom_halfspaces
+from ...logic import Always, And, Constant, Eventually, LinearPredicate, Or, Region
+from ...logic.transform import interval_steps
+from ...problem import Problem
+
+__all__ = ["atom_box", "implied_output_box", "output_box"]
+
+
+def output_box(problem: Problem, reachability: bool):
+    """Per-step output bounds ``(y_lo, y_hi)``, each of shape ``(N + 1, p)``.
+
+    The system's output bounds at every step; with ``reachability`` and a linear
+    system also the interval image of the reachable state box,
+    :math:`[x_{k+1}] = A[x_k] + B[u_k]` from :math:`[x_0] = \\{x_0\\}`, cut by the
+    state box (fixed inputs enter as points).
+    """
+    lo, hi = problem.system.output_bounds()
+    N = problem.horizon_steps
+    y_lo = np.broadcast_to(np.asarray(lo, float), (N + 1, len(lo))).copy()
+    y_hi = np.broadcast_to(np.asarray(hi, float), (N + 1, len(hi))).copy()
+    sysm = problem.system
+    if reachability and hasattr(sysm, "B") and not hasattr(sysm, "E1"):
+        # interval reachability from x0: x_{k+1} in A [x_k] + B [u], cut by the state box
+        from ...systems.linear import interval_image
+
+        A, B, C = np.asarray(sysm.A), np.asarray(sysm.B), np.asarray(sysm.C)
+        u_lo, u_hi = np.asarray(sysm.input_lower, float), np.asarray(sysm.input_upper, float)
+        x_lo = x_hi = np.asarray(problem.x0, float)
+        fixed = problem.fixed_inputs
+        for k in range(N + 1):
+            c_lo, c_hi = interval_image(C, x_lo, x_hi)
+            y_lo[k] = np.maximum(y_lo[k], c_lo)
+            y_hi[k] = np.minimum(y_hi[k], c_hi)
+            if k == N:
+                break
+            if fixed is not None and k < fixed.shape[0]:
+                ul = uh = fixed[k]
+            else:
+                ul, uh = u_lo, u_hi
+            a_lo, a_hi = interval_image(A, x_lo, x_hi)
+            b_lo, b_hi = interval_image(B, ul, uh)
+            x_lo = np.maximum(a_lo + b_lo, sysm.state_lower)
+            x_hi = np.minimum(a_hi + b_hi, sysm.state_upper)
+    return y_lo, y_hi
+
+
+def atom_box(atom, problem: Problem, rho: float):
+    """The box ``[lo, hi]`` on the outputs that a safe atom's axis-aligned faces give (tightened by ``rho``)."""
+    hs = atom_halfspaces(atom, problem.regions, problem.output_names)
+    A, b = np.asarray(hs.A, float), np.asarray(hs.b, float)
+    ny = A.shape[1]
+    lo, hi = np.full(ny, -np.inf), np.full(ny, np.inf)
+    for a, c in zip(A, b - rho):
+        nz = np.flatnonzero(a)
+        if nz.size != 1:
+            continue  # an oblique face gives no box bound (the box is only an outer bound)
+        j = nz[0]
+        if a[j] > 0:
+            hi[j] = min(hi[j], c / a[j])
+        else:
+            lo[j] = max(lo[j], c / a[j])
+    return lo, hi
+
+
+def implied_output_box(f, problem: Problem, N: int, y_lo: np.ndarray, y_hi: np.ndarray):
+    """Tighten the output box ``[y_lo[k], y_hi[k]]`` by what the formula implies at every step.
+
+    ``imp(g, k)`` is a map step -> box that every trajectory satisfying ``g`` at ``k``
+    (robustness >= rho_d) has its outputs in: a safe atom gives its tightened region's
+    axis-aligned faces, ``&`` and ``G`` intersect, ``|`` and ``F`` take the bounding box of
+    the union of their alternatives at the steps all of them constrain; an alternative
+    whose box misses the (reachable) output box is impossible and is left out.  ``!p``,
+    ``U``, ``R`` and ``true`` give nothing (an outer bound is always allowed), ``false``
+    is impossible (``None``).  The root's map holds for every solution, so it may bound
+    the LP's output columns at every node.
+
+    Returns ``(y_lo, y_hi, steps, possible)``: the tightened boxes, the steps the
+    formula bounds, and ``possible(g, k)``, false when the formula node ``g`` cannot
+    hold at step ``k`` inside the box.
+    """
+    rho = problem.rho_d
+    dt = problem.dt
+    memo: dict = {}
+    atom_boxes: dict = {}
+
+    def fits(box):
+        for j, (lo, hi) in box.items():
+            if np.any(np.maximum(lo, y_lo[j]) > np.minimum(hi, y_hi[j]) + 1e-9):
+                return False
+        return True
+
+    def meet(boxes):
+        out: dict = {}
+        for box in boxes:
+            if box is None:
+                return None
+            for j, (lo, hi) in box.items():
+                if j in out:
+                    olo, ohi = out[j]
+                    out[j] = (np.maximum(olo, lo), np.minimum(ohi, hi))
+                else:
+                    out[j] = (lo, hi)
+        return out
+
+    def join(boxes):
+        alts = [b for b in boxes if b is not None and fits(b)]
+        if not alts:
+            return None
+        steps = set(alts[0])
+        for b in alts[1:]:
+            steps &= set(b)
+        out = {}
+        for j in steps:
+            lo = np.min([np.maximum(b[j][0], y_lo[j]) for b in alts], axis=0)
+            hi = np.max([np.minimum(b[j][1], y_hi[j]) for b in alts], axis=0)
+            out[j] = (lo, hi)
+        return out
+
+    def imp(g, k):
+        key = (id(g), k)
+        if key in memo:
+            return memo[key]
+        if isinstance(g, (Region, LinearPredicate)):
+            if g not in atom_boxes:
+                atom_boxes[g] = atom_box(g, problem, rho)
+            lo, hi = atom_boxes[g]
+            out = {k: (lo, hi)} if np.isfinite(lo).any() or np.isfinite(hi).any() else {}
+        elif isinstance(g, Constant):
+            out = {} if g.value else None
+        elif isinstance(g, And):
+            out = meet([imp(g.left, k), imp(g.right, k)])
+        elif isinstance(g, Or):
+            out = join([imp(g.left, k), imp(g.right, k)])
+        elif isinstance(g, (Always, Eventually)):
+            lo, hi = interval_steps(g.interval, dt)
+            W = window(k, lo, hi, N)
+            if isinstance(g, Always):
+                out = meet([imp(g.operand, j) for j in W])
+            else:
+                out = join([imp(g.operand, j) for j in W]) if len(W) else {}
+        else:  # !p, U, R: no bound
+            out = {}
+        memo[key] = out
+        return out
+
+    def possible(g, k) -> bool:
+        """False when ``g`` at ``k`` cannot hold inside the implied output box (then no solution uses it)."""
+        box = imp(g, k)
+        return box is not None and fits(box)
+
+    root = imp(f, 0)
+    if not root or not fits(root):
+        return y_lo, y_hi, [], possible  # nothing implied (or no solution: the search proves it)
+    y_lo, y_hi = y_lo.copy(), y_hi.copy()
+    steps = sorted(root)
+    for j in steps:
+        lo, hi = root[j]
+        y_lo[j] = np.maximum(y_lo[j], lo)
+        y_hi[j] = np.minimum(y_hi[j], hi)
+    return y_lo, y_hi, steps, possible

@@ -1,0 +1,443 @@
+"""The ``bnb`` search: the formula as integer tables, the walk through required instances, node selection.
+
+* :class:`Walk` numbers the NNF nodes as the monitor orders its signals and
+  holds, per node number, its kind, operands and step windows.  Given the
+  signals of an LP trajectory it finds the violated required safe rows
+  (:meth:`Walk.collect`), the obligations of a chosen alternative
+  (:meth:`Walk.obligations`) and the alternatives of an undecided disjunctive
+  instance, best first (:meth:`Walk.alternatives`).
+* :class:`Search` is the driver: it builds the base model, the bounds, the
+  bank and the live LP, keeps the incumbent, processes nodes (solve, commit,
+  branch) and runs the node selection (a warm-start dive, then depth-first /
+  best-bound with plunging).  The mathematics is in :mod:`mtlmilp.solvers.bnb`.
+
+An *instance* ``(g, k)`` (node number ``g`` at step ``k``) is keyed by the
+integer ``g * (N + 1) + k``.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ...encoding.boolean import window
+from ...errors import SolverError, SpecError
+from ...logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
+from ...logic.transform import interval_steps
+from ...problem import Problem
+from ..backends import SolverOptions
+from ..full import base_model
+from .bank import LiveLP, build_bank
+from .bounds import implied_output_box, output_box
+
+__all__ = ["NODE_SELECTIONS", "Node", "Search", "Walk"]
+
+NODE_SELECTIONS = ("hybrid", "best", "depth")
+
+# A signal value below rho_d - _VIOLATION_TOL counts as violated (the LP's own
+# primal tolerance is 1e-7; the verifier accepts rho_d - 1e-6).
+_VIOLATION_TOL = 5e-7
+
+# node kinds of the integer tables
+_K_ATOM, _K_NOT, _K_CONST, _K_AND, _K_OR, _K_G, _K_F, _K_U, _K_R = range(9)
+
+
+class _Undecided:
+    pass
+
+
+_UNDECIDED = _Undecided()
+
+
+@dataclass(order=True)
+class Node:
+    """A search node: committed row sides ``rows`` and decisions ``D`` (instance key -> choice).
+
+    Ordered by ``key``: ``(parent bound, -depth, counter)`` for the best-bound heap.
+    """
+
+    key: tuple
+    rows: frozenset = field(compare=False)
+    D: dict = field(compare=False)
+    bound: float = field(compare=False)
+    depth: int = field(compare=False)
+
+
+class Walk:
+    """The NNF formula as integer-indexed tables and the walk through required instances."""
+
+    def __init__(self, problem: Problem, f, monitor, bank, n_outputs: int, possible_fn=None):
+        self.N = problem.horizon_steps
+        self.thr = problem.rho_d - _VIOLATION_TOL
+        self.bank = bank
+        self._possible_fn = possible_fn
+        self._possible: dict = {}
+        self._compile(problem.dt, f, monitor, n_outputs)
+
+    def _compile(self, dt: float, f, monitor, ny: int):
+        """Number the NNF nodes as the monitor's signals are ordered (equal subformulas share a number).
+
+        Formula nodes are frozen dataclasses whose hash walks the whole subtree, so
+        the search keys its sets and maps by these integers (node * (N + 1) + step)
+        instead: on stepping stones hashing nodes took ~13 s of a 25 s solve.
+        """
+        N = self.N
+        T = N + 1
+        keys = list(monitor.evaluate(np.zeros((T, ny)), witness=False).signals)
+        index = {g: i for i, g in enumerate(keys)}
+        self.formulas = keys
+        self.index = index
+        self.root = index[f]
+        M = len(keys)
+        self.kind = [0] * M
+        self.left = [-1] * M
+        self.right = [-1] * M
+        self.win = [None] * M          # G/F/U/R: per step k, (start, stop) of the window's steps
+        self.safe_sides = [None] * M   # safe atom: per step k, the "hi" row sides of its faces
+        self.atom = [None] * M         # safe atom or !p: the positive atom node
+        for i, g in enumerate(keys):
+            if isinstance(g, (Region, LinearPredicate)):
+                self.kind[i] = _K_ATOM
+                self.atom[i] = g
+                rows = self.bank.rows.get(g)
+                if rows is not None:
+                    self.safe_sides[i] = [(2 * r + 1).tolist() for r in rows]  # hi_side of each face
+            elif isinstance(g, Not):
+                self.kind[i] = _K_NOT
+                self.atom[i] = g.operand
+            elif isinstance(g, Constant):
+                self.kind[i] = _K_CONST
+            elif isinstance(g, (And, Or)):
+                self.kind[i] = _K_AND if isinstance(g, And) else _K_OR
+                self.left[i], self.right[i] = index[g.left], index[g.right]
+            elif isinstance(g, (Always, Eventually, Until, Release)):
+                if isinstance(g, (Always, Eventually)):
+                    self.kind[i] = _K_G if isinstance(g, Always) else _K_F
+                    self.left[i] = index[g.operand]
+                else:
+                    self.kind[i] = _K_U if isinstance(g, Until) else _K_R
+                    self.left[i], self.right[i] = index[g.left], index[g.right]
+                lo, hi = interval_steps(g.interval, dt)
+                self.win[i] = [(W.start, W.stop) for W in (window(k, lo, hi, N) for k in range(T))]
+            else:
+                raise SpecError(f"bnb has no case for formula node {type(g).__name__}")
+
+    def possible(self, g: int, k: int) -> bool:
+        """Whether node number ``g`` can hold at step ``k`` within the implied output box (static)."""
+        if self._possible_fn is None:
+            return True
+        key = g * (self.N + 1) + k
+        ok = self._possible.get(key)
+        if ok is None:
+            ok = self._possible[key] = self._possible_fn(self.formulas[g], k)
+        return ok
+
+    def key_of(self, g, k: int) -> int:
+        """The integer key of the instance ``(g, k)`` (``g`` a formula node)."""
+        return self.index[g] * (self.N + 1) + k
+
+    def instance(self, key: int):
+        """The ``(node, step)`` of an integer instance key."""
+        g, k = divmod(key, self.N + 1)
+        return self.formulas[g], k
+
+    def collect(self, sig, rows: frozenset, D: dict):
+        """Violated required safe rows to commit, and the branching candidate ``(value, node, k)``.
+
+        ``sig[g][k]`` is the signal of node number ``g``; ``D`` maps instance keys
+        ``g * (N + 1) + k`` to choices.  The walk is a preorder from ``(root, 0)``.
+        Returns ``(commits, candidate, dead)``; ``dead`` when a required ``false`` is met.
+        """
+        thr = self.thr
+        T = self.N + 1
+        kind, left, right, win, safe_sides = self.kind, self.left, self.right, self.win, self.safe_sides
+        commits: set = set()
+        best_v, best_g, best_k = math.inf, None, 0
+        seen: set = set()
+        stack = [(self.root, 0)]
+        pop, push = stack.pop, stack.append
+        while stack:
+            g, k = pop()
+            key = g * T + k
+            if key in seen:
+                continue
+            seen.add(key)
+            kd = kind[g]
+            if kd == _K_ATOM:
+                for s in safe_sides[g][k]:
+                    if s not in rows:
+                        commits.add(s)
+                continue
+            if kd == _K_CONST:
+                return commits, None, True
+            if kd == _K_AND:
+                r = right[g]
+                if sig[r][k] < thr:
+                    push((r, k))
+                c = left[g]
+                if sig[c][k] < thr:
+                    push((c, k))
+                continue
+            if kd == _K_G:
+                c = left[g]
+                sc = sig[c]
+                a, b = win[g][k]
+                for j in range(b - 1, a - 1, -1):
+                    if sc[j] < thr:
+                        push((c, j))
+                continue
+            choice = D.get(key, _UNDECIDED)
+            if choice is _UNDECIDED:
+                v = sig[g][k]
+                if v < best_v:
+                    best_v, best_g, best_k = v, g, k
+                continue
+            if kd == _K_NOT:
+                continue  # its face row is committed; a residual violation is LP tolerance
+            for item in reversed(self.obligations(g, k, choice, sig)):
+                push(item)
+        return commits, ((best_v, best_g, best_k) if best_g is not None else None), False
+
+    def obligations(self, g, k, choice, sig):
+        """Violated operand instances that the alternative ``choice`` of ``(g, k)`` requires."""
+        thr = self.thr
+        kd = self.kind[g]
+        if kd == _K_OR:
+            c = self.left[g] if choice == 0 else self.right[g]
+            return [(c, k)] if sig[c][k] < thr else []
+        if kd == _K_F:
+            c = self.left[g]
+            return [(c, choice)] if sig[c][choice] < thr else []
+        if kd == _K_U:
+            j = choice
+            lft, rgt = self.left[g], self.right[g]
+            out = [(rgt, j)] if sig[rgt][j] < thr else []
+            sl = sig[lft]
+            return out + [(lft, i) for i in range(k, j) if sl[i] < thr]
+        if kd == _K_R:
+            start, stop = self.win[g][k]
+            lft, rgt = self.left[g], self.right[g]
+            last = stop - 1 if choice is None else min(choice, stop - 1)
+            out = []
+            if choice is not None and sig[lft][choice] < thr:
+                out.append((lft, choice))
+            sr = sig[rgt]
+            out += [(rgt, j) for j in range(start, last + 1) if sr[j] < thr]
+            return out
+        raise TypeError(type(self.formulas[g]).__name__)  # pragma: no cover
+
+    def alternatives(self, g, k, sig, x, y_cols):
+        """``[(value, choice, extra_row_side | None)]`` of an undecided instance, best first."""
+        kd = self.kind[g]
+        alts = []
+        if kd == _K_NOT:
+            atom = self.atom[g]
+            A, b = self.bank.A[atom], self.bank.b[atom]
+            y = x[y_cols[k]]
+            slack = A @ y - b  # > rho: face i separates
+            rows = self.bank.rows[atom][k]
+            for i in np.flatnonzero(self.bank.can_separate[atom][k]).tolist():
+                alts.append((float(slack[i]), i, 2 * int(rows[i])))  # lo_side of the face's row
+        elif kd == _K_OR:
+            # an arm that cannot hold inside the implied output box is dropped (no solution takes it)
+            possible = self.possible
+            alts = [(sig[c][k], i, None) for i, c in enumerate((self.left[g], self.right[g])) if possible(c, k)]
+        elif kd == _K_F:
+            start, stop = self.win[g][k]
+            c = self.left[g]
+            s = sig[c]
+            possible = self.possible
+            alts = [(s[j], j, None) for j in range(start, stop) if possible(c, j)]
+        elif kd == _K_U:
+            start, stop = self.win[g][k]
+            if stop > start:
+                left, right = sig[self.left[g]], sig[self.right[g]]
+                pre = math.inf  # min of left over [k, j)
+                for i in range(k, start):
+                    pre = min(pre, left[i])
+                r, possible = self.right[g], self.possible
+                for j in range(start, stop):
+                    if possible(r, j):
+                        alts.append((min(right[j], pre), j, None))
+                    pre = min(pre, left[j])
+        elif kd == _K_R:
+            start, stop = self.win[g][k]
+            left, right = sig[self.left[g]], sig[self.right[g]]
+            rpre = math.inf  # min of r over window steps <= i
+            for i in range(k, stop - 1):
+                if i >= start:
+                    rpre = min(rpre, right[i])
+                alts.append((min(left[i], rpre), i, None))
+            for j in range(max(start, stop - 1), stop):
+                rpre = min(rpre, right[j])
+            alts.append((rpre, None, None))
+        else:
+            raise TypeError(type(self.formulas[g]).__name__)  # pragma: no cover
+        alts.sort(key=lambda a: -a[0])
+        return alts
+
+
+class Search:
+    """The branch-and-bound driver: the model, the incumbent, node processing and node selection.
+
+    After :meth:`run`, ``best_cost``/``best_x``/``best_state`` describe the best
+    trajectory the search found (``best_state`` its node's ``(rows, D)``),
+    ``timed_out``, ``failure`` (the message of a node LP the solver could not
+    finish), ``root_bound`` and :meth:`open_bounds` the proof state.
+    """
+
+    def __init__(self, problem: Problem, options: SolverOptions, node_selection: str, plunge: bool,
+                 reachability: bool, implied_bounds: bool = True):
+        self.problem = problem
+        self.node_selection = node_selection
+        self.plunge = plunge
+        self.N = problem.horizon_steps
+        self.thr = problem.rho_d - _VIOLATION_TOL
+        f = problem.normal_form
+        t0 = time.perf_counter()
+        builder, traj = base_model(problem)
+        self.traj = traj
+        y_lo, y_hi = output_box(problem, reachability)
+        implied_steps, possible_fn = [], None
+        if implied_bounds:
+            y_lo, y_hi, implied_steps, possible_fn = implied_output_box(f, problem, self.N, y_lo, y_hi)
+        self.bank = build_bank(problem, f, traj.y, builder.n_rows, y_lo, y_hi)
+        model = builder.build()
+        self.monitor = problem.monitor()
+        self.lp = LiveLP(model, self.bank, traj.y, self.monitor, options, implied_steps, y_lo, y_hi)
+        self.walk = Walk(problem, f, self.monitor, self.bank, len(traj.y[0]), possible_fn)
+        self.encode_s = time.perf_counter() - t0
+        self.tol_rel = 0.1 * options.mip_gap
+        self.nodes = 0
+        # the incumbent
+        self.best_cost = math.inf
+        self.best_x = None
+        self.best_state = None
+        self.have_external = False     # an incumbent given by the caller set best_cost
+        # the proof state
+        self._counter = itertools.count()
+        self.stack: list = []          # depth-first part
+        self.heap: list = []           # best-bound part
+        self.root_bound = None
+        self.timed_out = False
+        self.failure = ""
+
+    def set_external_incumbent(self, cost: float) -> None:
+        """A verified trajectory of cost ``cost`` known before the search: the first upper bound."""
+        self.best_cost = cost
+        self.have_external = True
+
+    def prune_level(self) -> float:
+        best = self.best_cost
+        return best - max(1e-9, self.tol_rel * abs(best)) if math.isfinite(best) else math.inf
+
+    def depth_mode(self) -> bool:
+        if self.node_selection == "depth":
+            return True
+        if self.node_selection == "best":
+            return False
+        return self.best_x is None and not self.have_external
+
+    def process(self, node: Node):
+        """Solve, tighten and branch one node; returns its children (best first) and its LP bound."""
+        walk, lp = self.walk, self.lp
+        self.nodes += 1
+        rows, D = node.rows, node.D
+        while True:
+            obj, x, sig = lp.solve(rows)
+            if obj is None or obj >= self.prune_level():
+                return [], obj
+            root = sig[walk.root][0]
+            if root >= self.thr:
+                self.best_cost, self.best_x, self.best_state = obj, x, (rows, D)
+                return [], obj
+            commits, cand, dead = walk.collect(sig, rows, D)
+            if dead:
+                return [], obj
+            if commits:
+                rows = rows | commits
+                continue
+            if cand is None:
+                # violated only within LP tolerance on committed rows
+                if root >= self.problem.rho_d - 1e-6:
+                    self.best_cost, self.best_x, self.best_state = obj, x, (rows, D)
+                return [], obj
+            _, g, k = cand
+            kids = []
+            key = g * (self.N + 1) + k
+            counter = self._counter
+            for val, choice, extra in walk.alternatives(g, k, sig, x, self.traj.y):
+                D2 = dict(D)
+                D2[key] = choice
+                r2 = rows | {extra} if extra is not None else rows
+                kids.append(Node((obj, -(node.depth + 1), next(counter)), r2, D2, obj, node.depth + 1))
+            return kids, obj
+
+    def dive(self, hint: Node, deadline: float) -> None:
+        """Follow the best child from ``hint`` until an incumbent, a dead end or the deadline (a heuristic)."""
+        stack = [hint]
+        try:
+            while stack and time.perf_counter() < deadline and self.best_x is None:
+                kids, _ = self.process(stack.pop())
+                stack.extend(reversed(kids[:1]))
+        except (IndexError, KeyError, TypeError):
+            pass  # decisions of another problem that do not fit this one: only a heuristic was lost
+
+    def run(self, deadline: float) -> None:
+        """The exact search from the root until it is exhausted, proven optimal or the deadline."""
+        self.stack = [Node((-math.inf, 0, next(self._counter)), frozenset(), {}, -math.inf, 0)]
+        self.heap = []
+        try:
+            self._select(deadline)
+        except SolverError as exc:
+            self.failure = str(exc)
+
+    def _select(self, deadline: float) -> None:
+        heap = self.heap
+        while self.stack or heap:
+            if time.perf_counter() >= deadline:
+                self.timed_out = True
+                break
+            if not self.depth_mode() and self.stack:
+                for n in self.stack:
+                    heapq.heappush(heap, n)
+                self.stack = []
+            if self.stack:
+                node = self.stack.pop()
+            else:
+                node = heapq.heappop(heap)
+                if node.bound >= self.prune_level():
+                    heap.clear()
+                    break
+            # plunge: follow the best child while in best-bound mode
+            while node is not None:
+                if node.bound >= self.prune_level():
+                    break
+                kids, obj = self.process(node)
+                if self.root_bound is None:
+                    self.root_bound = obj
+                if not kids:
+                    break
+                if self.depth_mode():
+                    self.stack.extend(reversed(kids))
+                    break
+                for n in kids[1:]:
+                    heapq.heappush(heap, n)
+                if self.plunge:
+                    node = kids[0]
+                    if time.perf_counter() >= deadline:
+                        heapq.heappush(heap, node)
+                        break
+                else:
+                    heapq.heappush(heap, kids[0])
+                    break
+
+    def open_bounds(self) -> list:
+        """The bounds of the open nodes that could still beat the incumbent."""
+        level = self.prune_level()
+        return [n.bound for n in itertools.chain(self.stack, self.heap) if n.bound < level]
