@@ -169,6 +169,35 @@ def test_monitor_is_reusable_and_regions_can_be_overridden():
     assert mon.evaluate(Y, witness=False).critical is None
 
 
+def _operands(f):
+    """The operands of an NNF node (``!p`` is a leaf: the monitor reads it as one signal)."""
+    if isinstance(f, (And, Or, Until, Release)):
+        return [f.left, f.right]
+    if isinstance(f, (Always, Eventually)):
+        return [f.operand]
+    return []
+
+
+@settings(max_examples=80, deadline=None)
+@given(formulas(max_leaves=7, max_hi_halves=4), trajectories(min_len=1, max_len=6))
+def test_monitor_nodes_are_the_distinct_nnf_subformulas_in_evaluation_order(f, Y):
+    mon = Monitor(f, REGIONS, DT)
+    nodes = mon.nodes
+    subformulas, stack = set(), [mon.formula]
+    while stack:
+        g = stack.pop()
+        if g not in subformulas:
+            subformulas.add(g)
+            stack += _operands(g)
+    assert len(set(nodes)) == len(nodes) and set(nodes) == subformulas
+    assert nodes[-1] == mon.formula
+    position = {g: i for i, g in enumerate(nodes)}
+    assert all(position[c] < position[g] for g in nodes for c in _operands(g))  # operands first
+    result = mon.evaluate(Y, allow_partial=True, witness=False)
+    assert tuple(result.signals) == nodes  # the signals come in node-id order
+    assert Monitor(f, REGIONS, DT).nodes == nodes  # the ids are stable across compilations
+
+
 # --- (b) RTAMT as oracle ----------------------------------------------------------------------
 
 rtamt = pytest.importorskip("rtamt")

@@ -155,7 +155,11 @@ class CriticalWitness:
 
 @dataclass(frozen=True)
 class RobustnessResult:
-    """Robustness of one trajectory: ``value`` at step 0, ``signal`` at every step, ``critical`` witness."""
+    """Robustness of one trajectory: ``value`` at step 0, ``signal`` at every step, ``critical`` witness.
+
+    ``signals`` maps every NNF node to its signal, in the order of
+    :attr:`Monitor.nodes` (so ``list(signals.values())[i]`` is the signal of node id ``i``).
+    """
 
     value: float
     signal: np.ndarray
@@ -195,6 +199,14 @@ class Monitor:
         Names of the trajectory's columns for linear atoms; default
         :func:`default_output_names`.
     semantics : {"margin", "euclidean"}
+
+    Attributes
+    ----------
+    nodes : tuple of Formula
+        The distinct NNF nodes in evaluation order (every node after its
+        operands, the root last).  A node's position is its stable integer id:
+        equal subformulas share one id, and :meth:`evaluate` returns the
+        signals in this order.
     """
 
     def __init__(
@@ -227,6 +239,7 @@ class Monitor:
         self._ops: list[_Op] = []
         self._index: dict[Formula, int] = {}
         self._root = self._compile(self.formula)
+        self.nodes: tuple[Formula, ...] = tuple(op.node for op in self._ops)
 
     # Compile the NNF into post-order ops; equal subformulas share one op.
     def _compile(self, f: Formula) -> int:

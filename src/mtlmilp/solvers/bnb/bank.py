@@ -246,7 +246,7 @@ class LiveLP:
             x = res.x
             t1 = time.perf_counter()
             Y = x[self.y_cols]
-            # the signals in node-number order, as lists of floats (fast scalar reads)
+            # the signals in node-id order (Monitor.nodes), as lists of floats (fast scalar reads)
             sig = [a.tolist() for a in self.monitor.evaluate(Y, witness=False).signals.values()]
             self.monitor_s += time.perf_counter() - t1
             out = (res.objective, x, sig)

@@ -71,16 +71,16 @@ class Node:
 class Walk:
     """The NNF formula as integer-indexed tables and the walk through required instances."""
 
-    def __init__(self, problem: Problem, f, monitor, bank, n_outputs: int, possible_fn=None):
+    def __init__(self, problem: Problem, f, monitor, bank, possible_fn=None):
         self.N = problem.horizon_steps
         self.thr = problem.rho_d - _VIOLATION_TOL
         self.bank = bank
         self._possible_fn = possible_fn
         self._possible: dict = {}
-        self._compile(problem.dt, f, monitor, n_outputs)
+        self._compile(problem.dt, f, monitor)
 
-    def _compile(self, dt: float, f, monitor, ny: int):
-        """Number the NNF nodes as the monitor's signals are ordered (equal subformulas share a number).
+    def _compile(self, dt: float, f, monitor):
+        """Number the NNF nodes by the monitor's node ids (:attr:`Monitor.nodes`, the order of its signals).
 
         Formula nodes are frozen dataclasses whose hash walks the whole subtree, so
         the search keys its sets and maps by these integers (node * (N + 1) + step)
@@ -88,7 +88,7 @@ class Walk:
         """
         N = self.N
         T = N + 1
-        keys = list(monitor.evaluate(np.zeros((T, ny)), witness=False).signals)
+        keys = monitor.nodes
         index = {g: i for i, g in enumerate(keys)}
         self.formulas = keys
         self.index = index
@@ -310,7 +310,7 @@ class Search:
         model = builder.build()
         self.monitor = problem.monitor()
         self.lp = LiveLP(model, self.bank, traj.y, self.monitor, options, implied_steps, y_lo, y_hi)
-        self.walk = Walk(problem, f, self.monitor, self.bank, len(traj.y[0]), possible_fn)
+        self.walk = Walk(problem, f, self.monitor, self.bank, possible_fn)
         self.encode_s = time.perf_counter() - t0
         self.tol_rel = 0.1 * options.mip_gap
         self.nodes = 0
