@@ -19,7 +19,7 @@ import sys
 import numpy as np
 
 from mtlmilp import Polytope
-from mtlmilp.bench.scaling import METHODS, ScalingCase, markdown_table, run_scaling, scaling_cases
+from mtlmilp.bench.scaling import DEFAULT_LABELS, METHODS, ScalingCase, markdown_table, run_scaling, scaling_cases
 from mtlmilp.problem import Problem
 from mtlmilp.systems import double_integrator
 
@@ -73,7 +73,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="N in {20, 40}, 2 and 4 obstacles, 20 s per solve")
     ap.add_argument("--time-limit", type=float, default=None, help="seconds per solve (default 60, quick 20)")
-    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    ap.add_argument("--methods", nargs="+", default=list(DEFAULT_LABELS), choices=list(METHODS))
     ap.add_argument("--seeds", type=int, nargs="+", default=[0])
     ap.add_argument("--N", type=int, nargs="+", default=None)
     ap.add_argument("--obstacles", type=int, nargs="+", default=None)

@@ -8,7 +8,8 @@ import io
 import numpy as np
 import pytest
 
-from mtlmilp.bench import runner
+from mtlmilp.bench import runner, scaling
+from mtlmilp.bench.methods import time_limited
 from mtlmilp.bench.runner import BenchOptions, MethodSpec, Progress, fmt_time, method_specs
 from mtlmilp.bench.stlpy_suite import agreement
 from mtlmilp.cli import main
@@ -32,10 +33,10 @@ def test_table1_cases_are_deterministic():
 
 @pytest.mark.parametrize("quick", [True, False])
 def test_scaling_case_list_is_deterministic_and_covers_the_sweeps(quick):
-    a, b = runner.scaling_case_list(quick), runner.scaling_case_list(quick)
+    a, b = scaling.scaling_case_list(quick), scaling.scaling_case_list(quick)
     assert [c.name for c in a] == [c.name for c in b]
     assert all(_same_problem(x.problem, y.problem) for x, y in zip(a, b))
-    grid = runner.SCALING_QUICK if quick else runner.SCALING_FULL
+    grid = scaling.SCALING_QUICK if quick else scaling.SCALING_FULL
     Ns = {c.N for c in a if c.n_obstacles == grid["N_obstacles"]}
     obstacles = {c.n_obstacles for c in a if c.N == grid["obstacles_N"]}
     assert set(grid["Ns"]) <= Ns and set(grid["obstacles"]) <= obstacles
@@ -43,7 +44,7 @@ def test_scaling_case_list_is_deterministic_and_covers_the_sweeps(quick):
     if not quick:
         assert min(Ns) == 20 and max(Ns) == 160 and min(obstacles) == 1 and max(obstacles) == 16
     # another seed gives another field (the cases depend on the seed, not on hidden state)
-    other = runner.scaling_case_list(quick, seed=1)
+    other = scaling.scaling_case_list(quick, seed=1)
     assert any(not _same_problem(x.problem, y.problem) for x, y in zip(a, other))
 
 
@@ -66,9 +67,9 @@ def test_time_limit_is_reported_as_such():
     assert fmt_time(1.23456, 0.01) == "1.235 ± 0.010"
     assert fmt_time(59.9, 0.0, limited=True, limit=60) == ">60 (limit)"
     assert fmt_time(None) == "—"
-    assert runner._limited("time_limit", 3.0, 60)
-    assert runner._limited("feasible", 58.0, 60) and not runner._limited("feasible", 2.0, 60)
-    assert not runner._limited("optimal", 60.0, 60)
+    assert time_limited("time_limit", 3.0, 60)
+    assert time_limited("feasible", 58.0, 60) and not time_limited("feasible", 2.0, 60)
+    assert not time_limited("optimal", 60.0, 60)
 
 
 def test_agreement_verdicts():
@@ -137,7 +138,7 @@ def test_bench_table1_quick_writes_markdown_and_csv(tmp_path, capsys):
 
 def test_scaling_suite_writes_table_csv_and_both_plots(tmp_path, monkeypatch, capsys):
     # one tiny case per sweep keeps this fast; the real grids are checked above
-    monkeypatch.setattr(runner, "SCALING_QUICK", {"Ns": (20,), "N_obstacles": 1, "obstacles": (1, 2),
+    monkeypatch.setattr(scaling, "SCALING_QUICK", {"Ns": (20,), "N_obstacles": 1, "obstacles": (1, 2),
                                                   "obstacles_N": 20})
     opts = BenchOptions(out=tmp_path, quick=True, methods=("bnb", "full"), time_limit=20)
     result, paths = runner.run_suite("scaling", opts, stream=io.StringIO())

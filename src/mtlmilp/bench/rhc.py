@@ -10,8 +10,11 @@ from __future__ import annotations
 
 import time
 
+from ..solvers.registry import method_names
+
 SCENARIOS = ("m3pi_dynamic", "phi1", "phi2")
-METHODS = ("critical", "bnb", "full")
+#: Every synthesis method (the registry's).
+METHODS = method_names()
 
 
 def run_rhc_latency(scenarios=SCENARIOS, methods=METHODS, *, budget: float | None = None, repeats: int = 1,

@@ -28,7 +28,7 @@ licence), each under the same per-solve time limit, and
 
 from __future__ import annotations
 
-import importlib
+import statistics
 import time
 from dataclasses import dataclass, field
 
@@ -36,9 +36,12 @@ import numpy as np
 
 from ..geometry import Polytope
 from ..problem import Problem
-from ..status import Status
+from .methods import ALL_SPECS, available, spec_named, time_limited
+from .runner import BenchOptions, SuiteResult
+from .runner import markdown_table as pipe_table
 
-__all__ = ["ScalingCase", "make_case", "scaling_cases", "run_scaling", "markdown_table", "METHODS"]
+__all__ = ["ScalingCase", "make_case", "scaling_cases", "run_scaling", "markdown_table", "METHODS", "run_scaling_suite",
+           "scaling_case_list"]
 
 DT = 0.5
 RHO_D = 0.3
@@ -46,14 +49,11 @@ LANE_CLEARANCE = 0.35
 GOAL_LO = np.array([7.5, 4.0])
 GOAL_SIZE = 2.0
 
-#: label -> (method, keyword arguments of mtlmilp.solve)
-METHODS: dict[str, tuple[str, dict]] = {
-    "bnb": ("bnb", {}),
-    "full": ("full", {"encoding": "boolean", "solver": "highs"}),
-    "full-rob": ("full", {"encoding": "robustness", "solver": "highs"}),
-    "critical": ("critical", {}),
-    "full-gurobi": ("full", {"encoding": "boolean", "solver": "gurobi"}),
-}
+#: label -> (method, keyword arguments of mtlmilp.solve): every benchmark label on every backend it
+#: runs on (:mod:`mtlmilp.bench.methods`).
+METHODS: dict[str, tuple[str, dict]] = {s.label: (s.method, s.solve_kwargs) for s in ALL_SPECS}
+#: What :func:`run_scaling` runs unless told otherwise.
+DEFAULT_LABELS = ("bnb", "full", "full-rob", "critical", "full-gurobi")
 
 
 @dataclass(frozen=True)
@@ -125,22 +125,8 @@ def scaling_cases(Ns=(20, 40, 60, 80), obstacles=(1, 2, 4, 8), kinds=("reach", "
 
 
 def available_methods(labels) -> list[str]:
-    """The labels whose method can run here (``critical`` and gurobipy are optional)."""
-    out = []
-    for label in labels:
-        method, kw = METHODS[label]
-        if method == "critical":
-            try:
-                importlib.import_module("mtlmilp.solvers.critical")
-            except ImportError:
-                continue
-        if kw.get("solver") == "gurobi":
-            try:
-                importlib.import_module("gurobipy")
-            except ImportError:
-                continue
-        out.append(label)
-    return out
+    """The labels whose solver library imports here (gurobipy is optional)."""
+    return [s.label for s in available([spec_named(label) for label in labels])[0]]
 
 
 def run_one(case: ScalingCase, label: str, time_limit: float) -> dict:
@@ -161,10 +147,10 @@ def run_one(case: ScalingCase, label: str, time_limit: float) -> dict:
     return {"label": label, "status": r.status.value, "time": wall, "nodes": r.counts.nodes,
             "lps": r.counts.lps, "cost": r.cost, "gap": r.gap,
             # Algorithm 1 also says "feasible" when it stops unproven before the limit
-            "timed_out": r.status in (Status.FEASIBLE, Status.TIME_LIMIT) and wall >= 0.9 * time_limit}
+            "timed_out": time_limited(r.status.value, wall, time_limit)}
 
 
-def run_scaling(cases, labels=("bnb", "full", "full-rob", "critical", "full-gurobi"), time_limit: float = 60.0,
+def run_scaling(cases, labels=DEFAULT_LABELS, time_limit: float = 60.0,
                 progress=None) -> list[dict]:
     """Solve every case with every available method; one dict per case with a ``results`` list."""
     labels = available_methods(labels)
@@ -201,8 +187,6 @@ def markdown_table(rows: list[dict], time_limit: float) -> str:
     head = ["case"]
     for lab in labels:
         head += [f"{lab} s", f"{lab} nodes", f"{lab} cost"] + ([] if lab == "bnb" else [f"{lab}/bnb"])
-    from .runner import markdown_table as pipe_table
-
     lines = []
     for row in rows:
         res = {r["label"]: r for r in row["results"]}
@@ -220,3 +204,133 @@ def markdown_table(rows: list[dict], time_limit: float) -> str:
                     cells.append((">" if r.get("timed_out") else "") + f"{ratio:.1f}x")
         lines.append(cells)
     return pipe_table(head, lines)
+
+
+# --- suite: scaling ----------------------------------------------------------
+
+#: Full mode: a horizon sweep at a fixed obstacle count, and an obstacle sweep at a fixed horizon.
+SCALING_FULL = {"Ns": (20, 40, 80, 120, 160), "N_obstacles": 4, "obstacles": (1, 2, 4, 8, 16), "obstacles_N": 40}
+SCALING_QUICK = {"Ns": (20, 40, 80), "N_obstacles": 2, "obstacles": (1, 2, 4, 8), "obstacles_N": 40}
+SCALING_TIME_LIMIT = 60.0
+SCALING_QUICK_TIME_LIMIT = 20.0
+
+
+def scaling_case_list(quick: bool = False, kinds=("reach", "eventually"), seed: int = 0):
+    """The cases of the suite (deterministic): the N sweep, then the obstacle sweep, without repeats."""
+    grid = SCALING_QUICK if quick else SCALING_FULL
+    keys = [(N, grid["N_obstacles"]) for N in grid["Ns"]]
+    keys += [(grid["obstacles_N"], n) for n in grid["obstacles"] if (grid["obstacles_N"], n) not in keys]
+    return [make_case(seed, N, n, kind) for N, n in keys for kind in kinds]
+
+
+def run_scaling_suite(options: BenchOptions, progress) -> SuiteResult:
+    """Time and cost per method on the seeded scaling family; log-log plots against N and obstacles."""
+    limit = options.time_limit or (SCALING_QUICK_TIME_LIMIT if options.quick else SCALING_TIME_LIMIT)
+    repeats = options.repeats or 1
+    specs, notes = options.specs("scaling")
+    labels = [s.label for s in specs]
+    cases = scaling_case_list(options.quick)
+    bar = progress(len(cases) * repeats, "scaling")
+    runs = []
+    for rep in range(repeats):
+        runs.append(run_scaling(cases, labels, time_limit=limit,
+                                        progress=lambda row: bar.advance(row["case"])))
+    bar.close()
+    rows = runs[-1]
+    if repeats > 1:  # mean time over the repeats; status/cost of the last
+        for i, row in enumerate(rows):
+            for j, res in enumerate(row["results"]):
+                times = [run[i]["results"][j]["time"] for run in runs]
+                if all(t is not None for t in times):
+                    res["time"] = statistics.fmean(times)
+                    res["time_std"] = statistics.stdev(times)
+                res["timed_out"] = any(run[i]["results"][j].get("timed_out") for run in runs)
+    csv_rows = []
+    for row in rows:
+        for res in row["results"]:
+            csv_rows.append({"case": row["case"], "N": row["N"], "obstacles": row["obstacles"], "kind": row["kind"],
+                             "method": res["label"], "status": res["status"], "time_s": res.get("time"),
+                             "time_std_s": res.get("time_std"), "time_limited": bool(res.get("timed_out")),
+                             "nodes": res.get("nodes"), "lps": res.get("lps"), "cost": res.get("cost"),
+                             "gap": res.get("gap")})
+    agree = _scaling_agreement(rows)
+    grid = SCALING_QUICK if options.quick else SCALING_FULL
+    notes = [
+        "Cases: `mtlmilp.bench.scaling.make_case(seed=0, N, n_obstacles, kind)` (seeded obstacle fields that "
+        f"leave a free lane); N sweep {grid['Ns']} at {grid['N_obstacles']} obstacles, obstacle sweep "
+        f"{grid['obstacles']} at N = {grid['obstacles_N']}; reach = reach and stay, eventually = eventually stay.",
+        f"Times are wall seconds per solve ({'mean of ' + str(repeats) + ' runs' if repeats > 1 else 'one run'}); "
+        f">{limit:g} = stopped by the time limit; X/bnb = time ratio to bnb (> 1: bnb faster).",
+        agree,
+        *notes,
+    ]
+    figures = _scaling_figures(rows, labels, grid, limit)
+    return SuiteResult(
+        name="scaling", title="Scaling: horizon and obstacle count" + (" (quick)" if options.quick else ""),
+        markdown=markdown_table(rows, limit), rows=csv_rows,
+        settings={"time limit per solve (s)": f"{limit:g}", "repeats": repeats, "methods": ", ".join(labels)},
+        notes=notes, figures=figures,
+    )
+
+
+def _scaling_agreement(rows) -> str:
+    """Whether every method that proved optimality found the same cost, case by case."""
+    bad = []
+    for row in rows:
+        costs = {r["label"]: r["cost"] for r in row["results"]
+                 if r["status"] == "optimal" and r["cost"] is not None and r["label"] != "critical"}
+        if costs and max(costs.values()) - min(costs.values()) > 1e-6 * max(1.0, abs(min(costs.values()))):
+            bad.append(f"{row['case']} ({', '.join(f'{k} {v:.6f}' for k, v in costs.items())})")
+    if bad:
+        return "Exact methods DISAGREE on: " + "; ".join(bad)
+    return "Every exact method (bnb, full, full-rob) that proved optimality found the same cost (1e-6 relative)."
+
+
+def _scaling_figures(rows, labels, grid, limit) -> dict:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter, NullLocator
+
+    figures = {}
+    for fname, xkey, fixed_key, fixed, xs, xlabel in (
+        ("scaling_time_vs_N.png", "N", "obstacles", grid["N_obstacles"], grid["Ns"], "horizon N (steps)"),
+        ("scaling_time_vs_obstacles.png", "obstacles", "N", grid["obstacles_N"], grid["obstacles"],
+         "obstacles"),
+    ):
+        fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+        for ax, kind in zip(axes, ("reach", "eventually")):
+            for i, lab in enumerate(labels):
+                pts = []
+                for row in rows:
+                    if row["kind"] != kind or row[fixed_key] != fixed or row[xkey] not in xs:
+                        continue
+                    r = next(r for r in row["results"] if r["label"] == lab)
+                    if r.get("time") is None and not r.get("timed_out"):
+                        continue
+                    t = limit if r.get("timed_out") or r.get("time") is None else r["time"]
+                    pts.append((row[xkey], t, bool(r.get("timed_out"))))
+                if not pts:
+                    continue
+                pts.sort()
+                color = f"C{i}"
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], "-o", color=color, label=lab, ms=4)
+                lim = [p for p in pts if p[2]]
+                if lim:
+                    ax.plot([p[0] for p in lim], [p[1] for p in lim], "x", color=color, ms=9, mew=2)
+            ax.axhline(limit, color="gray", ls=":", lw=1)
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xticks(xs)
+            ax.set_xticklabels([str(x) for x in xs])
+            ax.xaxis.set_minor_formatter(NullFormatter())
+            ax.xaxis.set_minor_locator(NullLocator())  # no "3 x 10^0" labels between the measured values
+            ax.set_xlabel(xlabel)
+            ax.set_title(f"{kind}, {fixed_key} = {fixed}", fontsize=10)
+            ax.grid(True, which="both", lw=0.3, alpha=0.5)
+        axes[0].set_ylabel(f"solve time (s); x = time limit {limit:g} s")
+        axes[0].legend(fontsize=8)
+        fig.tight_layout()
+        figures[fname] = fig
+    return figures

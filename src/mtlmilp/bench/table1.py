@@ -21,7 +21,7 @@ process; the first run is not discarded.
 
 from __future__ import annotations
 
-import importlib
+import math
 import statistics
 from dataclasses import dataclass
 from typing import Iterable, Sequence
@@ -30,11 +30,14 @@ from ..errors import MtlMilpError
 from ..geometry import Polytope
 from ..problem import Problem
 from ..solvers.api import solve
+from ..solvers.registry import bench_label, method_names
 from ..systems import double_integrator
-from .runner import machine_summary, mean_std
+from .methods import MethodSpec, time_limited
+from .runner import BenchOptions, SuiteResult, fmt_num, fmt_time, machine_summary, mean_std
+from .runner import markdown_table as pipe_table
 
 __all__ = ["TABLE1_FORMULAS", "Table1Method", "DEFAULT_METHODS", "available_methods", "paper_problem",
-           "table1_rows", "markdown_table", "machine_summary"]
+           "table1_rows", "markdown_table", "machine_summary", "run_table1_suite"]
 
 TABLE1_FORMULAS = {
     "phi1": "G !unsafe & G[8.5,10] goal",
@@ -51,27 +54,15 @@ class Table1Method:
     encoding: str = "boolean"
 
 
-DEFAULT_METHODS = (
-    Table1Method("full (robustness = BluSTL)", "full", "robustness"),
-    Table1Method("full (boolean)", "full", "boolean"),
-    Table1Method("critical (Algorithm 1)", "critical", "boolean"),
-    Table1Method("bnb", "bnb", "boolean"),
-)
+#: The table's rows per formula, in the paper's order (labels and titles from the method registry).
+DEFAULT_LABELS = ("full-rob", "full", "critical", "bnb")
+DEFAULT_METHODS = tuple(Table1Method(b.title, b.method, b.encoding) for b in map(bench_label, DEFAULT_LABELS))
 
 
 def available_methods(methods: Iterable[Table1Method] = DEFAULT_METHODS) -> list[Table1Method]:
-    """``methods`` without those whose solver module does not import (``bnb`` may be missing)."""
-    from ..solvers.api import METHODS
-
-    out = []
-    for m in methods:
-        module = METHODS.get(m.method, "").split(":")[0]
-        try:
-            importlib.import_module(module)
-        except ImportError:
-            continue
-        out.append(m)
-    return out
+    """``methods`` whose method the registry knows (every method is part of the package)."""
+    known = set(method_names())
+    return [m for m in methods if m.method in known]
 
 
 def paper_problem(spec: str) -> Problem:
@@ -165,3 +156,103 @@ def markdown_table(rows: Sequence[dict]) -> str:
             f"{num(r['robustness'], '.3f')} | {r['binaries']} | {r['lps'] or 1} | {'/'.join(r['statuses'])} |"
         )
     return "\n".join(lines)
+
+
+# --- suite: table1 -----------------------------------------------------------
+
+TABLE1_REPEATS = 10
+TABLE1_QUICK_REPEATS = 3
+TABLE1_TIME_LIMIT = 60.0
+
+
+def _rhc_totals(spec: str, s: MethodSpec, repeats: int) -> tuple[list[float], list[str]]:
+    """Per-run RHC totals (seconds, the sum of the per-step decision times) and run statuses."""
+    from . import rhc
+
+    if s.encoding == "boolean" and s.solver == "highs" and s.method in rhc.METHODS:
+        rows = rhc.run_rhc_latency(scenarios=(spec,), methods=(s.method,), repeats=repeats)
+        return [r["total_s"] for r in rows], [r["status"] for r in rows]
+    # bench.rhc runs the Boolean encoding on HiGHS; the other rows drive the same controller directly
+    from ..control import controller_for_scenario
+    from ..scenarios import load_scenario
+
+    sc = load_scenario(spec)
+    totals, statuses = [], []
+    for _ in range(repeats):
+        r = controller_for_scenario(sc, method=s.method, encoding=s.encoding, solver=s.solver).run()
+        totals.append(r.latency()["total_s"])
+        statuses.append(r.status)
+    return totals, statuses
+
+
+def run_table1_suite(options: BenchOptions, progress) -> SuiteResult:
+    """The paper's Table 1 (phi1, phi2): encode, open-loop and RHC time per method, costs and J*."""
+    import importlib.util
+
+    repeats = options.repeats or (TABLE1_QUICK_REPEATS if options.quick else TABLE1_REPEATS)
+    limit = TABLE1_TIME_LIMIT if options.time_limit is None else options.time_limit
+    specs, notes = options.specs("table1")
+    have_rhc = importlib.util.find_spec("mtlmilp.bench.rhc") is not None
+    formulas = ("phi1", "phi2")
+    bar = progress(len(specs) * len(formulas) * (2 if have_rhc else 1), "table1")
+    rows: list[dict] = []
+    for s in specs:
+        tm = Table1Method(bench_label(s.label.removesuffix(f"-{s.solver}")).title, s.method, s.encoding)
+        for spec in formulas:
+            bar.advance(f"{spec} {s.label} open loop")
+            (row,) = table1_rows(repeats=repeats, methods=[tm], specs=(spec,), solver=s.solver, time_limit=limit)
+            row["label"] = s.label
+            row["time_limited"] = time_limited(row["status"], row.get("open_loop_mean"), limit)
+            row["rhc_mean"] = row["rhc_std"] = None
+            row["rhc_status"] = ""
+            if have_rhc and row["status"] != "unsupported":
+                bar.advance(f"{spec} {s.label} receding horizon")
+                totals, statuses = _rhc_totals(spec, s, repeats)
+                row["rhc_mean"], row["rhc_std"] = mean_std(totals)
+                row["rhc_status"] = "/".join(sorted(set(statuses)))
+            elif have_rhc:
+                bar.advance()
+            rows.append(row)
+    bar.close()
+    rows.sort(key=lambda r: formulas.index(r["spec"]))  # stable: methods in the order asked, per formula
+    if not have_rhc:
+        notes.append("RHC column empty: `mtlmilp.bench.rhc` is not installed.")
+
+    best: dict[str, float] = {}
+    for r in rows:
+        if r["status"] == "optimal" and r["solver_method"] in ("full", "bnb") and r["cost"] is not None:
+            best[r["spec"]] = min(best.get(r["spec"], math.inf), r["cost"])
+    for r in rows:
+        j = best.get(r["spec"])
+        r["optimal_cost"] = j
+        r["cost_ratio"] = None if j is None or r["cost"] is None or j == 0 else r["cost"] / j
+    header = ["MTL spec", "method", "solver", "encode time (s)", "open-loop time (s)", "RHC time (s)", "cost J",
+              "J / J*", "robustness", "binaries", "solver calls", "status"]
+    lines = []
+    for r in rows:
+        if r["status"] == "unsupported":
+            lines.append([r["spec"], r["method"], r["solver"], *["—"] * 8, f"unsupported: {r['message']}"])
+            continue
+        rhc = "—" if r["rhc_mean"] is None else f"{fmt_time(r['rhc_mean'], r['rhc_std'])} ({r['rhc_status']})"
+        lines.append([
+            r["spec"], r["method"], r["solver"], fmt_time(r["encode_mean"], r["encode_std"], digits=4),
+            fmt_time(r["open_loop_mean"], r["open_loop_std"], limited=r["time_limited"], limit=limit), rhc,
+            fmt_num(r["cost"]), fmt_num(r["cost_ratio"], ".3f"), fmt_num(r["robustness"], ".3f"),
+            r["binaries"], r["lps"] or 1, "/".join(r["statuses"]),
+        ])
+    notes = [
+        "Encode: building the MILP (the paper's YALMIP time). Open loop: everything after encoding "
+        "(model load, every solve, monitor calls of the lazy methods). RHC: the receding-horizon run "
+        "(Algorithm 2, budget dt per step) summed over the steps. Mean ± sample std over the repeats, one process.",
+        "J* = the best proven-optimal cost of an exact method (full, bnb); J / J* > 1 means a suboptimal "
+        "answer (critical is exact only for G/& formulas: phi2 is not).",
+        *(f"{spec}: J* = {j:.4f}" for spec, j in best.items()),
+        *notes,
+    ]
+    return SuiteResult(
+        name="table1", title="Table 1: phi1 and phi2 (Saha & Julius, ACC 2016)",
+        markdown=pipe_table(header, lines), rows=rows,
+        settings={"repeats": repeats, "time limit per solve (s)": f"{limit:g}",
+                  "methods": ", ".join(s.label for s in specs)},
+        notes=notes,
+    )

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from . import EXIT_OK, EXIT_SOLVER_ERROR
+from ..solvers.registry import method_names, select
 
 #: Open-loop scenarios (one optimal trajectory each) and the receding-horizon one.
 OPEN_LOOP = ("phi1", "phi2", "m3pi_static")
@@ -24,21 +25,17 @@ def register(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument("--out", type=Path, default=Path("mtlmilp-demo"), metavar="DIR",
                    help="output folder (default ./mtlmilp-demo)")
-    p.add_argument("--method", default=None, choices=("bnb", "full", "critical"),
-                   help="synthesis method (default bnb, or full if bnb is not installed)")
+    p.add_argument("--method", default=None, choices=method_names(),
+                   help="synthesis method (default: what auto picks, bnb on these scenarios)")
     p.set_defaults(func=run)
     return p
 
 
 def default_method() -> str:
-    """``bnb`` when its module imports, else ``full``."""
-    import importlib
+    """The method ``auto`` picks for the bundled scenarios on HiGHS (:func:`mtlmilp.solvers.registry.select`)."""
+    from ..scenarios import load_scenario
 
-    try:
-        importlib.import_module("mtlmilp.solvers.bnb")
-    except ImportError:
-        return "full"
-    return "bnb"
+    return select(load_scenario(OPEN_LOOP[0]).problem).name
 
 
 def solve_open_loop(name: str, method: str, out: Path):

@@ -18,7 +18,8 @@ for rhc: 0 when the executed trajectory satisfies the formula with robustness >=
 def register(subparsers) -> argparse.ArgumentParser:
     from ..control.plants import PLANTS
     from ..scenarios import list_scenarios
-    from ..solvers.api import METHODS
+    from ..solvers.backends import BACKENDS
+    from ..solvers.registry import AUTO_ORDER, method_names
 
     p = subparsers.add_parser(
         "rhc", help="receding-horizon control in a changing world (Algorithm 2)",
@@ -26,10 +27,12 @@ def register(subparsers) -> argparse.ArgumentParser:
         epilog=RHC_EXIT_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("scenario", metavar="SCENARIO",
                    help=f"a scenario TOML file or a bundled name ({', '.join(list_scenarios())})")
-    p.add_argument("--method", choices=tuple(METHODS), default=None, help="synthesis method (default: bnb if available)")
+    p.add_argument("--method", choices=method_names(auto=True), default=None,
+                   help=f"synthesis method (default auto: the first of {', '.join(AUTO_ORDER)} that accepts the "
+                        "scenario and --solver; a method that cannot is refused before the run, exit 2)")
     p.add_argument("--budget", type=float, default=None, metavar="S", help="compute seconds per step (default dt)")
     p.add_argument("--plant", choices=PLANTS, default="double_integrator", help="the plant driven (default the model)")
-    p.add_argument("--solver", choices=("highs", "gurobi"), default="highs")
+    p.add_argument("--solver", choices=BACKENDS, default="highs", help="MILP/LP backend (default highs)")
     p.add_argument("--json", metavar="PATH|-", default=None, help="write the run as JSON (to stdout with '-')")
     p.add_argument("--animate", metavar="PATH.gif", default=None, help="write a GIF of the run")
     p.add_argument("--plot", metavar="PATH.png", default=None, help="save a summary figure")

@@ -22,8 +22,9 @@ STATUS_EXIT = {
 
 def register(subparsers) -> argparse.ArgumentParser:
     from ..scenarios import list_scenarios
-    from ..solvers.api import METHODS
+    from ..solvers.backends import BACKENDS
     from ..solvers.full import ENCODINGS
+    from ..solvers.registry import method_help, method_names
 
     p = subparsers.add_parser(
         "solve",
@@ -34,11 +35,12 @@ def register(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument("scenario", metavar="SCENARIO",
                    help=f"a scenario TOML file, or a bundled scenario's name ({', '.join(list_scenarios())})")
-    p.add_argument("--method", choices=tuple(METHODS), default=None,
-                   help="synthesis method (default: the scenario's [solver] method, else full)")
+    p.add_argument("--method", choices=method_names(auto=True), default=None,
+                   help="synthesis method (default: the scenario's [solver] method, else auto). "
+                        + method_help())
     p.add_argument("--encoding", choices=ENCODINGS, default=None,
-                   help="MILP encoding (default: the scenario's, else boolean)")
-    p.add_argument("--solver", choices=("highs", "gurobi"), default=None,
+                   help="MILP encoding (default: the scenario's, else the method's own: boolean)")
+    p.add_argument("--solver", choices=BACKENDS, default=None,
                    help="MILP backend (default: the scenario's, else highs)")
     p.add_argument("--time-limit", type=float, default=None, metavar="S", help="seconds for the whole method")
     p.add_argument("--threads", type=int, default=1, help="solver threads (default 1)")

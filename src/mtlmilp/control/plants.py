@@ -53,14 +53,15 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..errors import SystemModelError
+from ..systems.kind import is_linear
 
-__all__ = ["DoubleIntegratorPlant", "UnicyclePlant", "make_plant", "PLANTS"]
+__all__ = ["DoubleIntegratorPlant", "ModelPlant", "UnicyclePlant", "make_plant", "PLANTS"]
 
 #: Half the wheel base of the m3pi (its wheels are about 9.5 cm apart), metres.
 M3PI_HALF_WHEELBASE = 0.0475
 
 
-class DoubleIntegratorPlant:
+class ModelPlant:
     """The planning model itself: ``x_{k+1} = A x_k + B u_k`` (a perfect plant).
 
     Parameters
@@ -73,8 +74,8 @@ class DoubleIntegratorPlant:
     exact = True
 
     def __init__(self, system) -> None:
-        if not hasattr(system, "B"):
-            raise SystemModelError("`system` must be a LinearSystem (with A and B) for DoubleIntegratorPlant")
+        if not is_linear(system):
+            raise SystemModelError("`system` must be a LinearSystem (with A and B) for ModelPlant")
         self.system = system
         self._x = None
 
@@ -215,13 +216,16 @@ class UnicyclePlant:
         return np.asarray(x_measured)[:, :2]
 
 
+#: The former name of :class:`ModelPlant` (it drives any linear model, not only a double integrator).
+DoubleIntegratorPlant = ModelPlant
+
 PLANTS = ("double_integrator", "unicycle")
 
 
 def make_plant(name: str, system, **options):
     """``"double_integrator"`` (the model) or ``"unicycle"`` (needs a 2-D double integrator)."""
     if name == "double_integrator":
-        return DoubleIntegratorPlant(system)
+        return ModelPlant(system)
     if name == "unicycle":
         if getattr(system, "n_states", None) != 4 or getattr(system, "n_inputs", None) != 2:
             raise SystemModelError("the unicycle plant needs the 2-D double integrator (4 states, 2 inputs)")

@@ -59,7 +59,6 @@ against the whole path, which is stricter than at the time).
 
 from __future__ import annotations
 
-import importlib
 import inspect
 import math
 import time
@@ -71,7 +70,8 @@ import numpy as np
 from ..errors import MtlMilpError, SpecError
 from ..geometry import Polytope
 from ..problem import ROBUSTNESS_TOLERANCE, Problem
-from ..solvers.api import METHODS, solve
+from ..solvers.api import solve
+from ..solvers.registry import check, method_names, select
 from ..status import Status
 from .plants import make_plant
 
@@ -90,29 +90,18 @@ STEP_STATUSES = ("planned", "kept", "fallback", "infeasible", "error")
 
 
 def available_methods() -> tuple[str, ...]:
-    """The synthesis methods whose module imports (in :data:`METHODS` order)."""
-    out = []
-    for name, target in METHODS.items():
-        module, func = target.split(":")
-        try:
-            getattr(importlib.import_module(module), func)
-        except (ImportError, AttributeError):
-            continue
-        out.append(name)
-    return tuple(out)
+    """Every synthesis method the controller can drive (:func:`mtlmilp.solvers.registry.method_names`)."""
+    return method_names()
 
 
-def default_method() -> str:
-    """``bnb`` when available, else ``critical`` (the paper's Algorithm 1), else ``full``.
+def default_method(problem: Problem | None = None, solver: str = "highs", encoding: str | None = None) -> str:
+    """The method the controller runs when none is given: what ``auto`` picks for the request.
 
-    ``bnb`` is the default because it is exact and, warm-started, meets the real-time budget on the
-    bundled dynamic scenario (see ``benchmarks/bench_rhc.py``); ``critical`` may not within ``dt``.
+    That is ``bnb`` on HiGHS (exact and, warm-started, within the real-time budget on the
+    bundled dynamic scenario, see ``benchmarks/bench_rhc.py``), else ``full``
+    (:func:`mtlmilp.solvers.registry.select`).
     """
-    avail = available_methods()
-    for m in ("bnb", "critical", "full"):
-        if m in avail:
-            return m
-    return "full"  # pragma: no cover
+    return select(problem, solver, encoding).name
 
 
 def absent_region(problem: Problem, name: str) -> Polytope:
@@ -263,7 +252,9 @@ class RecedingHorizonController:
         Objects with ``time`` (s), ``region`` and ``polytope`` (``None``: the region vanishes),
         e.g. the scenario loader's ``RegionEvent``; ``(time, region, polytope)`` tuples also work.
     method : str, optional
-        ``critical``, ``bnb`` or ``full`` (default :func:`default_method`).
+        ``critical``, ``bnb`` or ``full`` (default or ``"auto"``: :func:`default_method`); a method that
+        cannot solve the problem with ``solver``/``encoding`` is refused here with the reason
+        (:mod:`mtlmilp.solvers.registry`).
     budget : float, optional
         Seconds of compute per step (default ``dt``); the method gets ``0.85`` of what is left as its
         ``time_limit``.
@@ -293,14 +284,13 @@ class RecedingHorizonController:
     def __init__(self, problem: Problem, events: Sequence = (), *, method: str | None = None,
                  budget: float | None = None, plant="double_integrator", strict_budget: bool = True,
                  reuse: bool = True, initial_regions: Mapping[str, Polytope] | None = None,
-                 solver: str = "highs", encoding: str = "boolean", method_options: dict | None = None,
+                 solver: str = "highs", encoding: str | None = None, method_options: dict | None = None,
                  progress: Callable[[StepRecord, int], None] | None = None,
                  replan_tolerance: float = 1e-3, initial_budget: float | None = None) -> None:
-        self.method = method or default_method()
-        if self.method not in METHODS:
-            raise SpecError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
-        module, func = METHODS[self.method].split(":")
-        self._fn = getattr(importlib.import_module(module), func)
+        # refused up front (with the registry's reason), not at every step of the run
+        info = select(problem, solver, encoding) if method in (None, "auto") else check(method, problem, solver, encoding)
+        self.method = info.name
+        self._fn = info.function()
         self._accepts = set(inspect.signature(self._fn).parameters)
         self.problem = problem
         self.budget = float(problem.dt if budget is None else budget)

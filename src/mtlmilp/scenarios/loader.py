@@ -464,18 +464,19 @@ class _Parser:
         return w
 
     def solver(self, value) -> SolverDefaults:
-        from ..solvers.api import METHODS
+        from ..solvers.backends import BACKENDS
         from ..solvers.full import ENCODINGS
+        from ..solvers.registry import method_names
 
         t = self.table(value, "solver", _SOLVER_KEYS)
         out = SolverDefaults()
         kw = {}
         if "method" in t:
-            kw["method"] = self.string(t["method"], "solver.method", tuple(METHODS))
+            kw["method"] = self.string(t["method"], "solver.method", method_names(auto=True))
         if "encoding" in t:
             kw["encoding"] = self.string(t["encoding"], "solver.encoding", ENCODINGS)
         if "solver" in t:
-            kw["solver"] = self.string(t["solver"], "solver.solver", ("highs", "gurobi"))
+            kw["solver"] = self.string(t["solver"], "solver.solver", BACKENDS)
         if "time_limit" in t:
             kw["time_limit"] = self.number(t["time_limit"], "solver.time_limit", positive=True)
         return SolverDefaults(**{**out.__dict__, **kw})

@@ -1,46 +1,35 @@
-"""``mtlmilp.solve``: one entry point for every synthesis method."""
+"""``mtlmilp.solve``: one entry point for every synthesis method (see :mod:`mtlmilp.solvers.registry`)."""
 
 from __future__ import annotations
 
-import importlib
-
 from ..errors import SpecError
 from ..problem import Problem
+from . import registry
 from .backends import SolverOptions
 from .result import SynthesisResult
 
-#: method name -> "module:function"; each function takes (problem, *, encoding, solver, options, **options).
-METHODS = {
-    "auto": "mtlmilp.solvers.api:solve_auto",
-    "full": "mtlmilp.solvers.full:solve_full",
-    "critical": "mtlmilp.solvers.critical:solve_critical",
-    "bnb": "mtlmilp.solvers.bnb:solve_bnb",
-}
+#: Method name -> ``"module:function"`` (derived from :data:`~mtlmilp.solvers.registry.REGISTRY`; kept for
+#: callers that used it).
+METHODS = {"auto": "mtlmilp.solvers.api:solve_auto", **{m.name: m.target for m in registry.REGISTRY}}
 
 
-def solve_auto(problem: Problem, *, encoding: str = "boolean", solver: str = "highs",
+def solve_auto(problem: Problem, *, encoding: str | None = None, solver: str = "highs",
                options: SolverOptions | None = None, **method_options) -> SynthesisResult:
-    """``bnb`` where it applies (a linear system, HiGHS, no encoding asked for but the Boolean one), else ``full``.
+    """The first method of :data:`~mtlmilp.solvers.registry.AUTO_ORDER` that accepts the request.
 
-    An explicit ``encoding="robustness"`` means the full MILP in BluSTL's encoding.  The result's
+    Today: ``bnb`` for a linear system on HiGHS with the Boolean (or default) encoding, else ``full``
+    (an explicit ``encoding="robustness"`` means the full MILP in BluSTL's encoding).  The result's
     ``method`` says which method ran.
     """
-    from ..systems import LinearSystem
-
-    if isinstance(problem.system, LinearSystem) and solver == "highs" and encoding == "boolean":
-        from .bnb import solve_bnb
-
-        return solve_bnb(problem, encoding=encoding, solver=solver, options=options, **method_options)
-    from .full import solve_full
-
-    return solve_full(problem, encoding=encoding, solver=solver, options=options, **method_options)
+    info = registry.select(problem, solver, encoding)
+    return info.function()(problem, encoding=encoding, solver=solver, options=options, **method_options)
 
 
 def solve(
     problem: Problem,
     method: str = "auto",
     *,
-    encoding: str = "boolean",
+    encoding: str | None = None,
     solver: str = "highs",
     time_limit: float | None = None,
     threads: int = 1,
@@ -54,30 +43,49 @@ def solve(
     Parameters
     ----------
     problem : Problem
+        The synthesis problem (:meth:`Problem.create`).
     method : {"auto", "full", "critical", "bnb"}
-        ``auto`` (default): ``bnb`` for a linear system on HiGHS with the
-        Boolean encoding, else ``full``.
+        ``auto`` (default): the first of ``bnb``, ``full`` that accepts the
+        problem, solver and encoding (``bnb`` for a linear system on HiGHS with
+        the Boolean encoding, else ``full``).
         ``full``: one MILP of the whole formula (exact); ``critical``: the
         paper's Algorithm 1 (lazy, exact only for ``G``/``&`` formulas);
         ``bnb``: critical-point branch-and-bound over LPs (exact, no big-M).
-    encoding : {"boolean", "robustness"}
-        For ``full``: the Boolean encoding, or BluSTL's robustness encoding.
+        :mod:`mtlmilp.solvers.registry` says what each method accepts.
+    encoding : {"boolean", "robustness"}, optional
+        The MILP encoding of the formula: the Boolean one or BluSTL's
+        robustness encoding (``full`` only).  Default: the method's own
+        (Boolean); a method refuses an encoding it does not have.
     solver : {"highs", "gurobi"}
+        The MILP/LP backend (``bnb`` runs on HiGHS only).
     time_limit : float, optional
-        Seconds for the whole method.
-    method_options
-        Passed to the method (see each method's docstring).
+        Seconds for the whole method (default: none).
+    threads : int
+        Solver threads (default 1, for reproducible timings).
+    seed : int
+        The solver's random seed.
+    mip_gap : float
+        Relative MIP gap at which a solution counts as optimal (default 1e-6).
+    verbose : bool
+        Let the solver print its own log.
+    **method_options
+        Passed to the method (see each method's docstring); an option the
+        method does not have is a ``TypeError``.
 
     Returns
     -------
     SynthesisResult
         Always re-checked by the robustness monitor.
+
+    Raises
+    ------
+    SpecError
+        An unknown method, or one that cannot solve this problem (the message says why).
+    SolverOptionsError
+        A backend the method does not run on.
     """
     if not isinstance(problem, Problem):
         raise SpecError(f"`problem` must be a Problem (build one with Problem.create), got {type(problem).__name__}")
-    if method not in METHODS:
-        raise SpecError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
-    module, func = METHODS[method].split(":")
-    fn = getattr(importlib.import_module(module), func)
+    info = registry.check(method, problem, solver, encoding)
     options = SolverOptions(time_limit=time_limit, threads=threads, seed=seed, mip_gap=mip_gap, verbose=verbose)
-    return fn(problem, encoding=encoding, solver=solver, options=options, **method_options)
+    return info.function()(problem, encoding=encoding, solver=solver, options=options, **method_options)

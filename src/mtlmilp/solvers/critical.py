@@ -76,6 +76,8 @@ from ..logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or,
 from ..logic.transform import interval_steps
 from ..problem import ROBUSTNESS_TOLERANCE, Problem
 from ..status import Status
+from ..systems.kind import is_mld
+from .registry import check, method_info
 from .backends import SolverOptions, make_backend
 from .full import base_model
 from .result import Counts, IterationRecord, SynthesisResult, Timings, verified_result
@@ -225,7 +227,7 @@ def _set_time_limit(backend, seconds: float | None) -> None:
 def solve_critical(
     problem: Problem,
     *,
-    encoding: str = "boolean",
+    encoding: str | None = None,
     solver: str = "highs",
     options: SolverOptions | None = None,
     max_iterations: int | None = None,
@@ -238,10 +240,11 @@ def solve_critical(
     Parameters
     ----------
     problem : Problem
-    encoding : {"boolean"}
+    encoding : {"boolean"}, optional
         Algorithm 1 has one encoding of its critical constraints; any other
         value is a :class:`~mtlmilp.errors.SpecError`.
     solver : {"highs", "gurobi"}
+        The MILP backend.
     options : SolverOptions, optional
         ``time_limit`` (seconds) bounds the whole loop, not each solve.
     max_iterations : int, optional
@@ -276,8 +279,8 @@ def solve_critical(
         ``total_s``: everything, including loading the model into the solver,
         the switches and the monitor.
     """
-    if encoding != "boolean":
-        raise SpecError(f"method 'critical' has only the 'boolean' encoding of its constraints, got {encoding!r}")
+    encoding = encoding or method_info("critical").encodings[0]
+    check("critical", problem, solver, encoding)
     if max_iterations is not None and (int(max_iterations) != max_iterations or max_iterations < 0):
         raise SpecError(f"`max_iterations` must be a non-negative integer, got {max_iterations!r}")
     options = options or SolverOptions()
@@ -403,7 +406,7 @@ def solve_critical(
         # as the paper's example does for three steps after the new region appears.
         state_out["iterate"] = last_iterate
     aux = None
-    if status.has_solution and hasattr(problem.system, "E1"):  # MLD: checked by the system's own equations
+    if status.has_solution and is_mld(problem.system):  # checked by the system's own equations
         aux = traj.extract_aux(res.x)
     counts = Counts(binaries=n_bin, rows=backend.n_rows, columns=backend.n_cols, iterations=simplex,
                     nodes=nodes, lps=lps)

@@ -28,6 +28,8 @@ from ..encoding.robust import RobustnessEncoder
 from ..errors import SpecError
 from ..problem import Problem
 from ..status import Status
+from ..systems.kind import is_mld
+from .registry import check, method_info
 from .backends import SolverOptions, make_backend
 from .result import Counts, SynthesisResult, Timings, verified_result
 
@@ -49,8 +51,9 @@ def base_model(problem: Problem, builder: MilpBuilder | None = None) -> tuple[Mi
     return builder, traj
 
 
-def build_full_model(problem: Problem, encoding: str = "boolean") -> tuple[MilpModel, TrajectoryVars]:
-    """The complete MILP of ``problem`` in the chosen encoding."""
+def build_full_model(problem: Problem, encoding: str | None = "boolean") -> tuple[MilpModel, TrajectoryVars]:
+    """The complete MILP of ``problem`` in the chosen encoding (``None``: the Boolean one)."""
+    encoding = encoding or ENCODINGS[0]
     if encoding not in ENCODINGS:
         raise SpecError(f"encoding must be one of {', '.join(ENCODINGS)}, got {encoding!r}")
     builder, traj = base_model(problem)
@@ -67,9 +70,28 @@ def build_full_model(problem: Problem, encoding: str = "boolean") -> tuple[MilpM
     return builder.build(), traj
 
 
-def solve_full(problem: Problem, *, encoding: str = "boolean", solver: str = "highs",
+def solve_full(problem: Problem, *, encoding: str | None = None, solver: str = "highs",
                options: SolverOptions | None = None) -> SynthesisResult:
-    """Build and solve the full MILP (see the module docstring)."""
+    """Build and solve the full MILP (see the module docstring).
+
+    Parameters
+    ----------
+    problem : Problem
+        Any system (linear or MLD).
+    encoding : {"boolean", "robustness"}, optional
+        The Boolean encoding (default) or BluSTL's robustness encoding.
+    solver : {"highs", "gurobi"}
+        The MILP backend.
+    options : SolverOptions, optional
+        Time limit, threads, seed, MIP gap, solver log.
+
+    Returns
+    -------
+    SynthesisResult
+        ``method="full"``, verified by the monitor.
+    """
+    encoding = encoding or method_info("full").encodings[0]
+    check("full", problem, solver, encoding)
     options = options or SolverOptions()
     t0 = time.perf_counter()
     model, traj = build_full_model(problem, encoding)
@@ -82,7 +104,7 @@ def solve_full(problem: Problem, *, encoding: str = "boolean", solver: str = "hi
     x = u = aux = None
     if res.status.has_solution and res.x is not None:
         x, u, _ = traj.extract(res.x)
-        if hasattr(problem.system, "E1"):  # MLD: verified against the system's own equations
+        if is_mld(problem.system):  # verified against the system's own equations
             aux = traj.extract_aux(res.x)
     counts = Counts(binaries=model.n_binaries, rows=model.n_rows, columns=model.n_cols,
                     iterations=int(res.iterations or 0), nodes=int(res.nodes or 0), lps=0)

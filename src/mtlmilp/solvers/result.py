@@ -16,6 +16,7 @@ import numpy as np
 from ..logic import CriticalWitness
 from ..problem import ROBUSTNESS_TOLERANCE, Problem
 from ..status import Status
+from ..systems.kind import is_linear, is_mld
 
 DYNAMICS_TOLERANCE = 1e-7
 
@@ -150,7 +151,7 @@ def dynamics_residual(problem: Problem, x: np.ndarray, u: np.ndarray) -> float:
     """
     sysm = problem.system
     start = float(np.abs(x[0] - problem.x0).max())
-    if hasattr(sysm, "B"):
+    if is_linear(sysm):
         pred = x[:-1] @ np.asarray(sysm.A).T + u @ np.asarray(sysm.B).T
         res = float(np.abs(x[1:] - pred).max()) if len(u) else 0.0
         return max(res, start)
@@ -187,7 +188,7 @@ def verified_result(
     x = np.asarray(x, dtype=float)
     u = np.asarray(u, dtype=float)
     mld_residual = 0.0
-    if aux is not None and hasattr(problem.system, "check_trajectory"):
+    if aux is not None and is_mld(problem.system):
         delta, z = aux
         sysm = problem.system
         y = np.vstack([sysm.outputs(x, u, delta, z), x[-1:] @ np.asarray(sysm.C).T])

@@ -114,10 +114,11 @@ from __future__ import annotations
 import math
 import time
 
-from ...errors import SolverOptionsError, SpecError
+from ...errors import SolverOptionsError
 from ...problem import Problem
 from ...status import Status
 from ..backends import SolverOptions
+from ..registry import check
 from ..result import Counts, SynthesisResult, Timings, verified_result
 from .search import NODE_SELECTIONS, Search
 from .warmstart import describe_state, external_incumbent, hint_node
@@ -128,7 +129,7 @@ __all__ = ["solve_bnb", "NODE_SELECTIONS"]
 def solve_bnb(
     problem: Problem,
     *,
-    encoding: str = "boolean",
+    encoding: str | None = None,
     solver: str = "highs",
     options: SolverOptions | None = None,
     node_selection: str = "hybrid",
@@ -145,8 +146,11 @@ def solve_bnb(
     ----------
     problem : Problem
         A linear system (MLD systems need integer auxiliaries: use ``full``).
-    encoding : str
-        Ignored (the method has its own, big-M-free rows); reported as ``None``.
+    encoding : {"boolean"}, optional
+        The search branches on the formula's Boolean structure with its own
+        big-M-free rows, so there is no MILP encoding to choose: ``"boolean"``
+        (or the default) is accepted, any other is a
+        :class:`~mtlmilp.errors.SpecError`; results carry ``encoding=None``.
     solver : {"highs"}
         The node LPs run on HiGHS (warm dual simplex).
     options : SolverOptions
@@ -185,10 +189,7 @@ def solve_bnb(
     options = options or SolverOptions()
     if node_selection not in NODE_SELECTIONS:
         raise SolverOptionsError(f"`node_selection` must be one of {', '.join(NODE_SELECTIONS)}, got {node_selection!r}")
-    if solver != "highs":
-        raise SolverOptionsError(f"bnb solves its node LPs with HiGHS only, got solver={solver!r}")
-    if hasattr(problem.system, "E1"):
-        raise SpecError("bnb needs a linear system (an MLD system has integer auxiliaries): use method='full'")
+    check("bnb", problem, solver, encoding)  # HiGHS, a linear system, the Boolean semantics (or the default)
     t_start = time.perf_counter()
     deadline = math.inf if options.time_limit is None else t_start + options.time_limit
     search = Search(problem, options, node_selection, plunge, reachability, implied_bounds)

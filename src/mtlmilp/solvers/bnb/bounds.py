@@ -19,6 +19,7 @@ from ...encoding.predicates import atom_halfspaces
 from ...logic import Always, And, Constant, Eventually, LinearPredicate, Or, Region
 from ...logic.transform import interval_steps
 from ...problem import Problem
+from ...systems.kind import is_linear
 
 __all__ = ["atom_box", "implied_output_box", "output_box"]
 
@@ -36,7 +37,7 @@ def output_box(problem: Problem, reachability: bool):
     y_lo = np.broadcast_to(np.asarray(lo, float), (N + 1, len(lo))).copy()
     y_hi = np.broadcast_to(np.asarray(hi, float), (N + 1, len(hi))).copy()
     sysm = problem.system
-    if reachability and hasattr(sysm, "B") and not hasattr(sysm, "E1"):
+    if reachability and is_linear(sysm):
         # interval reachability from x0: x_{k+1} in A [x_k] + B [u], cut by the state box
         from ...systems.linear import interval_image
 

@@ -1,0 +1,106 @@
+"""The benchmark method labels, derived from the method registry, and what a benchmark row's outcome means.
+
+Every suite (``mtlmilp bench``, ``benchmarks/*.py``) names a method column the same
+way: a label of :data:`mtlmilp.solvers.registry.BENCH_LABELS` (``bnb``, ``full``,
+``full-rob``, ``critical``), with a ``-SOLVER`` suffix for a backend other than
+HiGHS (``full-gurobi``).  A method that runs on HiGHS only (``bnb``) is never
+combined with another backend.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+from ..solvers.backends import BACKENDS
+from ..solvers.registry import BENCH_LABELS, bench_label, method_info, solver_installed
+
+__all__ = ["HIGHS_ONLY", "METHOD_LABELS", "MethodSpec", "available", "method_specs", "time_limited"]
+
+#: label -> (method, encoding)
+METHOD_LABELS: dict[str, tuple[str, str]] = {b.label: (b.method, b.encoding) for b in BENCH_LABELS}
+#: Labels whose method runs on HiGHS only.
+HIGHS_ONLY = tuple(b.label for b in BENCH_LABELS if method_info(b.method).solvers == ("highs",))
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """One column (or row) of a benchmark: a method, its encoding and a solver."""
+
+    label: str
+    method: str
+    encoding: str
+    solver: str
+
+    @property
+    def solve_kwargs(self) -> dict[str, str]:
+        return {"encoding": self.encoding, "solver": self.solver}
+
+    @property
+    def title(self) -> str:
+        """How a table names it: the label's title, with the solver when it is not HiGHS."""
+        base = bench_label(self.label.removesuffix(f"-{self.solver}")).title
+        return base if self.solver == "highs" else f"{base}, {self.solver}"
+
+
+def method_specs(labels: Sequence[str], solvers: Sequence[str] = ("highs",)) -> list[MethodSpec]:
+    """Every label with every solver (``label-solver`` unless the solver is ``highs``).
+
+    A label whose method does not run on a solver is left out for it, or run on its
+    own default solver when none of ``solvers`` suits it.
+
+    Raises
+    ------
+    ValueError
+        An unknown label or solver, named.
+    """
+    out = []
+    for solver in solvers:
+        if solver not in BACKENDS:
+            raise ValueError(f"unknown solver {solver!r} in --solvers; choose from {', '.join(BACKENDS)}")
+    for label in labels:
+        if label not in METHOD_LABELS:
+            raise ValueError(f"unknown method {label!r} in --methods; choose from {', '.join(METHOD_LABELS)}")
+        method, encoding = METHOD_LABELS[label]
+        info = method_info(method)
+        usable = [s for s in solvers if info.accepts(solver=s, encoding=encoding) is None] or [info.solvers[0]]
+        for solver in usable:
+            name = label if solver == "highs" else f"{label}-{solver}"
+            spec = MethodSpec(name, method, encoding, solver)
+            if spec not in out:
+                out.append(spec)
+    return out
+
+
+#: Every spec any suite can run: each label on each backend it accepts.
+ALL_SPECS: tuple[MethodSpec, ...] = tuple(method_specs(list(METHOD_LABELS), BACKENDS))
+
+
+def spec_named(name: str) -> MethodSpec:
+    """The spec called ``name`` (``full-rob-gurobi``); a ``ValueError`` naming the choices."""
+    for s in ALL_SPECS:
+        if s.label == name:
+            return s
+    raise ValueError(f"unknown method {name!r}; choose from {', '.join(s.label for s in ALL_SPECS)}")
+
+
+def available(specs: Sequence[MethodSpec]) -> tuple[list[MethodSpec], list[str]]:
+    """``specs`` whose solver library imports, and a note for each one dropped."""
+    keep, notes = [], []
+    for s in specs:
+        if not solver_installed(s.solver):
+            notes.append(f"`{s.label}` skipped: the {s.solver} library is not installed")
+            continue
+        keep.append(s)
+    return keep, notes
+
+
+def time_limited(status: str, seconds: float | None, limit: float | None) -> bool:
+    """Stopped by the time limit: no solution, or a solution without proof after (almost) the whole limit.
+
+    ``critical`` also says "feasible" when it stops unproven before the limit, which is why a
+    ``feasible`` counts only after 90 % of the limit.
+    """
+    if status == "time_limit":
+        return True
+    return status == "feasible" and limit is not None and seconds is not None and seconds >= 0.9 * limit
