@@ -40,6 +40,12 @@ ROBUSTNESS_TOLERANCE = 1e-6
 MAX_HORIZON_STEPS = 100_000
 
 
+def negative_rho_d_message(rho_d: float) -> str:
+    """Why a negative ``rho_d`` is refused (shared by :meth:`Problem.create` and the scenario loader)."""
+    return (f"the required robustness rho_d must be >= 0, got {rho_d:g}: a trajectory with negative "
+            "robustness violates the formula (rho_d = 0 asks for plain satisfaction)")
+
+
 def _floats(value, what: str) -> np.ndarray:
     """``value`` as a float array, or a :class:`SystemModelError` naming the argument."""
     try:
@@ -138,6 +144,8 @@ class Problem:
                 raise SpecError(f"unknown output '{out}' in the formula (outputs: {', '.join(names)})")
         if not (isinstance(rho_d, (int, float)) and math.isfinite(rho_d)):
             raise SpecError(f"the required robustness rho_d must be a finite number, got {rho_d!r}")
+        if rho_d < 0:
+            raise SpecError(negative_rho_d_message(rho_d))
         own = formula_horizon(formula)
         if horizon is None:
             if math.isinf(own):

@@ -24,6 +24,8 @@ EXIT_BAD_INPUT = 2
 EXIT_INFEASIBLE = 3
 EXIT_TIME_LIMIT = 4
 EXIT_SOLVER_ERROR = 5
+#: A reader closed the pipe (``mtlmilp ... | head``): what a shell reports for a process killed by SIGPIPE.
+EXIT_BROKEN_PIPE = 128 + 13
 
 EXIT_CODES_HELP = """exit codes:
   0  success (optimal, or feasible when a limit stopped the search)
@@ -118,11 +120,27 @@ def error(message: str) -> None:
     print(f"mtlmilp: error: {' '.join(str(message).split())}", file=sys.stderr)
 
 
+def _closed_pipe() -> int:
+    """The reader of stdout went away (``| head -3``, ``| true``): stop quietly, as Unix tools do.
+
+    Standard output is pointed at ``/dev/null`` so that the interpreter's final flush does not
+    raise a second ``BrokenPipeError`` ("Exception ignored ...") on the way out.
+    """
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # stdout already closed or not a real file: nothing left to flush
+        pass
+    return EXIT_BROKEN_PIPE
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code (see :data:`EXIT_CODES_HELP`)."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+    except BrokenPipeError:  # --help into a closed pipe
+        return _closed_pipe()
     except SystemExit as exc:  # --help, --version, usage errors
         return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_BAD_INPUT
     if not getattr(args, "func", None):
@@ -130,6 +148,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     try:
         return int(args.func(args))
+    except BrokenPipeError:
+        return _closed_pipe()
     except SolverOptionsError as exc:
         error(exc)
         return EXIT_BAD_INPUT

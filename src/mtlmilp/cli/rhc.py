@@ -16,7 +16,7 @@ for rhc: 0 when the executed trajectory satisfies the formula with robustness >=
 
 
 def register(subparsers) -> argparse.ArgumentParser:
-    from ..control.plants import PLANTS
+    from ..control.plants import PLANT_ALIASES, PLANTS
     from ..scenarios import list_scenarios
     from ..solvers.backends import BACKENDS
     from ..solvers.registry import AUTO_ORDER, method_names
@@ -31,7 +31,9 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help=f"synthesis method (default auto: the first of {', '.join(AUTO_ORDER)} that accepts the "
                         "scenario and --solver; a method that cannot is refused before the run, exit 2)")
     p.add_argument("--budget", type=float, default=None, metavar="S", help="compute seconds per step (default dt)")
-    p.add_argument("--plant", choices=PLANTS, default="double_integrator", help="the plant driven (default the model)")
+    p.add_argument("--plant", choices=(*PLANTS, *PLANT_ALIASES), default="model",
+                   help="the plant driven: the planning model itself (default; 'double_integrator' is an old name "
+                        "for it) or the m3pi unicycle, which needs the 2-D double integrator")
     p.add_argument("--solver", choices=BACKENDS, default="highs", help="MILP/LP backend (default highs)")
     p.add_argument("--json", metavar="PATH|-", default=None, help="write the run as JSON (to stdout with '-')")
     p.add_argument("--animate", metavar="PATH.gif", default=None, help="write a GIF of the run")
@@ -86,8 +88,7 @@ def run(args: argparse.Namespace) -> int:
         fig, ax = plt.subplots(figsize=(7, 5.5))
         try:
             plot_rhc(result, scenario, ax=ax)
-            fig.tight_layout()
-            fig.savefig(args.plot, dpi=120)
+            fig.savefig(args.plot, dpi=120, bbox_inches="tight")  # the legend sits outside the axes
         finally:
             plt.close(fig)
     if args.animate is not None:
@@ -109,7 +110,7 @@ def summary(result, scenario, verbose: bool = False) -> str:
              "  steps: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())),
              f"  per-step time: median {lat['median_s'] * 1e3:.2f} ms, p95 {lat['p95_s'] * 1e3:.2f} ms, "
              f"max {lat['max_s'] * 1e3:.2f} ms, total {lat['total_s']:.3f} s"]
-    if r.plant != "double_integrator":
+    if r.plant != "model":
         d = r.deviation
         lines.append(f"  plant vs model: max open-loop deviation {d.get('max_open_loop_m', 0):.3g} m, "
                      f"max one-step {d.get('max_one_step_m', 0):.3g} m, wheel saturation "

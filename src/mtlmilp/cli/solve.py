@@ -125,18 +125,22 @@ def summary(result, scenario, verbose: bool = False) -> str:
 
 
 def save_plot(result, scenario, path: str) -> None:
+    """The scenario's figure (:func:`~mtlmilp.plotting.plot_scenario`) beside (or above) the inputs."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..plotting import plot_inputs, plot_scenario
+    from ..plotting import plot_inputs, plot_layout, plot_scenario
 
-    fig, (ax_y, ax_u) = plt.subplots(1, 2, figsize=(11, 4.8), gridspec_kw={"width_ratios": [1.3, 1]})
+    layout = plot_layout(scenario.problem)
+    if layout == "space":  # three projections in a row, the inputs below
+        fig, (ax_y, ax_u) = plt.subplots(2, 1, figsize=(13, 8.5), gridspec_kw={"height_ratios": [1.3, 1]})
+    else:
+        fig, (ax_y, ax_u) = plt.subplots(1, 2, figsize=(11, 4.8), gridspec_kw={"width_ratios": [1.3, 1]})
     try:
         plot_scenario(result, scenario.problem, ax=ax_y, workspace=scenario.workspace)
         plot_inputs(result, ax=ax_u, problem=scenario.problem)
-        fig.tight_layout()
-        fig.savefig(path, dpi=120)
+        fig.savefig(path, dpi=120, bbox_inches="tight")
     finally:
         plt.close(fig)

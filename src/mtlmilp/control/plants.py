@@ -62,7 +62,10 @@ M3PI_HALF_WHEELBASE = 0.0475
 
 
 class ModelPlant:
-    """The planning model itself: ``x_{k+1} = A x_k + B u_k`` (a perfect plant).
+    """The planning model itself: ``x_{k+1} = A x_k + B u_k`` (a perfect plant), named ``"model"``.
+
+    Whatever linear system the problem has (a thermal zone as well as a double integrator) is
+    driven exactly; the old plant name ``"double_integrator"`` is still accepted as an alias.
 
     Parameters
     ----------
@@ -70,7 +73,7 @@ class ModelPlant:
         The discrete model (any linear system, not only a double integrator).
     """
 
-    name = "double_integrator"
+    name = "model"
     exact = True
 
     def __init__(self, system) -> None:
@@ -219,12 +222,16 @@ class UnicyclePlant:
 #: The former name of :class:`ModelPlant` (it drives any linear model, not only a double integrator).
 DoubleIntegratorPlant = ModelPlant
 
-PLANTS = ("double_integrator", "unicycle")
+PLANTS = ("model", "unicycle")
+
+#: Older names of plants, still accepted: the exact plant was called after the m3pi's model.
+PLANT_ALIASES = {"double_integrator": "model"}
 
 
 def make_plant(name: str, system, **options):
-    """``"double_integrator"`` (the model) or ``"unicycle"`` (needs a 2-D double integrator)."""
-    if name == "double_integrator":
+    """``"model"`` (the planning model itself) or ``"unicycle"`` (needs a 2-D double integrator)."""
+    name = PLANT_ALIASES.get(name, name)
+    if name == "model":
         return ModelPlant(system)
     if name == "unicycle":
         if getattr(system, "n_states", None) != 4 or getattr(system, "n_inputs", None) != 2:

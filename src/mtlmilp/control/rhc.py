@@ -262,7 +262,8 @@ class RecedingHorizonController:
         Budget of step 0.  Default ``None``: unlimited, because Algorithm 2 line 1 computes the first
         plan before the robot starts.
     plant : str or plant object, optional
-        ``"double_integrator"`` (default) or ``"unicycle"``, or an object with ``reset``/``step``/``measure``.
+        ``"model"`` (default: the planning model itself, whatever linear system it is) or ``"unicycle"``
+        (the m3pi), or an object with ``reset``/``step``/``measure`` (and a ``name``).
     strict_budget : bool
         A verified plan that arrives after the budget is not applied (real-time semantics).
     reuse : bool
@@ -282,7 +283,7 @@ class RecedingHorizonController:
     """
 
     def __init__(self, problem: Problem, events: Sequence = (), *, method: str | None = None,
-                 budget: float | None = None, plant="double_integrator", strict_budget: bool = True,
+                 budget: float | None = None, plant="model", strict_budget: bool = True,
                  reuse: bool = True, initial_regions: Mapping[str, Polytope] | None = None,
                  solver: str = "highs", encoding: str | None = None, method_options: dict | None = None,
                  progress: Callable[[StepRecord, int], None] | None = None,
@@ -301,7 +302,7 @@ class RecedingHorizonController:
             if e.region not in problem.regions and e.polytope is None:
                 raise SpecError(f"event at {e.time:g} s removes region '{e.region}', which the problem does not have")
         self.plant = make_plant(plant, problem.system) if isinstance(plant, str) else plant
-        self.plant_name = plant if isinstance(plant, str) else getattr(plant, "name", type(plant).__name__)
+        self.plant_name = getattr(self.plant, "name", type(self.plant).__name__)
         self.strict_budget = strict_budget
         self.reuse = reuse
         self.solver = solver

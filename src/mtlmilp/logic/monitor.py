@@ -312,9 +312,14 @@ class Monitor:
 
     def evaluate(
         self, trajectory, regions: Mapping[str, Polytope] | None = None, *, allow_partial: bool = False,
-        witness: bool = True,
+        witness: bool = True, atom_signals: Mapping[Formula, np.ndarray] | None = None,
     ) -> RobustnessResult:
-        """Robustness of ``trajectory`` (shape (T, outputs)); ``regions`` overrides the compiled ones."""
+        """Robustness of ``trajectory`` (shape (T, outputs)); ``regions`` overrides the compiled ones.
+
+        ``atom_signals`` replaces the signals of the atoms it names (NNF atom nodes: a region, a negated
+        region, a linear atom) by the given arrays of length ``T``; the rest of the formula is combined
+        from them as usual.  The infeasibility diagnosis uses it with +-1 signals (proven false / not).
+        """
         regs = self.regions if regions is None else {**self.regions, **regions}
         if regions is not None:
             check_regions(self.formula, regs)
@@ -323,7 +328,9 @@ class Monitor:
         sig: list[np.ndarray] = []
         for op in self._ops:
             k = op.kind
-            if k == "const":
+            if atom_signals is not None and op.node in atom_signals:
+                s = np.array(atom_signals[op.node], dtype=float)
+            elif k == "const":
                 s = np.full(T, op.bound)
             elif k in ("region", "not_region"):
                 poly = regs[op.region]  # type: ignore[index]

@@ -4,6 +4,9 @@
 live in their own module (``plotting/animation.py``).
 """
 
-from .trajectory import plot_inputs, plot_regions, plot_scenario, plot_trajectory
+from .trajectory import (
+    ScenarioPlot, axis_specs, output_path, plot_inputs, plot_layout, plot_regions, plot_scenario, plot_trajectory,
+)
 
-__all__ = ["plot_inputs", "plot_regions", "plot_scenario", "plot_trajectory"]
+__all__ = ["ScenarioPlot", "axis_specs", "output_path", "plot_inputs", "plot_layout", "plot_regions",
+           "plot_scenario", "plot_trajectory"]

@@ -1,25 +1,40 @@
 """Static figures of a synthesis problem and its result.
 
 Every function draws on a given ``ax`` (or a new one), returns what it drew and never
-calls ``plt.show()``.  Two-output problems are drawn in the output plane; one-output
-problems as the output over time with the regions as horizontal bands.
+calls ``plt.show()``.  What a figure shows follows what the outputs are
+(:func:`plot_layout`):
+
+* ``"plane"``: two outputs and regions (positions): the output plane with the regions;
+* ``"space"``: three outputs and regions: the projections x-y, x-z and y-z, each with the
+  regions' projections;
+* ``"time"``: one output, or outputs that are not positions (no regions, or more than
+  three outputs): ``y_j(t)`` against time, one panel per output, with the thresholds of the
+  linear atoms over that output drawn where the formula reads them, and regions as bands.
+
+The path drawn through the samples comes from one function, :func:`output_path`.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
 import numpy as np
 
 from ..geometry import Polytope
 
-__all__ = ["plot_inputs", "plot_regions", "plot_scenario", "plot_trajectory"]
+__all__ = ["ScenarioPlot", "axis_specs", "output_path", "plot_inputs", "plot_layout", "plot_regions",
+           "plot_scenario", "plot_trajectory"]
 
 SAFE_COLOR = "tab:green"
 UNSAFE_COLOR = "tab:red"
 OTHER_COLOR = "tab:gray"
 TRAJECTORY_COLOR = "tab:blue"
 CRITICAL_COLOR = "tab:orange"
+THRESHOLD_COLOR = "tab:purple"
+
+#: Projections drawn for three outputs: (horizontal output, vertical output).
+SPACE_PROJECTIONS = ((0, 1), (0, 2), (1, 2))
 
 
 def _new_ax(ax):
@@ -112,6 +127,235 @@ def plot_regions(ax, regions: Mapping[str, Polytope], rho_d: float = 0.0, safe: 
     return artists
 
 
+@dataclass
+class ScenarioPlot:
+    """What :func:`plot_scenario` drew (python-control's habit: one object back, nothing shown).
+
+    Attributes
+    ----------
+    figure : matplotlib Figure
+    axes : tuple of Axes
+        One per panel (one for ``"plane"``; three projections for ``"space"``; one per output for ``"time"``).
+    specs : tuple
+        Per axes, what its two axes show: ``(i, j)`` outputs, or ``("t", j)`` output ``j`` over time.
+    layout : str
+        ``"plane"``, ``"space"`` or ``"time"`` (see :func:`plot_layout`).
+    artists : list
+        Every artist drawn.
+    """
+
+    figure: object
+    axes: tuple
+    specs: tuple
+    layout: str
+    artists: list = field(default_factory=list)
+
+
+def plot_layout(problem) -> str:
+    """``"plane"``, ``"space"`` or ``"time"``: how the outputs of ``problem`` are drawn.
+
+    Regions live in the output space, so a problem with regions and two or three outputs
+    has positions; anything else (one output, only linear atoms such as ``T >= 21``, or more
+    than three outputs) is drawn against time.
+    """
+    p = problem.system.n_outputs
+    if problem.regions and p == 2:
+        return "plane"
+    if problem.regions and p == 3:
+        return "space"
+    return "time"
+
+
+def axis_specs(problem) -> tuple:
+    """Per panel of :func:`plot_layout`, the pair it shows: ``(i, j)`` outputs or ``("t", j)``."""
+    layout = plot_layout(problem)
+    if layout == "plane":
+        return ((0, 1),)
+    if layout == "space":
+        return SPACE_PROJECTIONS
+    return tuple(("t", j) for j in range(problem.system.n_outputs))
+
+
+def output_path(result) -> tuple[np.ndarray, np.ndarray] | None:
+    """The output path to draw through the samples of ``result``: times (s) and outputs, one row per point.
+
+    The samples themselves (``result.t``, ``result.y``); the one place to change to draw a denser path
+    between them.  ``None`` without a trajectory.
+    """
+    if result is None or getattr(result, "y", None) is None:
+        return None
+    Y = np.asarray(result.y, dtype=float)
+    t = np.asarray(result.t, dtype=float) if getattr(result, "t", None) is not None else np.arange(len(Y)) * result.dt
+    return t, Y
+
+
+def _coords(spec, t: np.ndarray, Y: np.ndarray):
+    """The (horizontal, vertical) coordinates of points for a panel ``spec``."""
+    a, b = spec
+    return (t if a == "t" else Y[:, a]), Y[:, b]
+
+
+def _label_axes(ax, spec, names) -> None:
+    a, b = spec
+    ax.set_xlabel("t [s]" if a == "t" else names[a])
+    ax.set_ylabel(names[b])
+
+
+def _projected_outline(poly: Polytope, dims, box) -> np.ndarray | None:
+    """Vertices (counter-clockwise) of the projection of ``poly`` (clipped to ``box``) onto outputs ``dims``."""
+    p = _clip(poly, box)
+    if p.is_empty() or not p.is_bounded():
+        return None
+    if p.dim == 2 and tuple(dims) == (0, 1):
+        return p.vertices()
+    import itertools
+
+    pts = []
+    for rows in itertools.combinations(range(p.n_faces), p.dim):
+        M = p.A[list(rows)]
+        if abs(np.linalg.det(M)) < 1e-12:
+            continue
+        v = np.linalg.solve(M, p.b[list(rows)])
+        if np.all(p.A @ v - p.b <= 1e-9):
+            pts.append(v[list(dims)])
+    if len(pts) < 3:
+        return None
+    P = np.unique(np.round(np.array(pts), 12), axis=0)
+    try:
+        from scipy.spatial import ConvexHull
+
+        return P[ConvexHull(P).vertices]
+    except Exception:  # noqa: BLE001 - a flat projection (a segment): nothing to fill
+        return None
+
+
+def _region_artists(ax, spec, regions, rho_d, safe, unsafe, clip, labels=True) -> list:
+    """Regions on one panel: polygons of their projection, or (over time) bands of their extent."""
+    from matplotlib.patches import Polygon
+
+    a, b = spec
+    if a != "t" and all(poly.dim == 2 for poly in regions.values()) and (a, b) == (0, 1):
+        return plot_regions(ax, regions, rho_d, safe, unsafe, clip=clip, labels=labels)
+    artists = []
+    for name, poly in regions.items():
+        role = _role(name, safe, unsafe)
+        color = {"safe": SAFE_COLOR, "unsafe": UNSAFE_COLOR}.get(role, OTHER_COLOR)
+        tight = poly.bloat(rho_d) if role == "unsafe" else poly.shrink(rho_d) if role == "safe" else None
+        if a == "t":  # the region's extent along output b, over the whole time axis
+            shape = _clip(poly, clip)
+            if shape.is_empty():
+                continue
+            lo, hi = shape.bounding_box()
+            if not (np.isfinite(lo[b]) and np.isfinite(hi[b])):
+                continue
+            artists.append(ax.axhspan(lo[b], hi[b], color=color, alpha=0.2, lw=0, label=name if labels else None))
+            if labels:
+                artists.append(ax.annotate(name, (0.01, 0.5 * (lo[b] + hi[b])), xycoords=("axes fraction", "data"),
+                                           va="center", fontsize=8))
+            if tight is not None and rho_d and not _clip(tight, clip).is_empty():
+                t_lo, t_hi = _clip(tight, clip).bounding_box()
+                for v in (t_lo[b], t_hi[b]):
+                    if np.isfinite(v):
+                        artists.append(ax.axhline(v, color=color, ls="--", lw=0.8))
+            continue
+        verts = _projected_outline(poly, (a, b), clip)
+        if verts is None:
+            continue
+        artists.append(ax.add_patch(Polygon(verts, closed=True, facecolor=color, alpha=0.25, edgecolor=color,
+                                            lw=1.0, label=name if labels else None)))
+        if labels:
+            artists.append(ax.annotate(name, verts.mean(axis=0), ha="center", va="center", fontsize=8))
+        if tight is not None and rho_d:
+            tv = _projected_outline(tight, (a, b), clip)
+            if tv is not None:
+                artists.append(ax.add_patch(Polygon(tv, closed=True, fill=False, edgecolor=color, ls="--", lw=0.9)))
+    return artists
+
+
+def atom_steps(problem) -> dict:
+    """Every atom of the NNF and the steps ``0 .. N`` at which the formula reads it (a boolean mask each).
+
+    ``G[a,b] f`` and ``F[a,b] f`` read ``f`` on ``[k+a, k+b]``; ``l U[a,b] r`` reads ``r`` on that
+    window and ``l`` from ``k`` to its end; windows are cut at ``N``.  Used to draw a threshold only
+    where it is required.
+    """
+    from ..logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
+    from ..logic import interval_steps
+
+    N = problem.horizon_steps
+    out: dict = {}
+    stack = [(problem.normal_form, np.eye(1, N + 1, 0, dtype=bool)[0])]
+    while stack:
+        g, mask = stack.pop()
+        if not mask.any():
+            continue
+        if isinstance(g, (Region, LinearPredicate, Not)):
+            out[g] = out.get(g, np.zeros(N + 1, bool)) | mask
+        elif isinstance(g, Constant):
+            continue
+        elif isinstance(g, (And, Or)):
+            stack += [(g.left, mask), (g.right, mask)]
+        elif isinstance(g, (Always, Eventually, Until, Release)):
+            lo, hi = interval_steps(g.interval, problem.dt)
+            hi = N if hi is None else hi
+            ks = np.flatnonzero(mask)
+            right = np.zeros(N + 1, bool)
+            left = np.zeros(N + 1, bool)
+            for k in ks:
+                right[min(k + lo, N + 1):min(k + hi, N) + 1] = True
+                left[k:min(k + hi, N) + 1] = True
+            if isinstance(g, (Always, Eventually)):
+                stack.append((g.operand, right))
+            else:
+                stack += [(g.right, right), (g.left, left)]
+        else:
+            raise TypeError(f"atom_steps has no case for formula node {type(g).__name__}")
+    return out
+
+
+def _runs(mask: np.ndarray):
+    """(first, last) index of each run of True in ``mask``."""
+    idx = np.flatnonzero(mask)
+    if not len(idx):
+        return []
+    breaks = np.flatnonzero(np.diff(idx) > 1)
+    starts = np.concatenate([[idx[0]], idx[breaks + 1]])
+    ends = np.concatenate([idx[breaks], [idx[-1]]])
+    return list(zip(starts, ends))
+
+
+def _threshold_artists(ax, j: int, problem) -> list:
+    """On the panel of output ``j`` over time: each linear atom over ``j`` alone, as its threshold line
+    (solid) and the threshold tightened by ``rho_d`` (dashed), where the formula reads the atom."""
+    from ..logic import LinearPredicate
+
+    name = problem.output_names[j]
+    dt, rho = problem.dt, problem.rho_d
+    artists = []
+    labelled = set()
+    for atom, mask in atom_steps(problem).items():
+        if not isinstance(atom, LinearPredicate) or set(atom.names) != {name}:
+            continue
+        coeff = sum(c for _, c in atom.terms)
+        if coeff == 0:
+            continue
+        level, tight = atom.bound / coeff, (atom.bound - rho) / coeff
+        text = f"{name} {'<' if coeff > 0 else '>'}{'' if atom.strict else '='} {level:g}"
+        for first, last in _runs(mask):
+            t0, t1 = first * dt, max(last, first) * dt
+            if t1 == t0:  # one step: a short tick
+                t0, t1 = t0 - 0.25 * dt, t1 + 0.25 * dt
+            artists.append(ax.hlines(level, t0, t1, color=THRESHOLD_COLOR, lw=1.6,
+                                     label=text if text not in labelled else None))
+            if rho:
+                artists.append(ax.hlines(tight, t0, t1, color=THRESHOLD_COLOR, lw=0.9, ls="--"))
+            if text not in labelled:  # at the start of its first segment, inside the axes
+                artists.append(ax.annotate(text, (t0, level), xytext=(2, 2), textcoords="offset points",
+                                           fontsize=7, color=THRESHOLD_COLOR))
+            labelled.add(text)
+    return artists
+
+
 def _critical_point(result):
     crit = getattr(result, "critical", None)
     if crit is None or result.y is None or not 0 <= crit.step < len(result.y):
@@ -120,7 +364,7 @@ def _critical_point(result):
 
 
 def plot_trajectory(ax, result, *, label_every: int = 4, label: str | None = "trajectory",
-                    color: str = TRAJECTORY_COLOR) -> list:
+                    color: str = TRAJECTORY_COLOR, spec=None) -> list:
     """Draw the output trajectory with a marker per step, step labels, and the critical point.
 
     Parameters
@@ -130,19 +374,27 @@ def plot_trajectory(ax, result, *, label_every: int = 4, label: str | None = "tr
         With ``y`` (and ``critical``); nothing is drawn without a trajectory.
     label_every : int
         Write ``k`` next to every ``label_every``-th step (and the last one); 0 for none.
+    spec : tuple, optional
+        What the panel shows: ``(i, j)`` outputs ``i`` and ``j``, or ``("t", j)`` output ``j`` over
+        time (see :func:`axis_specs`).  Default: ``("t", 0)`` for one output, else ``(0, 1)``.
 
     Returns
     -------
     list of matplotlib artists
     """
     artists = []
-    if result is None or getattr(result, "y", None) is None:
+    path = output_path(result)
+    if path is None:
         return artists
+    t_path, Y_path = path
     Y = np.asarray(result.y)
     t = np.asarray(result.t) if result.t is not None else np.arange(len(Y)) * result.dt
-    one_d = Y.shape[1] == 1
-    px, py = (t, Y[:, 0]) if one_d else (Y[:, 0], Y[:, 1])
-    artists += ax.plot(px, py, "-o", color=color, ms=3, lw=1.2, label=label)
+    if spec is None:
+        spec = ("t", 0) if Y.shape[1] == 1 else (0, 1)
+    px, py = _coords(spec, t, Y)
+    lx, ly = _coords(spec, t_path, Y_path)
+    artists += ax.plot(lx, ly, "-", color=color, lw=1.2, label=label)
+    artists += ax.plot(px, py, "o", color=color, ms=3)
     artists += ax.plot(px[:1], py[:1], "s", color=color, ms=7)
     if label_every:
         ks = sorted(set(range(0, len(Y), label_every)) | {len(Y) - 1})
@@ -152,7 +404,8 @@ def plot_trajectory(ax, result, *, label_every: int = 4, label: str | None = "tr
     cp = _critical_point(result)
     if cp is not None:
         crit, y = cp
-        at = (t[crit.step], y[0]) if one_d else (y[0], y[1])
+        a, b = spec
+        at = (t[crit.step] if a == "t" else y[a], y[b])
         artists += ax.plot([at[0]], [at[1]], "*", color=CRITICAL_COLOR, ms=14, mec="black", mew=0.6,
                            label="critical point", zorder=5)
         text = f"{'' if crit.safe else '!'}{crit.atom} @ k={crit.step}\nrho={crit.value:.3g}"
@@ -161,28 +414,63 @@ def plot_trajectory(ax, result, *, label_every: int = 4, label: str | None = "tr
     return artists
 
 
+def panel_axes(ax, specs, *, figsize=None) -> tuple:
+    """One Axes per panel: new ones, the given sequence, or the area of one given Axes split up.
+
+    A single ``ax`` for a layout with several panels is replaced by a grid in its place
+    (side by side for projections, stacked for outputs over time).
+    """
+    import matplotlib.pyplot as plt
+
+    n = len(specs)
+    time_stack = specs[0][0] == "t"
+    rows, cols = (n, 1) if time_stack else (1, n)
+    if ax is None:
+        size = figsize or ((7, 2.2 + 1.6 * n) if time_stack else (4.2 * n if n > 1 else 6.4, 4.8))
+        fig, axes = plt.subplots(rows, cols, figsize=size, squeeze=False, sharex=time_stack and n > 1)
+        return tuple(axes.flat)
+    if isinstance(ax, (list, tuple, np.ndarray)):
+        axes = tuple(np.asarray(ax, dtype=object).flat)
+        if len(axes) != n:
+            raise ValueError(f"this problem is drawn on {n} panels, {len(axes)} axes were given")
+        return axes
+    if n == 1:
+        return (ax,)
+    fig = ax.figure
+    grid = ax.get_subplotspec().subgridspec(rows, cols, hspace=0.35 if time_stack else 0.3)
+    ax.remove()
+    axes = []
+    for k in range(n):
+        share = axes[0] if (time_stack and axes) else None
+        axes.append(fig.add_subplot(grid[k // cols, k % cols], sharex=share))
+    return tuple(axes)
+
+
 def plot_scenario(result_or_none, problem, ax=None, workspace=None, *, title: str | None = None,
-                  label_every: int = 4):
-    """The workspace, the regions with their shrunk/bloated outlines, and the trajectory if any.
+                  label_every: int = 4) -> ScenarioPlot:
+    """The regions with their shrunk/bloated outlines, the thresholds, and the trajectory if any.
 
     Parameters
     ----------
     result_or_none : SynthesisResult or None
     problem : Problem
-    ax : matplotlib Axes, optional
+    ax : matplotlib Axes or sequence of Axes, optional
+        Where to draw: one Axes (split into the panels of :func:`plot_layout` when there are
+        several), one Axes per panel, or none (a new figure).
     workspace : (lo, hi), optional
         The plotted output box; default: the finite output bounds of the system, else
         the extent of the regions and the trajectory.
 
     Returns
     -------
-    matplotlib Axes
+    ScenarioPlot
     """
-    ax = _new_ax(ax)
     from ..logic import polarity
 
     safe, unsafe = polarity(problem.formula)
-    p = problem.system.n_outputs
+    specs = axis_specs(problem)
+    layout = plot_layout(problem)
+    axes = panel_axes(ax, specs)
     if workspace is None:
         lo, hi = problem.system.output_bounds()
         if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
@@ -193,24 +481,29 @@ def plot_scenario(result_or_none, problem, ax=None, workspace=None, *, title: st
         if clip is not None and _clip(poly, clip).is_empty():
             continue  # e.g. a placeholder for a region that appears later
         shown[name] = poly
-    plot_regions(ax, shown, problem.rho_d, safe, unsafe, clip=clip)
-    plot_trajectory(ax, result_or_none, label_every=label_every)
     names = problem.output_names
-    if p == 1:
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel(names[0])
-        ax.set_xlim(0, problem.horizon_steps * problem.dt)
+    artists: list = []
+    for k, (axk, spec) in enumerate(zip(axes, specs)):
+        artists += _region_artists(axk, spec, shown, problem.rho_d, safe, unsafe, clip, labels=True)
+        if spec[0] == "t":
+            artists += _threshold_artists(axk, spec[1], problem)
+        artists += plot_trajectory(axk, result_or_none, label_every=label_every, spec=spec)
+        _label_axes(axk, spec, names)
+        a, b = spec
+        if a == "t":
+            axk.set_xlim(0, problem.horizon_steps * problem.dt)
+            if k < len(axes) - 1:
+                axk.set_xlabel("")
+        elif clip is not None:
+            axk.set_xlim(clip[0][a], clip[1][a])
+            axk.add_patch(__import__("matplotlib.patches", fromlist=["Rectangle"]).Rectangle(
+                (clip[0][a], clip[0][b]), clip[1][a] - clip[0][a], clip[1][b] - clip[0][b], fill=False,
+                edgecolor="black", lw=1.0))
         if clip is not None:
-            ax.set_ylim(clip[0][0], clip[1][0])
-    else:
-        ax.set_xlabel(names[0])
-        ax.set_ylabel(names[1])
-        if clip is not None:
-            ax.set_xlim(clip[0][0], clip[1][0])
-            ax.set_ylim(clip[0][1], clip[1][1])
-            ax.add_patch(__import__("matplotlib.patches", fromlist=["Rectangle"]).Rectangle(
-                clip[0][:2], *(clip[1][:2] - clip[0][:2]), fill=False, edgecolor="black", lw=1.0))
-        ax.set_aspect("equal", adjustable="box")
+            axk.set_ylim(clip[0][b], clip[1][b])
+        if a != "t":
+            axk.set_aspect("equal", adjustable="box")
+        axk.grid(True, lw=0.3, alpha=0.5)
     if title is None:
         title = problem.name or ""
         if result_or_none is not None:
@@ -218,9 +511,8 @@ def plot_scenario(result_or_none, problem, ax=None, workspace=None, *, title: st
             cost = "" if r.cost is None else f", J = {r.cost:.4g}"
             rob = "" if r.robustness is None else f", rho = {r.robustness:.3g}"
             title = f"{title} ({r.status}{cost}{rob})".strip()
-    ax.set_title(title, fontsize=10)
-    ax.grid(True, lw=0.3, alpha=0.5)
-    return ax
+    axes[0].set_title(title, fontsize=10)
+    return ScenarioPlot(axes[0].figure, tuple(axes), specs, layout, artists)
 
 
 def plot_inputs(result, ax=None, problem=None, *, names: Sequence[str] | None = None):

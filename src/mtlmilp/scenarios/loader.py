@@ -76,7 +76,7 @@ from ..errors import MtlMilpError, ScenarioError, SpecError
 from ..geometry import Polytope
 from ..logic import parse, polarity
 from ..logic import regions as formula_regions
-from ..problem import Problem
+from ..problem import Problem, negative_rho_d_message
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -406,6 +406,8 @@ class _Parser:
         except SpecError as exc:  # ParseError, and the checks of intervals and comparisons
             raise self.fail("spec.formula", f"{exc} in {_short(text)}") from None
         rho_d = self.number(spec.get("robustness", 0.0), "spec.robustness")
+        if rho_d < 0:
+            raise self.fail("spec.robustness", negative_rho_d_message(rho_d))
         horizon = self.number(spec["horizon"], "spec.horizon", positive=True) if "horizon" in spec else None
 
         events = self.events(data.get("events", []), dt, p)

@@ -158,6 +158,19 @@ def dynamics_residual(problem: Problem, x: np.ndarray, u: np.ndarray) -> float:
     return start
 
 
+def _with_cause(problem: Problem, message: str) -> str:
+    """``message`` with the cheap cause of infeasibility appended (:mod:`.diagnose`), when one is found."""
+    from .diagnose import explain_infeasible
+
+    try:
+        cause = explain_infeasible(problem)
+    except Exception:  # noqa: BLE001 - a diagnosis must never turn an answer into a crash
+        return message
+    if cause is None:
+        return message
+    return f"{message}; {cause}" if message else str(cause)
+
+
 def verified_result(
     problem: Problem,
     status: Status,
@@ -184,6 +197,8 @@ def verified_result(
     base = dict(method=method, solver=solver, encoding=encoding, horizon_steps=problem.horizon_steps,
                 dt=problem.dt, rho_d=problem.rho_d, name=problem.name)
     if not status.has_solution or x is None or u is None:
+        if status is Status.INFEASIBLE:
+            message = _with_cause(problem, message)
         return SynthesisResult(status=status, message=message, **base, **fields)
     x = np.asarray(x, dtype=float)
     u = np.asarray(u, dtype=float)

@@ -1,0 +1,322 @@
+"""Issue 13: what a new user ran into, each reproducer as a regression test.
+
+The user's own scenarios (a thermal zone, a warehouse robot, a 3-D quadrotor) are written
+here as TOML, as they would write them.
+"""
+
+from __future__ import annotations
+
+import io
+import subprocess
+import sys
+
+import matplotlib
+import numpy as np
+import pytest
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from mtlmilp import Polytope, Problem, SpecError, solve  # noqa: E402
+from mtlmilp.cli import EXIT_BROKEN_PIPE, main  # noqa: E402
+from mtlmilp.errors import ScenarioError  # noqa: E402
+from mtlmilp.scenarios import list_scenarios, load_scenario  # noqa: E402
+from mtlmilp.solvers.diagnose import explain_infeasible, reachable_output_box  # noqa: E402
+from mtlmilp.systems import double_integrator  # noqa: E402
+
+THERMAL = """
+name = "thermal"
+dt = 0.5
+[system]
+kind = "linear"
+continuous = true
+A = [[-0.2, 1.0], [0.0, 0.0]]
+B = [[4.0], [0.0]]
+C = [[1.0, 0.0]]
+x0 = [16.0, 1.0]
+state_lower = [0.0, 1.0]
+state_upper = [40.0, 1.0]
+input_lower = [0.0]
+input_upper = [1.0]
+output_names = ["T"]
+[spec]
+formula = "G (T >= 15) & G[8,12] (T >= 21 & T <= 24)"
+robustness = 0.1
+horizon = 12.0
+"""
+
+WAREHOUSE = """
+name = "warehouse"
+dt = 0.5
+[system]
+kind = "double_integrator"
+dim = 2
+x0 = [1.0, 1.0, 0.0, 0.0]
+state_lower = [0.0, 0.0, -1.0, -1.0]
+state_upper = [10.0, 10.0, 1.0, 1.0]
+input_lower = [-1.0, -1.0]
+input_upper = [1.0, 1.0]
+[regions.shelf]
+box = [[3.0, 5.0], [0.0, 6.0]]
+[regions.pickup]
+box = [[7.0, 8.0], [7.0, 8.0]]
+[spec]
+formula = "G !shelf & F[0,8] G[0,1] pickup"
+robustness = 0.1
+horizon = 10
+"""
+
+QUADROTOR = """
+name = "quadrotor"
+dt = 0.5
+[system]
+kind = "double_integrator"
+dim = 3
+x0 = [1.0, 1.0, 0.5, 0.0, 0.0, 0.0]
+state_lower = [0.0, 0.0, 0.0, -1.0, -1.0, -1.0]
+state_upper = [10.0, 10.0, 5.0, 1.0, 1.0, 1.0]
+input_lower = [-1.0, -1.0, -1.0]
+input_upper = [1.0, 1.0, 1.0]
+[regions.tower]
+box = [[4.0, 6.0], [3.0, 7.0], [0.0, 4.0]]
+[regions.pad]
+box = [[7.0, 9.0], [7.0, 9.0], [2.0, 3.0]]
+[spec]
+formula = "G !tower & F[6,9] G[0,1] pad"
+robustness = 0.1
+horizon = 10
+"""
+
+
+def _write(tmp_path, text, name="s.toml", **replace):
+    for old, new in replace.items():
+        text = "\n".join(new if line.startswith(old) else line for line in text.splitlines())
+    path = tmp_path / name
+    path.write_text(text)
+    return str(path)
+
+
+# --- 1. rhc --plot / --animate on a one-output system; the plant's name -------------------------------
+
+
+@pytest.mark.slow  # 25 GIF frames
+def test_rhc_plot_and_animation_of_a_one_output_system(tmp_path, capsys):
+    from PIL import Image
+
+    scenario = _write(tmp_path, THERMAL)
+    png, gif = tmp_path / "t.png", tmp_path / "t.gif"
+    assert main(["rhc", scenario, "--plot", str(png), "--animate", str(gif)]) == 0
+    out = capsys.readouterr().out
+    assert "plant model" in out and "double_integrator" not in out
+    with Image.open(gif) as im:
+        assert im.n_frames == 24 + 1  # one frame per step and the final one
+    assert png.stat().st_size > 0
+
+
+def test_old_plant_name_is_still_accepted(tmp_path, capsys):
+    assert main(["rhc", _write(tmp_path, THERMAL), "--plant", "double_integrator"]) == 0
+    assert "plant model" in capsys.readouterr().out
+
+
+# --- 3. a negative rho_d -----------------------------------------------------------------------------------
+
+
+def test_negative_rho_d_is_rejected_everywhere(tmp_path, capsys):
+    robot = double_integrator(2, dt=0.5, position_bounds=(0, 10), velocity_bounds=(-1, 1), input_bounds=(-1, 1))
+    goal = {"goal": Polytope.box([7, 7], [8, 8])}
+    with pytest.raises(SpecError, match=r"rho_d must be >= 0, got -1.*violates the formula"):
+        Problem.create(robot, [1, 1, 0, 0], "F[0,5] goal", goal, rho_d=-1)
+    path = _write(tmp_path, WAREHOUSE, robustness="robustness = -1")
+    with pytest.raises(ScenarioError, match=r"spec\.robustness: the required robustness rho_d must be >= 0"):
+        load_scenario(path)
+    assert main(["solve", path]) == 2
+    assert capsys.readouterr().err.count("\n") == 1  # one line, no traceback
+
+
+# --- 4 and 11. infeasible answers name their cause -------------------------------------------------------
+
+
+@pytest.mark.parametrize("method", ["bnb", "full", "critical"])
+def test_a_rho_d_that_empties_a_region_names_it_and_the_largest_rho_d(tmp_path, method):
+    sc = load_scenario(_write(tmp_path, WAREHOUSE, robustness="robustness = 0.6"))
+    res = solve(sc.problem, method)
+    assert res.status.value == "infeasible"
+    assert "region 'pickup' is empty once shrunk by rho_d = 0.6" in res.message
+    assert "the largest rho_d it allows is 0.5" in res.message
+
+
+def test_x0_inside_a_shelf_is_named(tmp_path):
+    sc = load_scenario(_write(tmp_path, WAREHOUSE, x0="x0 = [4.0, 1.0, 0.0, 0.0]"))
+    res = solve(sc.problem)
+    assert res.status.value == "infeasible"
+    assert "'G !shelf' cannot be met: at t = 0 the output (4, 1) is inside region 'shelf'" in res.message
+
+
+def test_a_deadline_shorter_than_the_travel_time_is_named(tmp_path):
+    sc = load_scenario(_write(tmp_path, WAREHOUSE, formula='formula = "F[0,3] pickup"'))
+    res = solve(sc.problem)
+    assert res.status.value == "infeasible"
+    assert "'F[0,3] pickup' cannot be met: the outputs cannot be in region 'pickup'" in res.message
+    assert "between t = 0 s and 3 s" in res.message
+    # the stated bound is a true lower bound of the travel time: 7.1 - 1 = 6.1 m at <= 1 m/s needs > 6 s
+    cause = explain_infeasible(sc.problem)
+    assert cause is not None and cause.atom == "pickup"
+
+
+def test_a_linear_atom_false_at_step_0_is_named():
+    robot = double_integrator(1, dt=0.5, position_bounds=(0, 10), velocity_bounds=(-1, 1), input_bounds=(-1, 1))
+    problem = Problem.create(robot, [2.0, 0.0], "x >= 3 & F[0,2] x >= 5", {}, rho_d=0.0)
+    cause = explain_infeasible(problem)
+    assert cause is not None and cause.part == "x >= 3" and "at t = 0 the output (2)" in cause.reason
+    assert solve(problem).status.value == "infeasible"
+
+
+def test_the_diagnosis_never_claims_a_cause_for_a_feasible_problem():
+    """Every bundled scenario that has a solution: no 'proof' of infeasibility (the checks are sound)."""
+    for name in list_scenarios():
+        if name == "infeasible":
+            continue
+        sc = load_scenario(name)
+        assert explain_infeasible(sc.problem) is None, name
+
+
+def test_reachable_box_contains_simulated_trajectories():
+    """An independent check of the interval bound: random admissible inputs stay inside it."""
+    rng = np.random.default_rng(3)
+    sc = load_scenario("phi2")
+    P = sc.problem
+    lo, hi = reachable_output_box(P)
+    sysm = P.system
+    for _ in range(30):
+        u = rng.uniform(sysm.input_lower, sysm.input_upper, size=(P.horizon_steps, sysm.n_inputs))
+        x = sysm.simulate(P.x0, u)
+        inside = np.all((x >= sysm.state_lower - 1e-9) & (x <= sysm.state_upper + 1e-9), axis=1)
+        k_end = int(np.argmin(inside)) if not inside.all() else len(x)  # up to the first state-bound violation
+        y = P.outputs(x)[:k_end]
+        assert np.all(y >= lo[:k_end] - 1e-9) and np.all(y <= hi[:k_end] + 1e-9)
+
+
+# --- 5. plots show what the outputs are --------------------------------------------------------------------
+
+
+def test_one_output_is_plotted_against_time_with_its_thresholds(tmp_path):
+    from mtlmilp.plotting import plot_layout, plot_scenario
+
+    sc = load_scenario(_write(tmp_path, THERMAL))
+    res = solve(sc.problem)
+    fig, ax = plt.subplots()
+    try:
+        drawn = plot_scenario(res, sc.problem, ax=ax)
+        assert plot_layout(sc.problem) == "time" and drawn.specs == (("t", 0),)
+        levels = sorted({round(float(seg[0][1]), 6) for art in drawn.artists if hasattr(art, "get_segments")
+                         for seg in art.get_segments()})
+        # each threshold, and the one tightened by rho_d = 0.1, drawn where the formula reads it
+        assert {15.0, 15.1, 21.0, 21.1, 23.9, 24.0} <= set(levels)
+        assert ax.get_xlabel() == "t [s]" and ax.get_ylabel() == "T"
+    finally:
+        plt.close(fig)
+
+
+def test_three_outputs_are_plotted_as_projections_with_the_regions(tmp_path):
+    from matplotlib.patches import Polygon
+
+    from mtlmilp.plotting import plot_scenario
+
+    sc = load_scenario(_write(tmp_path, QUADROTOR))
+    res = solve(sc.problem)
+    assert res.ok
+    fig, ax = plt.subplots()
+    try:
+        drawn = plot_scenario(res, sc.problem, ax=ax)
+        assert drawn.layout == "space" and drawn.specs == ((0, 1), (0, 2), (1, 2))
+        for axk, (a, b) in zip(drawn.axes, drawn.specs):
+            assert (axk.get_xlabel(), axk.get_ylabel()) == ("xyz"[a], "xyz"[b])
+            filled = [p for p in axk.patches if isinstance(p, Polygon) and p.get_fill()]
+            assert len(filled) == 2  # tower and pad, projected
+        # the tower's x-z projection is its box [4, 6] x [0, 4]
+        tower = next(p for p in drawn.axes[1].patches if p.get_label() == "tower")
+        xy = tower.get_xy()
+        assert np.allclose([xy[:, 0].min(), xy[:, 0].max(), xy[:, 1].min(), xy[:, 1].max()], [4, 6, 0, 4])
+    finally:
+        plt.close(fig)
+
+
+def test_positional_two_output_plots_are_unchanged():
+    from mtlmilp.plotting import plot_scenario
+
+    sc = load_scenario("phi2")
+    fig, ax = plt.subplots()
+    try:
+        drawn = plot_scenario(None, sc.problem, ax=ax, workspace=sc.workspace)
+        assert drawn.layout == "plane" and drawn.axes == (ax,)
+        assert (ax.get_xlabel(), ax.get_ylabel()) == ("x", "y")
+    finally:
+        plt.close(fig)
+
+
+# --- 6. the RHC legend is outside the map, plan labels do not overprint ----------------------------------
+
+
+def test_rhc_legend_is_outside_the_axes_and_plan_labels_keep_apart():
+    from mtlmilp.control import controller_for_scenario
+    from mtlmilp.plotting.animation import LABEL_SPACING, _frame, plot_rhc
+
+    sc = load_scenario("m3pi_dynamic")
+    result = controller_for_scenario(sc, reuse=False).run()  # re-plan every step: many plans, many labels
+    fig, ax = plt.subplots(figsize=(7, 5.5))
+    try:
+        drawn = plot_rhc(result, sc, ax=ax)
+        fig.canvas.draw()
+        legend = ax.get_legend().get_window_extent()
+        assert legend.x0 >= ax.get_window_extent().x1  # to the right of the map, not on it
+        labels = [a for a in drawn.artists if hasattr(a, "get_text") and a.get_text().startswith("plan @")]
+        assert 2 <= len(labels) < len(result.steps)  # some written, the crowded ones left out
+        pos = np.array([ax.transAxes.inverted().transform(ax.transData.transform(a.xy)) for a in labels])
+        gaps = [np.max(np.abs(p - q)) for i, p in enumerate(pos) for q in pos[:i]]
+        assert min(gaps) >= LABEL_SPACING
+        for axes in [(ax,)]:
+            _frame(axes, ((0, 1),), result, sc, 16)
+            fig.canvas.draw()
+            assert ax.get_legend().get_window_extent().x0 >= ax.get_window_extent().x1
+    finally:
+        plt.close(fig)
+
+
+# --- 9. a closed pipe ----------------------------------------------------------------------------------------
+
+
+class _ClosedPipe(io.StringIO):
+    def write(self, text):
+        raise BrokenPipeError(32, "Broken pipe")
+
+
+def test_a_closed_pipe_exits_quietly_in_process(monkeypatch, capsys):
+    import os
+
+    saved = os.dup(1)  # _closed_pipe points fd 1 at /dev/null: give it back afterwards
+    try:
+        monkeypatch.setattr(sys, "stdout", _ClosedPipe())
+        assert main(["solve", "phi1", "--json", "-"]) == EXIT_BROKEN_PIPE
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+    assert capsys.readouterr().err.count("error") == 0
+
+
+@pytest.mark.slow  # two interpreters per reader
+@pytest.mark.parametrize("reader", ["true", "head -3"])
+def test_a_closed_pipe_exits_quietly_from_a_shell(reader):
+    run = subprocess.run(["bash", "-c", f"{sys.executable} -m mtlmilp solve phi1 --json - 2>/dev/null | {reader} "
+                          f">/dev/null; echo ${{PIPESTATUS[0]}}; {sys.executable} -m mtlmilp solve phi1 --json - "
+                          f"| {reader} >/dev/null"], capture_output=True, text=True, timeout=120)
+    assert run.stdout.strip() in ("0", str(EXIT_BROKEN_PIPE))  # 0 when the reader was still there
+    assert "Broken pipe" not in run.stderr and "error" not in run.stderr
+
+
+# --- 10c. robustness shown rounded ------------------------------------------------------------------------
+
+
+def test_robustness_at_the_tolerance_is_shown_rounded(tmp_path, capsys):
+    assert main(["solve", _write(tmp_path, THERMAL)]) == 0
+    out = capsys.readouterr().out
+    assert "robustness = 0.1 (required rho_d = 0.1" in out
