@@ -80,6 +80,7 @@ def reachable_output_box(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     -------
     lo, hi : numpy.ndarray, shape (N + 1, p)
     """
+    from ..systems.kind import is_linear
     from ..systems.linear import interval_image
 
     sysm = problem.system
@@ -87,7 +88,7 @@ def reachable_output_box(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     o_lo, o_hi = (np.asarray(v, float) for v in sysm.output_bounds())
     lo = np.tile(o_lo, (N + 1, 1))
     hi = np.tile(o_hi, (N + 1, 1))
-    if not hasattr(sysm, "B") or hasattr(sysm, "E1"):
+    if not is_linear(sysm):
         return lo, hi
     A, B, C = (np.asarray(M, float) for M in (sysm.A, sysm.B, sysm.C))
     u_lo, u_hi = np.asarray(sysm.input_lower, float), np.asarray(sysm.input_upper, float)
