@@ -1,0 +1,483 @@
+"""One live run: a scenario's controller, the world the clients change, and the executed path.
+
+The server holds one :class:`LiveSession` (one robot, one world); every connected client sees
+it and may change it.  Two modes:
+
+* **simulate** (the default): the session owns the plant (:mod:`mtlmilp.control.plants`) and
+  :meth:`LiveSession.simulate_step` measures it, asks the controller for the input, applies it;
+  the server calls it every ``dt / speed`` seconds of wall-clock time.
+* **robot**: a client (the robot) sends its measured state at each sample time;
+  :meth:`LiveSession.robot_step` answers with the input to apply.
+
+Regions.  The formula names its regions; a client may move or remove any of them, and draw new
+obstacles.  A new obstacle needs a name in the formula, so the session adds
+``max_user_regions`` unsafe *slots* to it when it starts: ``phi & G !live_slot_1 & ...``, each
+slot absent (a tiny box far outside the workspace, :func:`mtlmilp.control.rhc.absent_region`),
+so it constrains nothing and costs next to no solve time (measured: m3pi_dynamic and phi2 run
+with and without four slots in the same per-step time).  A client's new name is bound to a
+free slot; ``remove`` frees it.  Every change is queued and given to the controller at its next
+step, so it takes effect from that sample on.
+
+When the controller reports that the remainder of the specification cannot be met
+(``infeasible``), the session brakes instead of replaying an old plan, and says so.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass, replace
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..control.plants import make_plant
+from ..control.rhc import RecedingHorizonController, StepRecord, absent_region
+from ..errors import MtlMilpError
+from ..geometry import Polytope
+from ..logic import parse
+from ..logic.printer import to_text
+from .protocol import ProtocolError
+
+__all__ = ["LiveSession", "SLOT_PREFIX", "step_label"]
+
+#: Names of the unsafe slots added to the formula for regions the clients draw (reserved names).
+SLOT_PREFIX = "live_slot_"
+
+#: A region may extend at most this many workspace widths (anything larger is a typo or an attack).
+MAX_REGION_EXTENT = 10.0
+
+#: Sample-time tolerance of a robot's ``t`` (relative to dt).
+TIME_TOLERANCE = 1e-6
+
+
+def step_label(status: str) -> str:
+    """The page's word for a controller step status: replanned, kept, fallback, infeasible, error."""
+    return {"planned": "replanned", "kept": "kept", "fallback": "fallback", "infeasible": "infeasible"}.get(
+        str(getattr(status, "value", status)), "error")
+
+
+class _StepAdapter:
+    """One sample of Algorithm 2 at a time, around :class:`RecedingHorizonController`.
+
+    Temporary: issue 15 item 1 gives the controller its own ``step(t, x, regions)`` / ``reset()``;
+    until it lands this adapter runs the body of ``RecedingHorizonController.run`` one sample per
+    call (same ``_step``, same budget, fallbacks and warm starts), so there is one controller.
+    """
+
+    def __init__(self, controller: RecedingHorizonController) -> None:
+        self.c = controller
+        self.reset()
+
+    def reset(self) -> None:
+        P = self.c.problem
+        N, n, m = P.horizon_steps, P.system.n_states, P.system.n_inputs
+        self.regions = dict(self.c.initial_regions)
+        self.x_meas = np.zeros((N + 1, n))
+        self.u_app = np.zeros((N, m))
+        self.w_past = np.zeros((N, n))
+        self.mismatch = False
+        self.prev_u = None
+        self.prev_optimal = False
+        self.hints: dict[str, Any] = {}
+        self.records: list[StepRecord] = []
+        self.ev_i = 0
+        self.i = 0
+
+    def step(self, t: float, x: np.ndarray, regions: Mapping[str, Polytope | None] | None = None) -> StepRecord:
+        c, P = self.c, self.c.problem
+        i = self.i
+        self.x_meas[i] = x
+        changed: list[str] = []
+        while self.ev_i < len(c.events) and c.events[self.ev_i].time <= t + 1e-9:
+            e = c.events[self.ev_i]
+            self.regions[e.region] = e.polytope.renamed(e.region) if e.polytope is not None else absent_region(P, e.region)
+            changed.append(e.region)
+            self.ev_i += 1
+        for name, poly in (regions or {}).items():
+            self.regions[name] = poly.renamed(name) if poly is not None else absent_region(P, name)
+            if name not in changed:
+                changed.append(name)
+        if i > 0:
+            A, B = np.asarray(P.system.A), np.asarray(P.system.B)
+            self.w_past[i - 1] = x - (A @ self.x_meas[i - 1] + B @ self.u_app[i - 1])
+            if np.abs(self.w_past[i - 1]).max() > 1e-9:
+                self.mismatch = True
+        u_lo = np.asarray(P.system.input_lower, float)
+        u_hi = np.asarray(P.system.input_upper, float)
+        rec, full_u, optimal = c._step(i, t, self.regions, tuple(changed), self.x_meas, self.u_app, self.w_past,
+                                       self.mismatch, self.prev_u, self.prev_optimal, self.hints, u_lo, u_hi)
+        self.records.append(rec)
+        self.prev_u, self.prev_optimal = full_u, optimal
+        self.u_app[i] = rec.applied
+        self.i += 1
+        return rec
+
+    def applied(self, u: np.ndarray) -> None:
+        """The input really applied at the last step (the session brakes instead of a stale plan)."""
+        self.u_app[self.i - 1] = u
+
+    def brake(self, x: np.ndarray) -> np.ndarray:
+        P = self.c.problem
+        return self.c._brake(x, np.asarray(P.system.input_lower, float), np.asarray(P.system.input_upper, float))
+
+    def finish(self, x_final: np.ndarray):
+        self.x_meas[self.i] = x_final
+        return self.c._finish(self.regions, self.x_meas, self.u_app, self.records)
+
+
+@dataclass(frozen=True)
+class ExecutedStep:
+    """What the server recorded at one sample: the measured state and the input sent."""
+
+    step: int
+    t: float
+    x: tuple[float, ...]
+    y: tuple[float, ...]
+    u: tuple[float, ...]
+    status: str
+    braking: bool
+
+
+class LiveSession:
+    """The live run behind ``mtlmilp serve`` (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        From :func:`mtlmilp.scenarios.load_scenario`.
+    simulate : bool
+        The session runs the plant itself (``True``) or waits for a robot's states.
+    plant : str
+        ``double_integrator`` or ``unicycle`` (simulate mode).
+    speed : float
+        Wall-clock speed-up of the simulation (only reported here; the server paces the steps).
+    method, budget, solver : passed to :class:`RecedingHorizonController` (budget default ``dt / speed``).
+    max_user_regions : int
+        Slots for regions the clients draw.
+    """
+
+    def __init__(self, scenario, *, simulate: bool = True, plant: str = "double_integrator", speed: float = 1.0,
+                 method: str | None = None, budget: float | None = None, solver: str = "highs",
+                 max_user_regions: int = 4) -> None:
+        if not (isinstance(speed, (int, float)) and math.isfinite(speed) and 0 < speed <= 100):
+            raise MtlMilpError(f"--speed must be in (0, 100], got {speed}")
+        self.scenario = scenario
+        self.simulate = bool(simulate)
+        self.speed = float(speed)
+        base = scenario.problem
+        self.slots = [f"{SLOT_PREFIX}{k}" for k in range(1, max_user_regions + 1)]
+        if self.slots:
+            formula = parse(f"({to_text(base.formula)}) & " + " & ".join(f"G !{s}" for s in self.slots))
+            problem = replace(base, formula=formula,
+                              regions={**base.regions, **{s: absent_region(base, s) for s in self.slots}})
+        else:
+            problem = base
+        self.problem = problem
+        self.dt = problem.dt
+        self.N = problem.horizon_steps
+        budget = problem.dt / self.speed if budget is None else budget
+        self.controller = RecedingHorizonController(problem, scenario.events, method=method, budget=budget,
+                                                    plant=plant, solver=solver, initial_regions=problem.regions)
+        self.plant_name = plant
+        self.plant = make_plant(plant, problem.system) if self.simulate else None
+        self.adapter = _StepAdapter(self.controller)
+        self.lock = threading.RLock()  # one step at a time; region changes queue under it briefly
+        self.names = tuple(sorted(base.regions))  # the scenario's own regions
+        self.unsafe = set(problem.unsafe_regions)
+        ws = scenario.workspace
+        if ws is None:
+            lo, hi = problem.system.output_bounds()
+            ws = (np.where(np.isfinite(lo), lo, -10.0), np.where(np.isfinite(hi), hi, 10.0))
+        self.workspace = (np.asarray(ws[0], float), np.asarray(ws[1], float))
+        self.paused = False
+        self._reset_state()
+
+    # --- state --------------------------------------------------------------------------------
+    def _reset_state(self) -> None:
+        P, sc = self.problem, self.scenario
+        self.adapter.reset()
+        # what the clients see: the scenario's regions that are there at t = 0 (event-only ones are not yet)
+        self.present: dict[str, Polytope | None] = {}
+        for name in self.names:
+            ph = sc.placeholders.get(name)
+            self.present[name] = None if ph is not None and sc.problem.regions[name] == ph else P.regions[name]
+        self.user: dict[str, str] = {}  # client name -> slot
+        self.pending: dict[str, Polytope | None] = {}  # controller name -> polytope (None: absent) at next step
+        self.executed: list[ExecutedStep] = []
+        self.region_log: list[tuple[int, str, Polytope | None]] = []  # (from step, client name, polytope)
+        self.last_record: StepRecord | None = None
+        self.verdict: dict[str, Any] | None = None
+        self.next_step = 0
+        self._scripted = 0  # scenario events shown so far
+        self.x = np.array(P.x0, dtype=float)
+        if self.plant is not None:
+            self.x = self.plant.reset(P.x0)
+
+    def reset(self) -> None:
+        """Back to ``t = 0``: x0, the scenario's regions, no drawn regions, a fresh controller state."""
+        with self.lock:
+            self._reset_state()
+
+    def set_paused(self, paused: bool) -> None:
+        with self.lock:
+            self.paused = bool(paused)
+
+    @property
+    def finished(self) -> bool:
+        return self.next_step > self.N or (self.simulate and self.next_step >= self.N)
+
+    @property
+    def phase(self) -> str:
+        return "finished" if self.finished else ("paused" if self.paused else "running")
+
+    # --- regions ------------------------------------------------------------------------------
+    def _span(self) -> np.ndarray:
+        lo, hi = self.workspace
+        return np.maximum(hi - lo, 1e-9)
+
+    def polytope_from(self, msg: Mapping[str, Any]) -> Polytope:
+        """The polytope of a ``region`` message, checked against the outputs and the workspace."""
+        name = msg["name"]
+        p = self.problem.system.n_outputs
+        outs = ", ".join(self.problem.output_names)
+        if "box" in msg and ("A" in msg or "b" in msg):
+            raise ProtocolError(f"region '{name}': give either `box` or `A` and `b`, not both")
+        if "box" in msg:
+            box = msg["box"]
+            if len(box) != p:
+                raise ProtocolError(f"region '{name}': box has {len(box)} [lo, hi] pairs, the outputs are {p} ({outs})")
+            lo = np.array([float(a) for a, _ in box])
+            hi = np.array([float(b) for _, b in box])
+            for j in range(p):
+                if not lo[j] < hi[j]:
+                    raise ProtocolError(f"region '{name}': box[{j}] is empty: lo = {lo[j]:g} is not below hi = {hi[j]:g}")
+            poly = Polytope.box(lo, hi, name)
+        elif "A" in msg and "b" in msg:
+            A, b = msg["A"], msg["b"]
+            for r, row in enumerate(A):
+                if len(row) != p:
+                    raise ProtocolError(f"region '{name}': A[{r}] has {len(row)} entries, the outputs are {p} ({outs})")
+            if len(b) != len(A):
+                raise ProtocolError(f"region '{name}': b has {len(b)} entries, A has {len(A)} rows")
+            try:
+                poly = Polytope(np.array(A, float), np.array(b, float), name)
+            except MtlMilpError as exc:
+                raise ProtocolError(f"region '{name}': {exc}") from None
+            _, radius = poly.chebyshev()
+            if radius is None or not radius > 1e-9 * float(self._span().max()):
+                raise ProtocolError(f"region '{name}': the polytope {{y : A y <= b}} is empty (no interior)")
+            if not poly.is_bounded():
+                raise ProtocolError(f"region '{name}': the polytope is unbounded; give a bounded region")
+            lo, hi = poly.bounding_box()
+        else:
+            raise ProtocolError(f"region '{name}': needs `box`, or `A` and `b`")
+        extent = (hi - lo) / self._span()
+        if np.any(extent > MAX_REGION_EXTENT):
+            j = int(np.argmax(extent))
+            raise ProtocolError(f"region '{name}': too large: {hi[j] - lo[j]:g} wide along "
+                                f"{self.problem.output_names[j]}, more than {MAX_REGION_EXTENT:g}x the workspace")
+        far = np.maximum(np.abs(lo - self.workspace[0]), np.abs(hi - self.workspace[1])) / self._span()
+        if np.any(far > 100 * MAX_REGION_EXTENT):
+            raise ProtocolError(f"region '{name}': too far from the workspace")
+        return poly
+
+    def _controller_name(self, name: str, *, new_ok: bool) -> str:
+        if name.startswith(SLOT_PREFIX):
+            raise ProtocolError(f"region name '{name}' is reserved (the server's slots for drawn regions)")
+        if name in self.names:
+            return name
+        if name in self.user:
+            return self.user[name]
+        if not new_ok:
+            known = ", ".join([*self.names, *self.user]) or "none"
+            raise ProtocolError(f"unknown region '{name}' (known: {known})")
+        free = [s for s in self.slots if s not in self.user.values()]
+        if not free:
+            raise ProtocolError(f"no room for region '{name}': at most {len(self.slots)} drawn regions; remove one first")
+        return free[0]
+
+    def set_region(self, msg: Mapping[str, Any]) -> str:
+        """A region appears or moves from the next step on; returns a one-line description."""
+        poly = self.polytope_from(msg)
+        name = msg["name"]
+        with self.lock:
+            target = self._controller_name(name, new_ok=True)
+            if target in self.slots:
+                self.user[name] = target
+            self.pending[target] = poly.renamed(target)
+            self.present[name] = poly
+            self.region_log.append((self.next_step, name, poly))
+        return f"region '{name}' {'moved' if target in self.names else 'set'}; it counts from step {self.next_step}"
+
+    def remove_region(self, name: str) -> str:
+        with self.lock:
+            target = self._controller_name(name, new_ok=False)
+            if target in self.slots:
+                del self.user[name]
+                self.present.pop(name, None)
+            else:
+                if self.present.get(name) is None:
+                    raise ProtocolError(f"region '{name}' is not there (it has not appeared, or was removed)")
+                self.present[name] = None
+            self.pending[target] = None
+            self.region_log.append((self.next_step, name, None))
+        return f"region '{name}' removed from step {self.next_step} on"
+
+    def regions_view(self) -> dict[str, dict]:
+        out = {}
+        for name, poly in self.present.items():
+            if poly is None:
+                continue
+            shape: dict[str, Any] = {"A": poly.A.tolist(), "b": poly.b.tolist(),
+                                     "kind": "unsafe" if (name in self.unsafe or name in self.user) else "safe",
+                                     "user": name in self.user}
+            if poly.dim == 2:
+                try:
+                    shape["vertices"] = poly.vertices().tolist()
+                except MtlMilpError:
+                    pass
+            out[name] = shape
+        return out
+
+    # --- steps --------------------------------------------------------------------------------
+    def _advance(self, t: float, x: np.ndarray, tag: Any = None) -> dict[str, Any]:
+        """One controller step at sample ``next_step`` from the measured ``x`` (lock held)."""
+        P = self.problem
+        i = self.next_step
+        changes, self.pending = self.pending, {}
+        events = self.controller.events
+        while self._scripted < len(events) and events[self._scripted].time <= t + 1e-9:
+            e = events[self._scripted]  # the scenario's own [[events]]: the clients see them too
+            if e.region in self.present and e.region not in changes:
+                self.present[e.region] = e.polytope
+            self._scripted += 1
+        rec = self.adapter.step(t, x, changes)
+        status = getattr(rec.status, "value", rec.status)
+        u = np.asarray(rec.applied, float)
+        braking = rec.fallback == "brake"
+        if status == "infeasible" and not braking:
+            # the rest of the spec cannot be met: stop rather than replay a plan into the world as it is now
+            u = self.adapter.brake(x)
+            self.adapter.applied(u)
+            braking = True
+        self.last_record = rec
+        y = P.outputs(x[None, :])[0]
+        self.executed.append(ExecutedStep(i, t, tuple(map(float, x)), tuple(map(float, y)), tuple(map(float, u)),
+                                          status, braking))
+        self.next_step = i + 1
+        plan = np.asarray(rec.plan, float)
+        message = rec.message
+        if status == "infeasible":
+            message = "the specification can no longer be met; braking. " + message
+        reply = {
+            "type": "input", "step": i, "t": float(t), "x": x.tolist(), "y": y.tolist(), "u": u.tolist(),
+            "plan": plan.tolist(), "plan_y": P.outputs(plan).tolist(), "status": step_label(status),
+            "controller_status": str(status), "fallback": rec.fallback,
+            "robustness": None if rec.robustness is None or not math.isfinite(rec.robustness) else float(rec.robustness),
+            "solve_s": float(rec.solve_s), "over_budget": bool(rec.over_budget), "braking": braking,
+            "regions_changed": [self._client_name(r) for r in rec.regions_changed],
+            "message": " ".join(str(message).split())[:300], "done": self.next_step >= self.N,
+        }
+        if tag is not None:
+            reply["id"] = tag
+        return reply
+
+    def _client_name(self, controller_name: str) -> str:
+        for client, slot in self.user.items():
+            if slot == controller_name:
+                return client
+        return controller_name
+
+    def _conclude(self, x_final: np.ndarray) -> None:
+        try:
+            result = self.adapter.finish(x_final)
+            self.verdict = {"status": result.status, "robustness": float(result.robustness)
+                            if math.isfinite(result.robustness) else None, "rho_d": float(result.rho_d)}
+        except Exception as exc:  # noqa: BLE001 - the verdict is a report; the server keeps serving
+            self.verdict = {"status": "error", "robustness": None, "message": str(exc)}
+        y = self.problem.outputs(x_final[None, :])[0]
+        self.executed.append(ExecutedStep(self.N, self.N * self.dt, tuple(map(float, x_final)),
+                                          tuple(map(float, y)), (), "final", False))
+
+    def simulate_step(self) -> dict[str, Any] | None:
+        """Simulate mode: one sample (measure, decide, apply).  ``None`` when paused or finished."""
+        with self.lock:
+            if self.paused or self.finished:
+                return None
+            i = self.next_step
+            reply = self._advance(i * self.dt, self.x.copy())
+            try:
+                self.x = self.plant.step(np.asarray(reply["u"]))
+            except MtlMilpError as exc:  # pragma: no cover - plant failure: hold the state
+                reply["message"] = f"{reply['message']}; plant: {exc}"
+            if self.next_step >= self.N:
+                self._conclude(self.x.copy())
+            return reply
+
+    def robot_step(self, t: float, x, tag: Any = None) -> dict[str, Any]:
+        """Robot mode: the state measured at ``t``; returns the ``input`` reply."""
+        if self.simulate:
+            raise ProtocolError("this server simulates the plant itself (mtlmilp serve --simulate); "
+                                "start it with --no-simulate to send states from a robot")
+        P = self.problem
+        x = np.asarray(x, dtype=float)
+        if x.shape != (P.system.n_states,):
+            raise ProtocolError(f"state: x has {x.size} entries, the system has {P.system.n_states} states")
+        with self.lock:
+            i = self.next_step
+            k = round(t / self.dt)
+            if abs(t - k * self.dt) > TIME_TOLERANCE * max(1.0, self.dt):
+                raise ProtocolError(f"state: t = {t:g} s is not a sample time (a multiple of dt = {self.dt:g} s)")
+            if i > self.N:
+                raise ProtocolError(f"state: the run is over (the horizon is {self.N} steps); send reset to start again")
+            if k != i:
+                raise ProtocolError(f"state: expected the state at t = {i * self.dt:g} s (step {i}), got t = {t:g} s")
+            if i == 0 and np.abs(x - P.x0).max() > 1e-9 * max(1.0, float(np.abs(P.x0).max())):
+                raise ProtocolError(f"state: the run starts at x0 = {np.round(P.x0, 6).tolist()}; "
+                                    "the state at t = 0 must be x0")
+            if i == self.N:  # the final measurement: the run is judged, the robot holds still
+                self._conclude(x)
+                self.next_step = i + 1
+                u = self.adapter.brake(x)
+                y = P.outputs(x[None, :])[0]
+                v = self.verdict or {}
+                reply = {"type": "input", "step": i, "t": float(t), "x": x.tolist(), "y": y.tolist(),
+                         "u": u.tolist(), "plan": [x.tolist()], "plan_y": [y.tolist()], "status": "finished",
+                         "controller_status": "finished", "fallback": "brake", "robustness": v.get("robustness"),
+                         "solve_s": 0.0, "over_budget": False, "braking": True, "regions_changed": [],
+                         "message": f"the horizon is over: {v.get('status')}; braking", "done": True}
+                if tag is not None:
+                    reply["id"] = tag
+                return reply
+            return self._advance(float(t), x, tag)
+
+    # --- views --------------------------------------------------------------------------------
+    def world(self) -> dict[str, Any]:
+        P, c = self.problem, self.controller
+        with self.lock:
+            return {
+                "type": "world", "scenario": self.scenario.name, "formula": to_text(self.scenario.problem.formula),
+                "mode": "simulate" if self.simulate else "robot", "phase": self.phase, "dt": float(self.dt),
+                "horizon_steps": int(self.N), "speed": self.speed, "budget_s": float(c.budget), "method": c.method,
+                "plant": self.plant_name, "rho_d": float(P.rho_d), "next_step": int(self.next_step),
+                "state_names": [f"x{j}" for j in range(P.system.n_states)],
+                "output_names": list(P.output_names),
+                "workspace": [[float(a), float(b)] for a, b in zip(*self.workspace)],
+                "regions": self.regions_view(), "max_user_regions": len(self.slots),
+                "executed": [list(s.y) for s in self.executed], "verdict": self.verdict,
+            }
+
+    def run_record(self) -> dict[str, Any]:
+        """Everything recorded so far (``GET /api/run``): executed steps and the region changes."""
+        with self.lock:
+            return {
+                "scenario": self.scenario.name, "dt": float(self.dt), "horizon_steps": int(self.N),
+                "phase": self.phase, "next_step": int(self.next_step), "verdict": self.verdict,
+                "executed": [s.__dict__ for s in self.executed],
+                "region_changes": [{"step": k, "name": n, "A": None if p is None else p.A.tolist(),
+                                    "b": None if p is None else p.b.tolist()} for k, n, p in self.region_log],
+                "solve_s": [float(r.solve_s) for r in self.adapter.records],
+                "time": time.time(),
+            }
