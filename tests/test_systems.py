@@ -202,3 +202,36 @@ def test_mld_output_bounds_include_feedthrough():
     np.testing.assert_allclose(lo, [0 - 2 - 1])
     np.testing.assert_allclose(hi, [1 + 2 + 0])
     assert mld.has_feedthrough and mld.n_delta == 1
+
+
+# -- interval reachability ---------------------------------------------------
+
+
+def test_reachable_output_box_by_hand():
+    # x_{k+1} = x_k + v_k + u_k / 2, v_{k+1} = v_k + u_k, |u| <= 1 from rest: u = +-1 throughout
+    # reaches both ends, so the interval boxes are exact: |x_k| <= k^2 / 2.
+    from mtlmilp.systems.reach import reachable_output_box
+
+    sysm = double_integrator(1, 1.0, input_bounds=(-1, 1))
+    lo, hi = reachable_output_box(sysm, [0.0, 0.0], 4)
+    k = np.arange(5)
+    np.testing.assert_allclose(hi[:, 0], k**2 / 2)
+    np.testing.assert_allclose(lo[:, 0], -(k**2) / 2)
+    # an applied input is a point: u_0 = 1 fixes x_1 = 1/2 and v_1 = 1, then x_2 in [1, 2]
+    lo, hi = reachable_output_box(sysm, [0.0, 0.0], 2, fixed_inputs=np.array([[1.0]]))
+    assert (lo[1, 0], hi[1, 0]) == (0.5, 0.5) and (lo[2, 0], hi[2, 0]) == (1.0, 2.0)
+
+
+def test_reachable_output_box_contains_simulated_trajectories():
+    from mtlmilp.systems.reach import reachable_output_box
+
+    sysm = double_integrator(2, 0.5, position_bounds=(0, 10), velocity_bounds=(-2, 2), input_bounds=(-1, 1))
+    x0 = np.array([1.0, 9.0, 1.5, -1.0])
+    lo, hi = reachable_output_box(sysm, x0, 12)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        u = rng.uniform(-1, 1, size=(12, 2))
+        x = sysm.simulate(x0, u)
+        if np.all((x >= sysm.state_lower - 1e-12) & (x <= sysm.state_upper + 1e-12)):
+            y = x @ np.asarray(sysm.C).T
+            assert np.all(y >= lo - 1e-9) and np.all(y <= hi + 1e-9)

@@ -33,14 +33,9 @@ import numpy as np
 from ..errors import EncodingError
 from ..logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
 from ..logic.transform import interval_steps
+from .instances import window
 from .model import MilpBuilder
 from .predicates import AtomEncoder
-
-
-def window(k: int, lo: int, hi: int | None, N: int) -> range:
-    """Steps ``[k+lo, k+hi]`` cut at ``N`` (``hi = None``: to ``N``)."""
-    end = N if hi is None else min(k + hi, N)
-    return range(k + lo, end + 1)
 
 
 class BooleanEncoder:

@@ -69,11 +69,10 @@ from typing import Callable, Collection, Hashable
 
 import numpy as np
 
-from ..encoding.boolean import window
+from ..encoding.instances import reachable_atom_steps
 from ..encoding.predicates import AtomEncoder
 from ..errors import SpecError
-from ..logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
-from ..logic.transform import interval_steps
+from ..logic import Always, And, Constant, LinearPredicate, Not, Region
 from ..problem import ROBUSTNESS_TOLERANCE, Problem
 from ..status import Status
 from ..systems.kind import is_mld
@@ -97,48 +96,11 @@ _NOT_OPTIMAL = "Algorithm 1 is optimal only for G/& formulas"
 def candidate_steps(formula, dt: float, N: int) -> dict[Hashable, frozenset[int]]:
     """``atom -> steps`` at which the NNF ``formula`` (evaluated at step 0) can ask about the atom.
 
-    Steps propagate from the root: ``&``/``|`` pass theirs on, ``G``/``F`` over
-    ``[k+a, k+b]``, ``U``/``R`` the right operand over ``[k+a, k+b]`` and the
-    left over ``[k, k+b]`` (a superset), all cut at ``N``.  For the ``G``/``&``
-    fragment these are exactly the atom instances every solution must satisfy.
+    The reachable (atom, step) pairs of :func:`mtlmilp.encoding.instances.reachable_atom_steps`
+    (atoms as they occur in the NNF: ``p``, ``!p``, linear predicates, constants).  For
+    the ``G``/``&`` fragment these are exactly the atom instances every solution must satisfy.
     """
-    steps: dict[Hashable, set[int]] = {}
-    out: dict[Hashable, set[int]] = {}
-
-    def visit(f, ks: set[int]) -> None:
-        if not ks:
-            return
-        if isinstance(f, ATOMS):
-            if isinstance(f, Not) and not isinstance(f.operand, Region):
-                raise TypeError("critical: the formula must be in negation normal form")
-            out.setdefault(f, set()).update(ks)
-            return
-        seen = steps.setdefault(f, set())
-        new = ks - seen
-        if not new:
-            return
-        seen |= new
-        if isinstance(f, (And, Or)):
-            visit(f.left, new)
-            visit(f.right, new)
-            return
-        if isinstance(f, (Always, Eventually, Until, Release)):
-            lo, hi = interval_steps(f.interval, dt)
-            right = set()
-            left = set()
-            for k in new:
-                right.update(window(k, lo, hi, N))
-                left.update(window(k, 0, hi, N))
-            if isinstance(f, (Always, Eventually)):
-                visit(f.operand, right)
-            else:
-                visit(f.left, left)
-                visit(f.right, right)
-            return
-        raise TypeError(f"critical: no case for formula node {type(f).__name__}")
-
-    visit(formula, {0})
-    return {a: frozenset(ks) for a, ks in out.items()}
+    return reachable_atom_steps(formula, dt, N)
 
 
 def in_theorem1_fragment(formula) -> bool:

@@ -35,11 +35,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...encoding.boolean import window
+from ...encoding.instances import reachable_atom_steps
 from ...encoding.predicates import atom_halfspaces
-from ...errors import SolverError, SpecError
-from ...logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
-from ...logic.transform import interval_steps
+from ...errors import SolverError
+from ...logic import Constant, Not
 from ...problem import Problem
 from ...status import Status
 from ..backends import SolverOptions
@@ -86,37 +85,13 @@ class RowBank:
     vals: np.ndarray | None = None
 
 
-def _positive(atom):
-    return atom.operand if isinstance(atom, Not) else atom
-
-
 def _reached_atoms(f, N: int, dt: float) -> dict:
-    """Every atom (positive form) and the steps at which the formula can read it."""
-    seen: set = set()
+    """Every atom (positive form: ``p`` for ``p`` and ``!p``) and the steps at which the formula can read it."""
     out: dict = {}
-    stack = [(f, 0)]
-    while stack:
-        g, k = stack.pop()
-        if (g, k) in seen:
+    for leaf, steps in reachable_atom_steps(f, dt, N).items():
+        if isinstance(leaf, Constant):
             continue
-        seen.add((g, k))
-        if isinstance(g, (Region, LinearPredicate)) or (isinstance(g, Not) and isinstance(g.operand, Region)):
-            out.setdefault(_positive(g), set()).add(k)
-        elif isinstance(g, Constant):
-            pass
-        elif isinstance(g, (And, Or)):
-            stack += [(g.left, k), (g.right, k)]
-        elif isinstance(g, (Always, Eventually)):
-            lo, hi = interval_steps(g.interval, dt)
-            stack += [(g.operand, j) for j in window(k, lo, hi, N)]
-        elif isinstance(g, (Until, Release)):
-            lo, hi = interval_steps(g.interval, dt)
-            W = window(k, lo, hi, N)
-            if len(W):
-                stack += [(g.right, j) for j in W]
-                stack += [(g.left, i) for i in range(k, W[-1] + 1)]
-        else:
-            raise SpecError(f"bnb has no case for formula node {type(g).__name__}")
+        out.setdefault(leaf.operand if isinstance(leaf, Not) else leaf, set()).update(steps)
     return out
 
 

@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...encoding.boolean import window
+from ...encoding.instances import window
 from ...encoding.predicates import atom_halfspaces
 from ...logic import Always, And, Constant, Eventually, LinearPredicate, Or, Region
 from ...logic.transform import interval_steps
 from ...problem import Problem
 from ...systems.kind import is_linear
+from ...systems.reach import reachable_output_box
 
 __all__ = ["atom_box", "implied_output_box", "output_box"]
 
@@ -28,37 +29,17 @@ def output_box(problem: Problem, reachability: bool):
     """Per-step output bounds ``(y_lo, y_hi)``, each of shape ``(N + 1, p)``.
 
     The system's output bounds at every step; with ``reachability`` and a linear
-    system also the interval image of the reachable state box,
-    :math:`[x_{k+1}] = A[x_k] + B[u_k]` from :math:`[x_0] = \\{x_0\\}`, cut by the
-    state box (fixed inputs enter as points).
+    system cut by the interval-reachable output box from ``x0``
+    (:func:`mtlmilp.systems.reach.reachable_output_box`).
     """
     lo, hi = problem.system.output_bounds()
     N = problem.horizon_steps
     y_lo = np.broadcast_to(np.asarray(lo, float), (N + 1, len(lo))).copy()
     y_hi = np.broadcast_to(np.asarray(hi, float), (N + 1, len(hi))).copy()
-    sysm = problem.system
-    if reachability and is_linear(sysm):
-        # interval reachability from x0: x_{k+1} in A [x_k] + B [u], cut by the state box
-        from ...systems.linear import interval_image
-
-        A, B, C = np.asarray(sysm.A), np.asarray(sysm.B), np.asarray(sysm.C)
-        u_lo, u_hi = np.asarray(sysm.input_lower, float), np.asarray(sysm.input_upper, float)
-        x_lo = x_hi = np.asarray(problem.x0, float)
-        fixed = problem.fixed_inputs
-        for k in range(N + 1):
-            c_lo, c_hi = interval_image(C, x_lo, x_hi)
-            y_lo[k] = np.maximum(y_lo[k], c_lo)
-            y_hi[k] = np.minimum(y_hi[k], c_hi)
-            if k == N:
-                break
-            if fixed is not None and k < fixed.shape[0]:
-                ul = uh = fixed[k]
-            else:
-                ul, uh = u_lo, u_hi
-            a_lo, a_hi = interval_image(A, x_lo, x_hi)
-            b_lo, b_hi = interval_image(B, ul, uh)
-            x_lo = np.maximum(a_lo + b_lo, sysm.state_lower)
-            x_hi = np.minimum(a_hi + b_hi, sysm.state_upper)
+    if reachability and is_linear(problem.system):
+        r_lo, r_hi = reachable_output_box(problem.system, problem.x0, N, problem.fixed_inputs)
+        y_lo = np.maximum(y_lo, r_lo)
+        y_hi = np.minimum(y_hi, r_hi)
     return y_lo, y_hi
 
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...encoding.boolean import window
+from ...encoding.instances import window
 from ...errors import SolverError, SpecError
 from ...logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
 from ...logic.transform import interval_steps
