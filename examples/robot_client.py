@@ -13,7 +13,7 @@ from mtlmilp.scenarios import load_scenario
 
 url, name = sys.argv[1], sys.argv[2]
 scenario = load_scenario(name)
-plant = make_plant(sys.argv[3] if len(sys.argv) > 3 else "double_integrator", scenario.problem.system)
+plant = make_plant(sys.argv[3] if len(sys.argv) > 3 else "model", scenario.problem.system)
 x = plant.reset(scenario.problem.x0)  # the robot's measured state
 with connect(url, open_timeout=10) as ws:
     world = json.loads(ws.recv(timeout=10))

@@ -130,7 +130,7 @@ def test_every_bad_message_gets_one_error_line_and_the_run_goes_on(robot_server)
         assert reply == {"type": "error", "message": reply["message"], "of": "remove", "id": 42}
 
         # nothing above changed the world or the controller: the whole run steps through and is satisfied
-        plant = make_plant("double_integrator", PHI2.problem.system)
+        plant = make_plant("model", PHI2.problem.system)
         x = plant.reset(PHI2.problem.x0)
         reply = _state(ws, 0, x)
         assert reply["status"] == "replanned" and reply["robustness"] >= PHI2.problem.rho_d - 1e-6
@@ -183,7 +183,7 @@ def test_regions_appear_move_and_go_and_slots_run_out(robot_server):
         assert recv(ws)["type"] == "ack"
         _expect_error(ws, json.dumps({"type": "remove", "name": "goal"}), "is not there")
         # without its goal the rest of the spec cannot be met: the server says so and brakes
-        x1 = make_plant("double_integrator", PHI2.problem.system)
+        x1 = make_plant("model", PHI2.problem.system)
         x1.reset(PHI2.problem.x0)
         reply = _state(ws, 1, x1.step(np.array(reply["u"])))
         assert reply["status"] in ("infeasible", "fallback")

@@ -13,7 +13,7 @@ LOOPBACK_NAMES = ("localhost",)
 
 
 def register(subparsers) -> argparse.ArgumentParser:
-    from ..control.plants import PLANTS
+    from ..control.plants import PLANT_ALIASES, PLANTS
     from ..scenarios import list_scenarios
     from ..solvers.api import METHODS
 
@@ -26,7 +26,9 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help=f"a scenario TOML file or a bundled name ({', '.join(list_scenarios())})")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
     p.add_argument("--port", type=int, default=8765, help="TCP port (default 8765; 0 picks a free one)")
-    p.add_argument("--plant", choices=PLANTS, default="double_integrator", help="the simulated plant")
+    p.add_argument("--plant", choices=(*PLANTS, *PLANT_ALIASES), default="model",
+                   help="the simulated plant: the planning model itself (default; 'double_integrator' is an old "
+                        "name of it) or the m3pi unicycle")
     p.add_argument("--speed", type=float, default=1.0, help="simulated time per wall-clock second (default 1)")
     p.add_argument("--token", default=None, help="shared secret: clients add ?token=T (required off loopback)")
     p.add_argument("--simulate", action=argparse.BooleanOptionalAction, default=True,

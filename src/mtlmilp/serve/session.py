@@ -150,7 +150,7 @@ class LiveSession:
     simulate : bool
         The session runs the plant itself (``True``) or waits for a robot's states.
     plant : str
-        ``double_integrator`` or ``unicycle`` (simulate mode).
+        ``model`` (the planning model itself) or ``unicycle`` (simulate mode).
     speed : float
         Wall-clock speed-up of the simulation (only reported here; the server paces the steps).
     method, budget, solver : passed to :class:`RecedingHorizonController` (budget default ``dt / speed``).
@@ -158,7 +158,7 @@ class LiveSession:
         Slots for regions the clients draw.
     """
 
-    def __init__(self, scenario, *, simulate: bool = True, plant: str = "double_integrator", speed: float = 1.0,
+    def __init__(self, scenario, *, simulate: bool = True, plant: str = "model", speed: float = 1.0,
                  method: str | None = None, budget: float | None = None, solver: str = "highs",
                  max_user_regions: int = 4) -> None:
         if not (isinstance(speed, (int, float)) and math.isfinite(speed) and 0 < speed <= 100):

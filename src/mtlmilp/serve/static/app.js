@@ -58,7 +58,7 @@
       poly.addEventListener("dblclick", (ev) => { ev.preventDefault(); if (r.user) send({ type: "remove", name }); });
       const c = r.vertices.reduce((a, p) => [a[0] + p[0] / r.vertices.length, a[1] + p[1] / r.vertices.length], [0, 0]);
       const t = el("text", { x: toSvg(c)[0], y: toSvg(c)[1], class: "label", "text-anchor": "middle",
-                             "font-size": 0.035 * state.span }, layers.labels);
+                             "font-size": 0.028 * state.span }, layers.labels);
       t.textContent = name;
     }
   }
