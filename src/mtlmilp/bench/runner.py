@@ -92,6 +92,10 @@ class Progress:
 
     def advance(self, text: str = "", n: int = 1) -> None:
         self.done = min(self.done + n, self.total)
+        self.show(text)
+
+    def show(self, text: str = "") -> None:
+        """Redraw the bar with ``text`` (e.g. the running solve's nodes and incumbent) without advancing."""
         if not self.enabled:
             return
         fill = int(self.width * self.done / self.total)

@@ -129,15 +129,18 @@ def available_methods(labels) -> list[str]:
     return [s.label for s in available([spec_named(label) for label in labels])[0]]
 
 
-def run_one(case: ScalingCase, label: str, time_limit: float) -> dict:
-    """Solve one case with one method; never raises (failures become the row's ``status``)."""
+def run_one(case: ScalingCase, label: str, time_limit: float, solve_progress=None) -> dict:
+    """Solve one case with one method; never raises (failures become the row's ``status``).
+
+    ``solve_progress`` is called with the solve's :class:`~mtlmilp.solvers.progress.Progress` events.
+    """
     from .. import solve
     from ..errors import SolverLicenseError
 
     method, kw = METHODS[label]
     t0 = time.perf_counter()
     try:
-        r = solve(case.problem, method=method, time_limit=time_limit, **kw)
+        r = solve(case.problem, method=method, time_limit=time_limit, progress=solve_progress, **kw)
     except SolverLicenseError:
         return {"label": label, "status": "licence", "time": None, "nodes": None, "cost": None}
     except Exception as exc:  # noqa: BLE001 - a benchmark reports, it does not stop
@@ -151,15 +154,21 @@ def run_one(case: ScalingCase, label: str, time_limit: float) -> dict:
 
 
 def run_scaling(cases, labels=DEFAULT_LABELS, time_limit: float = 60.0,
-                progress=None) -> list[dict]:
-    """Solve every case with every available method; one dict per case with a ``results`` list."""
+                progress=None, solve_progress=None) -> list[dict]:
+    """Solve every case with every available method; one dict per case with a ``results`` list.
+
+    ``progress(row)`` after each case; ``solve_progress(case, label, event)`` while each solve runs.
+    """
     labels = available_methods(labels)
     if cases:  # warm-up (imports, first HiGHS/Gurobi environment), not timed
         for label in labels:
             run_one(cases[0], label, min(time_limit, 5.0))
     rows = []
     for case in cases:
-        results = [run_one(case, label, time_limit) for label in labels]
+        results = [run_one(case, label, time_limit,
+                           None if solve_progress is None else
+                           (lambda event, c=case, lab=label: solve_progress(c, lab, event)))
+                   for label in labels]
         row = {"case": case.name, "N": case.N, "obstacles": case.n_obstacles, "kind": case.kind,
                "results": results}
         rows.append(row)
@@ -223,6 +232,13 @@ def scaling_case_list(quick: bool = False, kinds=("reach", "eventually"), seed: 
     return [make_case(seed, N, n, kind) for N, n in keys for kind in kinds]
 
 
+def _solve_line(case, label: str, p) -> str:
+    """The running solve, for the progress bar: case, method, nodes, incumbent, gap, seconds."""
+    inc = "-" if p.incumbent is None else f"{p.incumbent:.5g}"
+    gap = "" if p.gap is None else f", gap {100 * p.gap:.2g}%"
+    return f"{case.name} {label}: {p.nodes} nodes, incumbent {inc}{gap}, {p.elapsed_s:.1f} s"
+
+
 def run_scaling_suite(options: BenchOptions, progress) -> SuiteResult:
     """Time and cost per method on the seeded scaling family; log-log plots against N and obstacles."""
     limit = options.time_limit or (SCALING_QUICK_TIME_LIMIT if options.quick else SCALING_TIME_LIMIT)
@@ -234,7 +250,9 @@ def run_scaling_suite(options: BenchOptions, progress) -> SuiteResult:
     runs = []
     for rep in range(repeats):
         runs.append(run_scaling(cases, labels, time_limit=limit,
-                                        progress=lambda row: bar.advance(row["case"])))
+                                progress=lambda row: bar.advance(row["case"]),
+                                solve_progress=(lambda case, label, p: bar.show(_solve_line(case, label, p)))
+                                if bar.enabled else None))
     bar.close()
     rows = runs[-1]
     if repeats > 1:  # mean time over the repeats; status/cost of the last

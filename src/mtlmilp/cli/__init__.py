@@ -16,7 +16,7 @@ from typing import Sequence
 from ..errors import MtlMilpError, SolverError, SolverOptionsError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS = ["solve", "rhc", "serve", "bench", "demo"]
+SUBCOMMANDS = ["solve", "rhc", "serve", "bench", "demo", "show"]
 
 EXIT_OK = 0
 EXIT_INTERNAL = 1

@@ -48,7 +48,12 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH|-", default=None,
                    help="write the result as JSON to PATH, or to stdout with '-' (the summary then goes to stderr)")
     p.add_argument("--plot", metavar="PATH.png", default=None, help="save a figure of the regions and trajectory")
-    p.add_argument("--verbose", "-v", action="store_true", help="also print the per-iteration trace of lazy methods")
+    p.add_argument("--write-model", metavar="PATH.mps|PATH.lp", default=None,
+                   help="also write the full MILP (the --encoding's, for any other MILP solver) before solving")
+    p.add_argument("--verbose", "-v", action="store_true",
+                   help="log every incumbent as it is found (every method), and the per-iteration trace of lazy "
+                        "methods; on a terminal a live progress line (nodes, incumbent, bound, gap, time) is shown "
+                        "either way")
     p.add_argument("--solver-log", action="store_true", help="let the MILP solver print its log")
     p.set_defaults(func=run)
     return p
@@ -57,13 +62,16 @@ def register(subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from ..scenarios import load_scenario
     from ..solvers.api import solve
+    from ..solvers.full import MODEL_FORMATS, write_full_model
+    from ..solvers.progress import ProgressPrinter
 
     scenario = load_scenario(args.scenario)
     if args.time_limit is not None and not args.time_limit > 0:
         error(f"--time-limit must be positive, got {args.time_limit:g}")
         return EXIT_BAD_INPUT
     problem = (check_output(args.json, "--json")
-               or (check_output(args.plot, "--plot", plot_suffixes()) if args.plot is not None else None))
+               or (check_output(args.plot, "--plot", plot_suffixes()) if args.plot is not None else None)
+               or check_output(args.write_model, "--write-model", MODEL_FORMATS))
     if problem:
         error(problem)
         return EXIT_BAD_INPUT
@@ -72,12 +80,22 @@ def run(args: argparse.Namespace) -> int:
     encoding = args.encoding or defaults.encoding
     backend = args.solver or defaults.solver
     time_limit = args.time_limit if args.time_limit is not None else defaults.time_limit
+    if args.write_model is not None:
+        write_full_model(scenario.problem, args.write_model, encoding=encoding,
+                         solver=backend if backend in ("highs", "gurobi") else "highs")
+        print(f"{scenario.name}: wrote the full MILP ({encoding or 'boolean'} encoding) to {args.write_model}",
+              file=sys.stderr)
+    live = sys.stderr.isatty()
+    printer = ProgressPrinter(sys.stderr, live=live, log=args.verbose, label=scenario.name)
     try:
         result = solve(scenario.problem, method, encoding=encoding, solver=backend, time_limit=time_limit,
-                       threads=args.threads, mip_gap=args.mip_gap, verbose=args.solver_log)
+                       threads=args.threads, mip_gap=args.mip_gap, verbose=args.solver_log,
+                       progress=printer if (live or args.verbose) else None)
     except ImportError as exc:  # a method or backend whose module is missing
         error(f"method {method!r} with solver {backend!r} is not available: {exc}")
         return EXIT_SOLVER_ERROR
+    finally:
+        printer.close()
 
     out = sys.stderr if args.json == "-" else sys.stdout
     print(summary(result, scenario, verbose=args.verbose), file=out)

@@ -7,9 +7,10 @@
 
 from .loader import (
     RegionEvent, Scenario, SolverDefaults, list_scenarios, load_scenario, parse_scenario, placeholder_polytope,
+    scenario_text,
 )
 
 __all__ = [
     "RegionEvent", "Scenario", "SolverDefaults", "list_scenarios", "load_scenario", "parse_scenario",
-    "placeholder_polytope",
+    "placeholder_polytope", "scenario_text",
 ]

@@ -193,6 +193,20 @@ def list_scenarios() -> list[str]:
     return sorted(p.name[:-5] for p in _bundled_dir().iterdir() if p.name.endswith(".toml"))
 
 
+def scenario_text(name: str) -> str:
+    """The TOML text of the bundled scenario ``name`` (``mtlmilp show NAME``), to start a scenario of one's own.
+
+    Raises
+    ------
+    ScenarioError
+        If no bundled scenario has that name (the message lists them).
+    """
+    names = list_scenarios()
+    if name not in names:
+        raise ScenarioError(f"no bundled scenario is called {name!r}; bundled: {', '.join(names)}")
+    return _bundled_dir().joinpath(f"{name}.toml").read_text(encoding="utf-8")
+
+
 def load_scenario(path_or_name: str | Path) -> Scenario:
     """Read and validate a scenario from a TOML file, or a bundled one by name (``"phi1"``).
 

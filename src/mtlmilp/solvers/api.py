@@ -36,6 +36,7 @@ def solve(
     seed: int = 0,
     mip_gap: float = 1e-6,
     verbose: bool = False,
+    progress=None,
     **method_options,
 ) -> SynthesisResult:
     """Find the cheapest input sequence whose trajectory satisfies ``problem``'s formula with robustness ``rho_d``.
@@ -68,6 +69,9 @@ def solve(
         Relative MIP gap at which a solution counts as optimal (default 1e-6).
     verbose : bool
         Let the solver print its own log.
+    progress : callable, optional
+        Called with a :class:`~mtlmilp.solvers.progress.Progress` on every new incumbent and
+        about every 0.25 s while the method searches (nodes, incumbent, bound, gap, elapsed).
     **method_options
         Passed to the method (see each method's docstring); an option the
         method does not have is a ``TypeError``.
@@ -87,5 +91,6 @@ def solve(
     if not isinstance(problem, Problem):
         raise SpecError(f"`problem` must be a Problem (build one with Problem.create), got {type(problem).__name__}")
     info = registry.check(method, problem, solver, encoding)
-    options = SolverOptions(time_limit=time_limit, threads=threads, seed=seed, mip_gap=mip_gap, verbose=verbose)
+    options = SolverOptions(time_limit=time_limit, threads=threads, seed=seed, mip_gap=mip_gap, verbose=verbose,
+                            progress=progress)
     return info.function()(problem, encoding=encoding, solver=solver, options=options, **method_options)

@@ -78,6 +78,7 @@ from ..status import Status
 from ..systems.kind import is_mld
 from .registry import check, method_info
 from .backends import SolverOptions, make_backend
+from .progress import Ticker
 from .full import base_model
 from .result import Counts, IterationRecord, SynthesisResult, Timings, verified_result
 
@@ -255,7 +256,9 @@ def solve_critical(
     encode_s = time.perf_counter() - t_start  # as for `full`: loading into the solver counts as solving
     for pair in pairs.values():  # keep the face binaries only (not a column fixed to 0 by an impossible face)
         pair.binaries = pair.binaries[model.integrality[pair.binaries]]
-    backend = make_backend(solver, model, replace(options, time_limit=None))
+    # the inner MILPs report nothing themselves: progress is per iteration of Algorithm 1
+    backend = make_backend(solver, model, replace(options, time_limit=None, progress=None))
+    ticker = Ticker(options.progress, "critical")
     all_binaries = np.concatenate([p.binaries for p in pairs.values()] + [np.zeros(0, dtype=np.int64)])
     if all_binaries.size:
         backend.set_integrality(all_binaries, False)  # sigma = 0: the binaries are free continuous columns
@@ -321,6 +324,9 @@ def solve_critical(
             binaries=n_bin, cost=res.objective,
         )
         records.append(record)
+        ticker.emit("iteration", len(records), res.objective, None,
+                    detail=f"robustness {rob.value:.4g}; critical {'' if record.safe else '!'}{record.atom} "
+                           f"at step {record.step}")
         stop = bool(callback(record)) if callback is not None else False
         if rob.value >= problem.rho_d - LOOP_TOLERANCE:
             status = Status.OPTIMAL if final_optimal else Status.FEASIBLE

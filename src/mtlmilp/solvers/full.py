@@ -116,6 +116,41 @@ def solve_full(problem: Problem, *, encoding: str | None = None, solver: str = "
     )
 
 
+#: The formats ``write_full_model`` writes, by suffix.
+MODEL_FORMATS = (".mps", ".lp")
+
+
+def write_full_model(problem: Problem, path, *, encoding: str | None = None, solver: str = "highs") -> str:
+    """Write the full MILP of ``problem`` (the one :func:`solve_full` solves) to ``path`` for any MILP solver.
+
+    Parameters
+    ----------
+    problem : Problem
+    path : str or Path
+        Ends in ``.mps`` or ``.lp`` (the format).
+    encoding : {"boolean", "robustness"}, optional
+    solver : {"highs", "gurobi"}
+        Whose writer to use (default HiGHS's ``writeModel``).
+
+    Returns
+    -------
+    str
+        ``path``.
+    """
+    from pathlib import Path
+
+    from ..errors import SolverOptionsError
+
+    suffix = Path(str(path)).suffix.lower()
+    if suffix not in MODEL_FORMATS:
+        raise SolverOptionsError(f"a model is written as {' or '.join(MODEL_FORMATS)}, got {str(path)!r}")
+    encoding = encoding or method_info("full").encodings[0]
+    check("full", problem, solver, encoding)
+    model, _ = build_full_model(problem, encoding)
+    make_backend(solver, model, SolverOptions()).write_model(str(path))
+    return str(path)
+
+
 def _polish(backend, model: MilpModel, res):
     """Re-solve the LP with the integers fixed at their rounded values.
 

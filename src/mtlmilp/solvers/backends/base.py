@@ -23,10 +23,10 @@ from numbers import Real
 import numpy as np
 
 from mtlmilp.encoding.model import MilpModel
-from mtlmilp.errors import SolverOptionsError
+from mtlmilp.errors import SolverError, SolverOptionsError
 from mtlmilp.status import Status
 
-__all__ = ["Backend", "BackendResult", "SolverOptions", "csr_pieces"]
+__all__ = ["Backend", "BackendResult", "SolverOptions", "csr_pieces", "model_names"]
 
 
 #: Most solver threads accepted (far above any machine here; HiGHS kills the process near 100000).
@@ -49,6 +49,9 @@ class SolverOptions:
         Relative MIP gap at which the search stops (default ``1e-6``).
     verbose : bool
         Let the solver print its log.
+    progress : callable, optional
+        Called with a :class:`~mtlmilp.solvers.progress.Progress` on every new incumbent and
+        periodically while searching (see :mod:`mtlmilp.solvers.progress`).
     """
 
     time_limit: float | None = None
@@ -56,6 +59,7 @@ class SolverOptions:
     seed: int = 0
     mip_gap: float = 1e-6
     verbose: bool = False
+    progress: object = None
 
     def __post_init__(self) -> None:
         for name in ("time_limit", "mip_gap"):
@@ -178,3 +182,31 @@ class Backend(abc.ABC):
     @abc.abstractmethod
     def set_start(self, x) -> None:
         """Offer a full primal vector as a MIP start."""
+
+    def write_model(self, path: str) -> None:
+        """Write the current model to ``path`` (``.mps`` or ``.lp``), for any other MILP solver."""
+        raise SolverError(f"the {type(self).__name__} backend cannot write models")
+
+
+def model_names(model: MilpModel) -> tuple[list[str], list[str]]:
+    """Column and row names for a written model: ``BLOCK_i`` from the model's named blocks, else ``c_j`` / ``r_i``.
+
+    Names keep only letters, digits and ``_`` (what both the LP and the MPS formats accept).
+    """
+    import re
+
+    def names(count: int, blocks, fallback: str) -> list[str]:
+        out = [f"{fallback}_{j}" for j in range(count)]
+        for block, idx in blocks.items():
+            stem = re.sub(r"[^A-Za-z0-9_]", "_", str(block)) or fallback
+            for i, j in enumerate(np.asarray(idx, dtype=int)):
+                if 0 <= j < count:
+                    out[j] = f"{stem}_{i}"
+        seen: dict[str, int] = {}
+        for j, name in enumerate(out):  # a column in two blocks: keep every name unique
+            if name in seen:
+                out[j] = f"{name}_{j}"
+            seen[out[j]] = j
+        return out
+
+    return names(model.n_cols, model.col_blocks, "c"), names(model.n_rows, model.row_blocks, "r")

@@ -167,12 +167,41 @@ class GurobiBackend(Backend):
         return self._m
 
     # -- solving ----------------------------------------------------------
+    def write_model(self, path: str) -> None:
+        """Write the model with Gurobi's ``Model.write`` (``.mps`` or ``.lp``)."""
+        try:
+            self._m.update()
+            self._m.write(str(path))
+        except self._gp.GurobiError as exc:
+            raise SolverError(f"Gurobi could not write {path}: {exc}") from exc
+
+    def _progress_callback(self):
+        """A Gurobi callback that reports incumbents (MIPSOL) and ticks (MIP) to ``options.progress``."""
+        if self.options.progress is None:
+            return None
+        from mtlmilp.solvers.progress import Ticker
+
+        GRB = self._gp.GRB
+        ticker = Ticker(self.options.progress, "full")
+
+        def callback(model, where):
+            if where == GRB.Callback.MIPSOL:
+                ticker.emit("incumbent", model.cbGet(GRB.Callback.MIPSOL_NODCNT),
+                            model.cbGet(GRB.Callback.MIPSOL_OBJ), model.cbGet(GRB.Callback.MIPSOL_OBJBND))
+            elif where == GRB.Callback.MIP and ticker.due():
+                best = model.cbGet(GRB.Callback.MIP_OBJBST)
+                ticker.emit("tick", model.cbGet(GRB.Callback.MIP_NODCNT), best if abs(best) < _INF else None,
+                            model.cbGet(GRB.Callback.MIP_OBJBND))
+
+        return callback
+
     def solve(self) -> BackendResult:
         """Run Gurobi on the current model (see :data:`GUROBI_STATUS_MAP`)."""
         gp, m = self._gp, self._m
         t0 = time.perf_counter()
         try:
-            m.optimize()
+            callback = self._progress_callback()
+            m.optimize(callback) if callback is not None else m.optimize()
         except gp.GurobiError as exc:
             if getattr(exc, "errno", None) == _SIZE_LIMIT_ERRNO:
                 raise SolverLicenseError(

@@ -28,6 +28,7 @@ from mtlmilp.solvers.backends.base import (
     SolverOptions,
     bounds_pair,
     csr_pieces,
+    model_names,
 )
 from mtlmilp.status import Status
 
@@ -86,9 +87,18 @@ def _check(status, what: str) -> None:
         raise SolverError(f"HiGHS failed in {what}")
 
 
-def _guard_callback(callback_type, message, data_out, data_in, deadline):
+def _guard_callback(callback_type, message, data_out, data_in, state):
+    """Our deadline (``state[0]``) and, for a MIP, progress reports to ``state[1]`` (a Ticker or None)."""
+    deadline, ticker = state
     if data_in is not None and time.perf_counter() > deadline[0]:
         data_in.user_interrupt = True
+    if ticker is None or data_out is None:
+        return
+    cb = highspy.cb.HighsCallbackType
+    if callback_type == cb.kCallbackMipImprovingSolution:
+        ticker.emit("incumbent", data_out.mip_node_count, data_out.mip_primal_bound, data_out.mip_dual_bound)
+    elif callback_type == cb.kCallbackMipInterrupt and ticker.due():
+        ticker.emit("tick", data_out.mip_node_count, data_out.mip_primal_bound, data_out.mip_dual_bound)
 
 
 class HighsBackend(Backend):
@@ -190,16 +200,27 @@ class HighsBackend(Backend):
 
     def _arm_guard(self) -> None:
         limit = self.options.time_limit
+        progress = self.options.progress if self._integrality.any() else None
         if limit is None:
             self._h.setOptionValue("time_limit", np.inf)
             self._deadline[0] = np.inf
-            return
-        self._h.setOptionValue("time_limit", float(limit))
-        self._deadline[0] = time.perf_counter() + limit + max(_GUARD_SLACK_S, 0.1 * limit)
+            if progress is None:
+                return
+        else:
+            self._h.setOptionValue("time_limit", float(limit))
+            self._deadline[0] = time.perf_counter() + limit + max(_GUARD_SLACK_S, 0.1 * limit)
         if not self._guard_on:
+            from mtlmilp.solvers.progress import Ticker
+
             cb = highspy.cb.HighsCallbackType
-            _check(self._h.setCallback(_guard_callback, self._deadline), "setCallback")
-            for kind in (cb.kCallbackSimplexInterrupt, cb.kCallbackIpmInterrupt, cb.kCallbackMipInterrupt):
+            ticker = Ticker(progress, "full") if progress is not None else None
+            # highspy keeps no reference to the user data: hold it here, or the callback reads freed memory
+            self._callback_state = (self._deadline, ticker)
+            _check(self._h.setCallback(_guard_callback, self._callback_state), "setCallback")
+            kinds = [cb.kCallbackSimplexInterrupt, cb.kCallbackIpmInterrupt, cb.kCallbackMipInterrupt]
+            if ticker is not None:
+                kinds.append(cb.kCallbackMipImprovingSolution)
+            for kind in kinds:
                 _check(self._h.startCallback(kind), "startCallback")
             self._guard_on = True
 
@@ -318,6 +339,18 @@ class HighsBackend(Backend):
         idx = np.arange(self._n_rows, self._n_rows + r, dtype=np.int64)
         self._n_rows += r
         return idx
+
+    def write_model(self, path: str) -> None:
+        """Write the model with HiGHS's ``writeModel`` (the format follows the suffix: ``.mps`` or ``.lp``).
+
+        Columns and rows are named after the model's blocks (:func:`.base.model_names`).
+        """
+        cols, rows = model_names(self.model)
+        for j, name in enumerate(cols[: self._n_cols]):
+            _check(self._h.passColName(j, name), "passColName")
+        for i, name in enumerate(rows[: self._n_rows]):
+            _check(self._h.passRowName(i, name), "passRowName")
+        _check(self._h.writeModel(str(path)), f"writeModel({path})")
 
     def set_start(self, x) -> None:
         """Offer ``x`` (all current columns) as the start of the next MIP solve."""

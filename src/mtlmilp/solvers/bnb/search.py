@@ -31,6 +31,7 @@ from ...logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or
 from ...logic.transform import interval_steps
 from ...problem import Problem
 from ..backends import SolverOptions
+from ..progress import Ticker
 from ..full import base_model
 from .bank import LiveLP, build_bank
 from .bounds import implied_output_box, output_box
@@ -314,6 +315,8 @@ class Search:
         self.encode_s = time.perf_counter() - t0
         self.tol_rel = 0.1 * options.mip_gap
         self.nodes = 0
+        self.ticker = Ticker(options.progress, "bnb")
+        self._active_bound = None      # bound of the node being processed (for progress reports)
         # the incumbent
         self.best_cost = math.inf
         self.best_x = None
@@ -354,7 +357,7 @@ class Search:
                 return [], obj
             root = sig[walk.root][0]
             if root >= self.thr:
-                self.best_cost, self.best_x, self.best_state = obj, x, (rows, D)
+                self._incumbent(obj, x, (rows, D))
                 return [], obj
             commits, cand, dead = walk.collect(sig, rows, D)
             if dead:
@@ -365,7 +368,7 @@ class Search:
             if cand is None:
                 # violated only within LP tolerance on committed rows
                 if root >= self.problem.rho_d - 1e-6:
-                    self.best_cost, self.best_x, self.best_state = obj, x, (rows, D)
+                    self._incumbent(obj, x, (rows, D))
                 return [], obj
             _, g, k = cand
             kids = []
@@ -377,6 +380,20 @@ class Search:
                 r2 = rows | {extra} if extra is not None else rows
                 kids.append(Node((obj, -(node.depth + 1), next(counter)), r2, D2, obj, node.depth + 1))
             return kids, obj
+
+    def _incumbent(self, cost: float, x, state) -> None:
+        self.best_cost, self.best_x, self.best_state = cost, x, state
+        self.ticker.emit("incumbent", self.nodes, cost, self.lower_bound())
+
+    def lower_bound(self) -> float | None:
+        """The least bound of the open nodes (capped by the incumbent), or None before the root is solved."""
+        if self.root_bound is None:
+            return None
+        bounds = [n.bound for n in itertools.chain(self.stack, self.heap)]
+        if self._active_bound is not None:  # the node being processed is in neither list
+            bounds.append(self._active_bound)
+        low = min(bounds, default=self.best_cost)
+        return min(low, self.best_cost) if math.isfinite(self.best_cost) else low
 
     def dive(self, hint: Node, deadline: float) -> None:
         """Follow the best child from ``hint`` until an incumbent, a dead end or the deadline (a heuristic)."""
@@ -403,6 +420,8 @@ class Search:
             if time.perf_counter() >= deadline:
                 self.timed_out = True
                 break
+            if self.ticker.due():
+                self.ticker.emit("tick", self.nodes, self.best_cost, self.lower_bound())
             if not self.depth_mode() and self.stack:
                 for n in self.stack:
                     heapq.heappush(heap, n)
@@ -418,7 +437,9 @@ class Search:
             while node is not None:
                 if node.bound >= self.prune_level():
                     break
+                self._active_bound = node.bound
                 kids, obj = self.process(node)
+                self._active_bound = None
                 if self.root_bound is None:
                     self.root_bound = obj
                 if not kids:
