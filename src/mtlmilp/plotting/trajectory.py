@@ -275,41 +275,17 @@ def _region_artists(ax, spec, regions, rho_d, safe, unsafe, clip, labels=True) -
 def atom_steps(problem) -> dict:
     """Every atom of the NNF and the steps ``0 .. N`` at which the formula reads it (a boolean mask each).
 
-    ``G[a,b] f`` and ``F[a,b] f`` read ``f`` on ``[k+a, k+b]``; ``l U[a,b] r`` reads ``r`` on that
-    window and ``l`` from ``k`` to its end; windows are cut at ``N``.  Used to draw a threshold only
-    where it is required.
+    From :func:`mtlmilp.encoding.instances.reachable_atom_steps`; used to draw a threshold only where
+    it is required.
     """
-    from ..logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
-    from ..logic import interval_steps
+    from ..encoding.instances import reachable_atom_steps
 
     N = problem.horizon_steps
-    out: dict = {}
-    stack = [(problem.normal_form, np.eye(1, N + 1, 0, dtype=bool)[0])]
-    while stack:
-        g, mask = stack.pop()
-        if not mask.any():
-            continue
-        if isinstance(g, (Region, LinearPredicate, Not)):
-            out[g] = out.get(g, np.zeros(N + 1, bool)) | mask
-        elif isinstance(g, Constant):
-            continue
-        elif isinstance(g, (And, Or)):
-            stack += [(g.left, mask), (g.right, mask)]
-        elif isinstance(g, (Always, Eventually, Until, Release)):
-            lo, hi = interval_steps(g.interval, problem.dt)
-            hi = N if hi is None else hi
-            ks = np.flatnonzero(mask)
-            right = np.zeros(N + 1, bool)
-            left = np.zeros(N + 1, bool)
-            for k in ks:
-                right[min(k + lo, N + 1):min(k + hi, N) + 1] = True
-                left[k:min(k + hi, N) + 1] = True
-            if isinstance(g, (Always, Eventually)):
-                stack.append((g.operand, right))
-            else:
-                stack += [(g.right, right), (g.left, left)]
-        else:
-            raise TypeError(f"atom_steps has no case for formula node {type(g).__name__}")
+    out = {}
+    for atom, steps in reachable_atom_steps(problem.normal_form, problem.dt, N).items():
+        mask = np.zeros(N + 1, bool)
+        mask[sorted(steps)] = True
+        out[atom] = mask
     return out
 
 

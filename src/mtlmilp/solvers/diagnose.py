@@ -69,19 +69,18 @@ class InfeasibilityCause:
 
 
 def reachable_output_box(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
-    """Outer bounds of ``y_k`` for ``k = 0 .. N`` over every admissible input sequence.
+    """Outer bounds of ``y_k`` for ``k = 0 .. N`` over every admissible input sequence of ``problem``.
 
-    For a linear system ``[x_{k+1}] = A [x_k] + B [u_k]`` intersected with the state box,
-    starting from the point ``x_0`` (inputs already applied, ``problem.fixed_inputs``, are
-    points too); ``y_k = C x_k``.  For other systems (MLD) only the output bounds of the
-    state box are known.
+    A linear system: :func:`mtlmilp.systems.reach.reachable_output_box` from ``x_0`` (inputs already
+    applied, ``problem.fixed_inputs``, are points), cut by the output bounds of the state box.  Other
+    systems (MLD): only the output bounds of the state box.
 
     Returns
     -------
     lo, hi : numpy.ndarray, shape (N + 1, p)
     """
     from ..systems.kind import is_linear
-    from ..systems.linear import interval_image
+    from ..systems.reach import reachable_output_box as linear_reach
 
     sysm = problem.system
     N = problem.horizon_steps
@@ -90,22 +89,8 @@ def reachable_output_box(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     hi = np.tile(o_hi, (N + 1, 1))
     if not is_linear(sysm):
         return lo, hi
-    A, B, C = (np.asarray(M, float) for M in (sysm.A, sysm.B, sysm.C))
-    u_lo, u_hi = np.asarray(sysm.input_lower, float), np.asarray(sysm.input_upper, float)
-    x_lo = x_hi = np.asarray(problem.x0, float)
-    fixed = problem.fixed_inputs
-    for k in range(N + 1):
-        c_lo, c_hi = interval_image(C, x_lo, x_hi)
-        lo[k] = np.maximum(lo[k], c_lo)
-        hi[k] = np.minimum(hi[k], c_hi)
-        if k == N:
-            break
-        ul, uh = (fixed[k], fixed[k]) if fixed is not None and k < fixed.shape[0] else (u_lo, u_hi)
-        a_lo, a_hi = interval_image(A, x_lo, x_hi)
-        b_lo, b_hi = interval_image(B, ul, uh)
-        x_lo = np.maximum(a_lo + b_lo, sysm.state_lower)
-        x_hi = np.minimum(a_hi + b_hi, sysm.state_upper)
-    return lo, hi
+    r_lo, r_hi = linear_reach(sysm, problem.x0, N, problem.fixed_inputs)
+    return np.maximum(lo, r_lo), np.minimum(hi, r_hi)
 
 
 def _inradius(poly) -> float:
