@@ -361,7 +361,7 @@ def test_event_errors(base):
     with pytest.raises(ScenarioError, match=r"events\[0\]\.when: unknown key"):
         parse_scenario(base)
     base["events"] = [{"time": 12.0, "region": "unsafe", "box": [[0, 1], [0, 1]]}]
-    with pytest.raises(ScenarioError, match=r"events: .* after the horizon"):
+    with pytest.raises(ScenarioError, match=r"events: .* not before the horizon"):
         parse_scenario(base)
 
 

@@ -6,7 +6,7 @@ beyond it with an exact lazy branch-and-bound.
 """
 
 from .errors import (
-    EncodingError, MtlMilpError, ParseError, RegionError, ScenarioError, SolverError, SpecError,
+    ControllerError, EncodingError, MtlMilpError, ParseError, RegionError, ScenarioError, SolverError, SpecError,
     SystemModelError, TrajectoryError, UnknownRegionError,
 )
 from .geometry import Polytope
@@ -19,7 +19,7 @@ from .status import Status
 __version__ = "0.1.0"
 
 __all__ = [
-    "EncodingError", "Monitor", "Problem", "SynthesisResult", "solve", "MtlMilpError", "ParseError", "Polytope", "RegionError", "RobustnessResult",
+    "ControllerError", "EncodingError", "Monitor", "Problem", "SynthesisResult", "solve", "MtlMilpError", "ParseError", "Polytope", "RegionError", "RobustnessResult",
     "ScenarioError", "SolverError", "SpecError", "Status", "SystemModelError", "TrajectoryError",
     "UnknownRegionError", "horizon", "nnf", "parse", "polarity", "robustness", "__version__",
 ]

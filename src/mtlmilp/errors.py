@@ -49,6 +49,11 @@ class SystemModelError(MtlMilpError, ValueError):
     """A system's matrices, bounds or initial state are inconsistent."""
 
 
+class ControllerError(MtlMilpError, ValueError):
+    """The receding-horizon controller was given something it cannot act on: an invalid event,
+    a step out of order or past the horizon, a measured state or region of the wrong shape."""
+
+
 class ScenarioError(MtlMilpError, ValueError):
     """A scenario file is invalid; the message names the key path."""
 

@@ -28,7 +28,7 @@ from typing import Mapping
 import numpy as np
 
 from .errors import SpecError, SystemModelError
-from .geometry import Polytope
+from .geometry import Polytope, RegionSchedule
 from .logic import Formula, Monitor, check_bounds, check_regions, nnf, parse, polarity
 from .logic import horizon as formula_horizon
 from .logic.transform import minimum_horizon, output_names as formula_output_names, seconds_to_steps
@@ -75,6 +75,11 @@ class Problem:
         Inputs ``u_0 .. u_{i-1}`` that are already applied (receding-horizon
         control): their columns are fixed, so the past trajectory is fixed and
         the formula is judged on past and plan together (the paper's Algorithm 2).
+    region_history : mapping of str to tuple of (int, Polytope), optional
+        Regions that were different earlier (a world that changes over time): see
+        :class:`~mtlmilp.geometry.RegionSchedule`.  ``regions`` are then the regions from
+        their last change on, and the formula's atoms at earlier steps use the polytopes
+        they had then.  Set it with :meth:`with_region_history`.
     """
 
     system: object
@@ -88,6 +93,7 @@ class Problem:
     x_ref: np.ndarray | None = None
     name: str = ""
     fixed_inputs: np.ndarray | None = None
+    region_history: Mapping[str, tuple[tuple[int, Polytope], ...]] | None = None
     normal_form: Formula = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -214,13 +220,60 @@ class Problem:
     def unsafe_regions(self) -> frozenset[str]:
         return polarity(self.formula)[1]
 
+    @property
+    def region_schedule(self) -> RegionSchedule:
+        """The regions per step (:attr:`regions` at every step unless :attr:`region_history` says otherwise)."""
+        return RegionSchedule(self.regions, self.region_history)
+
     def monitor(self, regions: Mapping[str, Polytope] | None = None, semantics: str = "margin") -> Monitor:
-        return Monitor(self.normal_form, regions or self.regions, self.dt, self.output_names, semantics)
+        """The robustness monitor of this problem (with its region history, if any)."""
+        return Monitor(self.normal_form, regions or self.region_schedule, self.dt, self.output_names, semantics)
 
     def with_regions(self, regions: Mapping[str, Polytope]) -> "Problem":
-        """The same problem with some regions replaced (a region appears, moves, or changes)."""
+        """The same problem with some regions replaced at every step (their history, if any, is dropped)."""
         merged = {**self.regions, **{k: (v if v.name == k else v.renamed(k)) for k, v in regions.items()}}
-        return replace(self, regions=merged)
+        history = {k: v for k, v in (self.region_history or {}).items() if k not in regions} or None
+        return replace(self, regions=merged, region_history=history)
+
+    def with_region_history(self, history: Mapping[str, object] | None) -> "Problem":
+        """The same problem where region ``name`` was other polytopes before: see :attr:`region_history`.
+
+        Raises
+        ------
+        SpecError
+            A name the problem has no region for, a step outside ``1 .. N``, steps not increasing,
+            or a polytope of the wrong dimension.
+        """
+        if not history:
+            return replace(self, region_history=None)
+        if not isinstance(history, Mapping):
+            raise SpecError(f"`region_history` must be a mapping of region names, got {type(history).__name__}")
+        out: dict[str, tuple[tuple[int, Polytope], ...]] = {}
+        for name, entries in history.items():
+            if name not in self.regions:
+                raise SpecError(f"`region_history` names region '{name}', which the problem does not have")
+            clean = []
+            for entry in entries:
+                try:
+                    step, poly = entry
+                except (TypeError, ValueError):
+                    raise SpecError(f"region '{name}': a history entry must be (step, Polytope), got {entry!r:.60}")
+                if isinstance(step, bool) or not isinstance(step, (int, np.integer)):
+                    raise SpecError(f"region '{name}': a history step must be an integer, got {step!r:.40}")
+                if not 1 <= int(step) <= self.horizon_steps:
+                    raise SpecError(f"region '{name}': history step {step} is outside 1 .. {self.horizon_steps}")
+                if not isinstance(poly, Polytope):
+                    raise SpecError(f"region '{name}': history entries need a Polytope, got {type(poly).__name__}")
+                if poly.dim != self.system.n_outputs:
+                    raise SpecError(f"region '{name}' is {poly.dim}-dimensional at step {step}, "
+                                    f"the system has {self.system.n_outputs} outputs")
+                clean.append((int(step), poly if poly.name == name else poly.renamed(name)))
+            steps = [s for s, _ in clean]
+            if any(b <= a for a, b in zip(steps, steps[1:])):
+                raise SpecError(f"region '{name}': history steps must increase, got {steps}")
+            if clean:
+                out[name] = tuple(clean)
+        return replace(self, region_history=out or None)
 
     def with_fixed_inputs(self, inputs) -> "Problem":
         """The same problem with the first ``len(inputs)`` inputs fixed (the past of Algorithm 2)."""

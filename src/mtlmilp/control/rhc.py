@@ -1,27 +1,37 @@
 """Receding-horizon control in a changing world: the paper's Algorithm 2.
 
 At step ``i = 0 .. N-1`` (time ``t_i = i dt``) the controller
+(:meth:`RecedingHorizonController.step`, which :meth:`~RecedingHorizonController.run` calls
+for every step of a scripted run)
 
-1. measures the plant's state ``x_i``; the inputs ``u_0 .. u_{i-1}`` already
-   applied are history (:meth:`Problem.with_fixed_inputs`), so the past
-   trajectory is fixed and the formula is judged on *past and plan together*
-   over the full horizon ``0 .. N`` (steps stay absolute, which is why active
-   constraints carry over between steps without any shift);
-2. updates the regions ``(A, b)`` from every event with ``time <= t_i``
-   (:meth:`Problem.with_regions`);
+1. takes the plant's measured state ``x_i``; the inputs ``u_0 .. u_{i-1}`` already
+   applied are history (:meth:`Problem.with_fixed_inputs`), so the past trajectory is fixed and
+   the formula is judged on *past and plan together* over the full horizon ``0 .. N`` (steps
+   stay absolute, which is why active constraints carry over between steps without any shift);
+2. updates the world from every event with ``time <= t_i`` and from the regions measured now.
+   **A region that appears, moves or disappears at ``t_s`` changes the world from ``t_s`` on**;
+   the past is judged against the world as it was (:attr:`Problem.region_history`,
+   :class:`~mtlmilp.geometry.RegionSchedule`, docs/conventions.md).  An obstacle that appears
+   over a place the robot has already passed is no violation; one that appears on the robot is;
+   the future is planned against the world as known now;
 3. plans ``u_i .. u_{N-1}`` with the chosen method under a compute budget
    (default ``dt``) such that :math:`\\rho_\\phi(x_{0..i}, \\hat x_{i+1..N}) \\ge \\rho_d`
    at minimum cost;
-4. applies the first planned input ``u_i`` to the plant.
+4. returns the first planned input ``u_i``, which the plant holds until ``t_{i+1}``.
 
-Real time.  The controller always has an input.  If no verified plan arrives
-within the budget (a time-out, an error, or a plan that came too late with
-``strict_budget=True``), it applies, in this order of preference, the method's
-own last iterate (unverified: the paper's example drives on such iterates for
-three steps), the previous plan shifted by one step, or a braking input; the
-step is recorded with ``over_budget`` and ``fallback``.  A step that *proves*
-the remainder infeasible is recorded with ``status="infeasible"`` and the
-same fallback.  Nothing here raises once the run has started.
+Real time.  The controller always has an input.  If no verified plan arrives within the budget
+(a time-out, an error, or a plan that came too late with ``strict_budget=True``), or the remainder
+is proven infeasible (``status="infeasible"``), the step falls back (``over_budget``,
+``fallback``).  After a proof of infeasibility it first plans for *the rest* of the formula: the
+same problem with every unsafe region forgiven at the steps already done (``fallback="rest"``: an
+obstacle the robot was in cannot be undone, the goal can still be reached).  Otherwise, of the
+method's own last iterate (unverified: the paper's example drives on such
+iterates), the previous plan and braking at every step, it applies the one with the highest
+robustness (past forgiven) **among those that keep clear of every known unsafe region** (bloated by ``rho_d``)
+from the next step on.  If none does, it solves for a plan that only avoids the unsafe regions
+(``fallback="avoid"``); if that fails too, the candidate that comes least deep into an obstacle.
+A stale plan is never replayed into an obstacle the controller knows about.  Nothing here raises
+once the arguments of a step are valid.
 
 Warm starts.  When nothing changed (no region event, the plant landed where
 the model predicted) and the previous plan was proven optimal, its tail is
@@ -44,17 +54,15 @@ By default a region whose *first* event (at ``t > 0``) gives a polytope is
 taken to appear then and is absent before it; pass ``initial_regions=`` to
 say otherwise.
 
-Model mismatch.  With a plant other than the model (the unicycle), the
-measured state differs slightly from the model's prediction.  The controller
-re-plans from the *measured* state: it augments the model with a disturbance
-input ``w`` (``x_{k+1} = A x_k + B u_k + w_k``, bounds ``w = 0``), and fixes
-the past ``w_k = x^{meas}_{k+1} - A x^{meas}_k - B u_k`` with the applied
-inputs, so the fixed past is exactly the measured past and the future is the
-model's.  With an exact plant no augmentation happens.
+Off the plan.  A measured state that differs from the model's prediction (the unicycle plant,
+a disturbance, a robot that was pushed) is handled by re-planning from the *measured* state:
+the model is augmented with a disturbance input ``w`` (``x_{k+1} = A x_k + B u_k + w_k``,
+bounds ``w = 0``), and the past ``w_k = x^{meas}_{k+1} - A x^{meas}_k - B u_k`` is fixed with
+the applied inputs, so the fixed past is exactly the measured past and the future is the model's.
+With an exact plant no augmentation happens.
 
-The executed trajectory's robustness is computed by the monitor with the
-regions known at the end of the run (an obstacle that appeared is held
-against the whole path, which is stricter than at the time).
+The verdict (:meth:`RecedingHorizonController.result`) is the monitor's robustness of the executed
+(measured) trajectory against the world as it was at every step.
 """
 
 from __future__ import annotations
@@ -67,8 +75,9 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from ..errors import MtlMilpError, SpecError
-from ..geometry import Polytope
+from ..errors import ControllerError, MtlMilpError, SpecError
+from ..geometry import Polytope, RegionSchedule
+from ..logic import polarity
 from ..problem import ROBUSTNESS_TOLERANCE, Problem
 from ..solvers.api import solve
 from ..solvers.registry import check, method_names, select
@@ -138,11 +147,13 @@ class StepRecord:
         ``planned`` (a verified plan in budget), ``kept`` (the previous plan re-checked, no solve),
         ``fallback`` (no plan in budget), ``infeasible`` (the remainder was proven infeasible), ``error``.
     fallback : str or None
-        What was applied instead of a fresh plan: ``iterate``, ``previous_plan``, ``brake``.
+        What was applied instead of a fresh plan: ``iterate``, ``previous_plan``, ``brake``, ``rest`` (a plan
+        for the rest of the formula when the past already violates it), or ``avoid`` (a plan solved for that
+        only keeps clear of the unsafe regions).
     plan : numpy.ndarray
         Planned (model) states ``x_i .. x_N`` from this step's measured state.
     applied : numpy.ndarray
-        The input applied.
+        The input to apply (held until the next step); also :attr:`u`.
     solver_status : str
         The method's own status.
     message : str
@@ -162,6 +173,11 @@ class StepRecord:
     solver_status: str = ""
     message: str = ""
 
+    @property
+    def u(self) -> np.ndarray:
+        """The input to apply (``applied``)."""
+        return self.applied
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "step": self.step, "time": self.time, "solve_s": self.solve_s, "iterations": self.iterations,
@@ -178,9 +194,10 @@ class RecedingHorizonResult:
 
     ``status``: ``satisfied`` (executed robustness >= rho_d), ``violated``
     (below; see the steps for why), both by the monitor on the executed
-    trajectory with the final regions.  ``robustness_plant`` is the same
-    check on the plant's own sampled outputs (equal to ``robustness`` for
-    the exact plant); ``deviation`` summarises model-vs-plant differences.
+    trajectory against the world as it was at every step (``region_schedule``;
+    ``regions`` are the final ones, ``region_changes`` the ``(step, region, polytope)``
+    changes in order); ``incomplete`` for a run judged before its last step.
+    ``deviation`` summarises model-vs-plant differences.
     """
 
     status: str
@@ -199,6 +216,8 @@ class RecedingHorizonResult:
     x_model: np.ndarray
     deviation: Mapping[str, float] = field(default_factory=dict)
     name: str = ""
+    region_changes: tuple[tuple[int, str, Polytope], ...] = ()
+    region_schedule: RegionSchedule | None = None
 
     @property
     def ok(self) -> bool:
@@ -226,6 +245,7 @@ class RecedingHorizonResult:
             "x_model": self.x_model.tolist(),
             "deviation": {k: _num(v) for k, v in self.deviation.items()},
             "latency": self.latency(), "step_status_counts": counts,
+            "region_changes": [{"step": k, "time": k * self.dt, "region": name} for k, name, _ in self.region_changes],
             "steps": [s.to_dict() for s in self.steps],
         }
 
@@ -237,20 +257,35 @@ def _num(v):
 @dataclass(frozen=True)
 class _Event:
     time: float
+    step: int
     region: str
     polytope: Polytope | None
 
 
+#: Relative tolerance for an event time to count as a multiple of dt (the scenario loader's).
+_STEP_TOL = 1e-9
+
+
 class RecedingHorizonController:
-    """The paper's Algorithm 2 (see the module docstring for the exact loop).
+    """The paper's Algorithm 2, one step at a time (see the module docstring for the loop).
+
+    Use it live: ``controller.step(t, x_measured, regions)`` at every sample returns the input to
+    apply (:class:`StepRecord`); ``controller.result(x_final)`` judges the run so far;
+    ``controller.reset()`` starts over.  :meth:`run` drives the plant over the whole horizon
+    with the scripted ``events``, through the same :meth:`step`.
 
     Parameters
     ----------
     problem : Problem
         The full-horizon problem (``x0``, formula, regions at ``t = 0``, ``rho_d``, ``N``).
     events : sequence
-        Objects with ``time`` (s), ``region`` and ``polytope`` (``None``: the region vanishes),
-        e.g. the scenario loader's ``RegionEvent``; ``(time, region, polytope)`` tuples also work.
+        Scripted changes of the world: objects with ``time`` (s), ``region`` and ``polytope``
+        (``None``: the region vanishes), e.g. the scenario loader's ``RegionEvent``, or
+        ``(time, region, polytope)`` tuples.  Each is checked here (:class:`ControllerError`):
+        a finite time, a multiple of ``dt``, before the horizon ``N dt`` (the last decision is at
+        ``(N - 1) dt``; a change at ``N dt`` could not be acted on), a region of the problem,
+        a :class:`Polytope` of the output dimension or ``None``, and no two events for the
+        same region at the same time.
     method : str, optional
         ``critical``, ``bnb`` or ``full`` (default or ``"auto"``: :func:`default_method`); a method that
         cannot solve the problem with ``solver``/``encoding`` is refused here with the reason
@@ -263,7 +298,7 @@ class RecedingHorizonController:
         plan before the robot starts.
     plant : str or plant object, optional
         ``"model"`` (default: the planning model itself, whatever linear system it is) or ``"unicycle"``
-        (the m3pi), or an object with ``reset``/``step``/``measure`` (and a ``name``).
+        (the m3pi), or an object with ``reset``/``step``/``measure`` (and a ``name``); used by :meth:`run` only.
     strict_budget : bool
         A verified plan that arrives after the budget is not applied (real-time semantics).
     reuse : bool
@@ -279,7 +314,7 @@ class RecedingHorizonController:
     method_options : dict, optional
         Extra keyword arguments of the method.
     progress : callable, optional
-        Called as ``progress(step_record, n_steps)`` after every step.
+        Called as ``progress(step_record, n_steps)`` after every step of :meth:`run`.
     """
 
     def __init__(self, problem: Problem, events: Sequence = (), *, method: str | None = None,
@@ -297,10 +332,7 @@ class RecedingHorizonController:
         self.budget = float(problem.dt if budget is None else budget)
         if not self.budget > 0:
             raise SpecError(f"`budget` must be positive seconds, got {budget}")
-        self.events = sorted((self._event(e) for e in events), key=lambda e: e.time)
-        for e in self.events:
-            if e.region not in problem.regions and e.polytope is None:
-                raise SpecError(f"event at {e.time:g} s removes region '{e.region}', which the problem does not have")
+        self.events = self._check_events(events)
         self.plant = make_plant(plant, problem.system) if isinstance(plant, str) else plant
         self.plant_name = getattr(self.plant, "name", type(self.plant).__name__)
         self.strict_budget = strict_budget
@@ -317,71 +349,219 @@ class RecedingHorizonController:
             for e in self.events:
                 first.setdefault(e.region, e)
             for name, e in first.items():
-                if e.time > 0 and e.polytope is not None:
+                if e.step > 0 and e.polytope is not None:
                     regions[name] = absent_region(problem, name)
         else:
-            regions = {**problem.regions, **dict(initial_regions)}
+            regions = {**problem.regions, **{k: self._check_polytope(k, v, "initial_regions")
+                                             for k, v in dict(initial_regions).items()}}
         self.initial_regions = regions
+        self._safe, self._unsafe = polarity(problem.formula)
+        self.reset()
 
-    @staticmethod
-    def _event(e) -> _Event:
-        if isinstance(e, tuple):
-            t, region, poly = e
-        else:
-            t, region, poly = e.time, e.region, getattr(e, "polytope", None)
-        return _Event(float(t), str(region), poly)
+    # --- validation -------------------------------------------------------------
+    def _check_polytope(self, name, poly, where: str) -> Polytope:
+        if not isinstance(name, str) or name not in self.problem.regions:
+            known = ", ".join(sorted(self.problem.regions)) or "none"
+            raise ControllerError(f"{where}: region {name!r} is not a region of the problem (regions: {known})")
+        if not isinstance(poly, Polytope):
+            raise ControllerError(f"{where}: region '{name}' must be a Polytope or None, got {type(poly).__name__}")
+        p = self.problem.system.n_outputs
+        if poly.dim != p:
+            raise ControllerError(f"{where}: region '{name}' is {poly.dim}-dimensional, the system has {p} outputs")
+        return poly if poly.name == name else poly.renamed(name)
 
-    # --- the loop -------------------------------------------------------------
-    def run(self) -> RecedingHorizonResult:
-        """Run Algorithm 2 over the whole horizon; never raises once started."""
+    def _check_events(self, events) -> tuple[_Event, ...]:
         P = self.problem
-        N, dt, sysm = P.horizon_steps, P.dt, P.system
-        n, m = sysm.n_states, sysm.n_inputs
-        A, B = np.asarray(sysm.A), np.asarray(sysm.B)
-        u_lo = np.asarray(sysm.input_lower, float)
-        u_hi = np.asarray(sysm.input_upper, float)
-        regions = dict(self.initial_regions)
-        x_meas = np.zeros((N + 1, n))
-        x_meas[0] = self.plant.reset(P.x0)
-        u_app = np.zeros((N, m))
-        w_past = np.zeros((N, n))
-        mismatch = False
-        prev_u: np.ndarray | None = None  # previous full input sequence u_0..u_{N-1} (past + plan)
-        prev_optimal = False
-        hints: dict[str, Any] = {}
-        records: list[StepRecord] = []
-        ev_i = 0
-        for i in range(N):
-            t_i = i * dt
-            changed: list[str] = []
-            while ev_i < len(self.events) and self.events[ev_i].time <= t_i + 1e-9:
-                e = self.events[ev_i]
-                regions[e.region] = e.polytope.renamed(e.region) if e.polytope is not None else absent_region(P, e.region)
-                changed.append(e.region)
-                ev_i += 1
-            if i > 0:
-                pred = A @ x_meas[i - 1] + B @ u_app[i - 1]
-                w_past[i - 1] = x_meas[i] - pred
-                if np.abs(w_past[i - 1]).max() > MATCH_TOLERANCE:
-                    mismatch = True
-            stepped = self._step(i, t_i, regions, tuple(changed), x_meas, u_app, w_past, mismatch,
-                                 prev_u, prev_optimal, hints, u_lo, u_hi)
-            rec, full_u, optimal = stepped
-            records.append(rec)
-            prev_u, prev_optimal = full_u, optimal
-            u_app[i] = rec.applied
+        dt, N = P.dt, P.horizon_steps
+        out: list[_Event] = []
+        seen: dict[tuple[str, int], int] = {}
+        try:
+            items = list(events)
+        except TypeError:
+            raise ControllerError(f"`events` must be a sequence of events, got {type(events).__name__}") from None
+        for j, e in enumerate(items):
+            where = f"event {j}"
             try:
-                x_meas[i + 1] = self.plant.step(rec.applied)
-            except MtlMilpError as exc:  # pragma: no cover - plant failure: hold the state
-                x_meas[i + 1] = x_meas[i]
-                records[-1] = replace(rec, status="error", message=f"{rec.message}; plant: {exc}")
-            if self.progress is not None:
-                self.progress(records[-1], N)
-        return self._finish(regions, x_meas, u_app, records)
+                t, region, poly = e if isinstance(e, tuple) else (e.time, e.region, getattr(e, "polytope", None))
+            except (AttributeError, ValueError, TypeError):
+                raise ControllerError(f"{where}: must be (time, region, polytope) or have .time/.region/.polytope, "
+                                      f"got {e!r:.60}") from None
+            if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)):
+                raise ControllerError(f"{where}: the time must be a number of seconds, got {t!r:.40}")
+            t = float(t)
+            if not math.isfinite(t) or t < 0:
+                raise ControllerError(f"{where}: the time must be finite and non-negative seconds, got {t}")
+            steps = t / dt
+            k = int(round(steps))
+            if abs(steps - k) > _STEP_TOL * max(1.0, steps):
+                raise ControllerError(f"{where}: {t:g} s is not a multiple of dt = {dt:g} s")
+            if k >= N:
+                raise ControllerError(
+                    f"{where}: {t:g} s is at or after the horizon ({N * dt:g} s); the controller's last "
+                    f"decision is at {(N - 1) * dt:g} s, so the change could never be acted on")
+            if not isinstance(region, str):
+                raise ControllerError(f"{where}: the region must be a name, got {region!r:.40}")
+            if poly is None:
+                if region not in P.regions:
+                    raise ControllerError(f"{where}: at {t:g} s removes region '{region}', "
+                                          "which the problem does not have")
+            else:
+                poly = self._check_polytope(region, poly, where)
+            if (region, k) in seen:
+                raise ControllerError(f"{where}: region '{region}' already has event {seen[region, k]} at {t:g} s; "
+                                      "two changes of one region at one time are ambiguous")
+            seen[region, k] = j
+            out.append(_Event(t, k, region, poly))
+        return tuple(sorted(out, key=lambda e: e.step))
 
-    def _problem_at(self, i, regions, x_meas, u_app, w_past, mismatch) -> Problem:
-        P = self.problem.with_regions(regions)
-        if not mismatch:
+    def _step_index(self, t) -> int:
+        P = self.problem
+        if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)) or not math.isfinite(t):
+            raise ControllerError(f"the step time must be finite seconds, got {t!r:.40}")
+        i = int(round(float(t) / P.dt))
+        if i < 0:
+            raise ControllerError(f"the step time {float(t):g} s is negative")
+        if i >= P.horizon_steps:
+            raise ControllerError(f"t = {float(t):g} s is at or after the horizon's last decision "
+                                  f"({(P.horizon_steps - 1) * P.dt:g} s); call reset() to start over")
+        if self._next == 0 and i != 0:
+            raise ControllerError(f"the first step must be at t = 0 (got {float(t):g} s)")
+        if i < self._next:
+            raise ControllerError(f"t = {float(t):g} s is step {i}, but step {self._next - 1} was already taken; "
+                                  "steps go forward (call reset() to start over)")
+        return i
+
+    # --- state ----------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the run: back to ``t = 0``, the initial regions and no plan."""
+        P = self.problem
+        N, n, m = P.horizon_steps, P.system.n_states, P.system.n_inputs
+        self._x = np.zeros((N + 1, n))
+        self._u = np.zeros((N, m))
+        self._w = np.zeros((N, n))
+        self._mismatch = False
+        self._next = 0                     # the next step to be taken
+        self._ev_i = 0
+        self._regions = dict(self.initial_regions)  # the world as known now
+        self._changes: list[tuple[int, str, Polytope]] = []  # (step, name, polytope from that step on)
+        self._prev_u: np.ndarray | None = None
+        self._prev_optimal = False
+        self._hints: dict[str, Any] = {}
+        self._fallback_sequence: np.ndarray | None = None
+        self.records: list[StepRecord] = []
+
+    @property
+    def region_schedule(self) -> RegionSchedule:
+        """The world as it was at every step so far, and as it is now from the last change on."""
+        return RegionSchedule.from_changes(self.initial_regions, self._changes)
+
+    def _apply_change(self, i: int, name: str, poly: Polytope | None, changed: list[str]) -> None:
+        new = poly if poly is not None else absent_region(self.problem, name)
+        if new == self._regions.get(name):
+            return
+        self._regions[name] = new
+        self._changes.append((i, name, new))
+        if name not in changed:
+            changed.append(name)
+
+    # --- one step -------------------------------------------------------------
+    def step(self, t: float, x_measured, regions: Mapping[str, Polytope | None] | None = None) -> StepRecord:
+        """Decide the input to apply at ``t`` from the measured state and the world as now known.
+
+        Parameters
+        ----------
+        t : float
+            Seconds since the start; the step is ``i = round(t / dt)``.  The first call is at
+            ``t = 0``, then ``i`` must increase and stay below ``N``.  Skipped steps are filled
+            as if the last input had been held (zero-order hold) and the plant had followed the
+            model; the measurement at ``t`` then shows any difference.
+        x_measured : array_like, shape (n,)
+            The plant's state in the model's coordinates.  It may be off the plan (a disturbance,
+            a plant that is not the model, a robot that was pushed): the difference from the
+            model's prediction is recorded as a disturbance ``w_{i-1}`` of the fixed past, so the
+            past is exactly what was measured, and the controller re-plans from it (unless it is
+            within ``replan_tolerance`` and the previous plan still satisfies the formula).  At
+            ``t = 0`` it replaces the problem's ``x0``.
+        regions : mapping of str to Polytope or None, optional
+            Regions as measured now: each replaces the known region from this step on
+            (``None``: the region is gone).  The scripted ``events`` up to ``t`` are applied first.
+
+        Returns
+        -------
+        StepRecord
+            ``applied`` is the input to hold until the next step; never missing, whatever happened.
+
+        Raises
+        ------
+        ControllerError
+            Bad arguments (a step out of order or past the horizon, a state of the wrong size or not
+            finite, an unknown region or a region of the wrong dimension).  Nothing raises once the
+            arguments are valid.
+        """
+        P = self.problem
+        N, n = P.horizon_steps, P.system.n_states
+        i = self._step_index(t)
+        try:
+            x = np.asarray(x_measured, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ControllerError(f"`x_measured` must be numeric, got {x_measured!r:.60}") from None
+        if x.size != n or not np.all(np.isfinite(x)):
+            raise ControllerError(f"`x_measured` must be {n} finite numbers, got {np.array2string(x, precision=4)}")
+        live = {}
+        if regions is not None:
+            if not isinstance(regions, Mapping):
+                raise ControllerError(f"`regions` must be a mapping of names to Polytope or None, "
+                                      f"got {type(regions).__name__}")
+            live = {k: (None if v is None else self._check_polytope(k, v, "regions")) for k, v in regions.items()}
+        A, B = np.asarray(P.system.A), np.asarray(P.system.B)
+        for j in range(self._next, i):  # skipped steps: the last input held, the model followed
+            self._u[j] = self._u[j - 1] if j > 0 else 0.0
+            self._x[j + 1] = A @ self._x[j] + B @ self._u[j]
+        self._x[i] = x
+        if i > 0:
+            self._w[i - 1] = x - (A @ self._x[i - 1] + B @ self._u[i - 1])
+            if np.abs(self._w[i - 1]).max() > MATCH_TOLERANCE:
+                self._mismatch = True
+        changed: list[str] = []
+        while self._ev_i < len(self.events) and self.events[self._ev_i].step <= i:
+            e = self.events[self._ev_i]
+            self._apply_change(e.step, e.region, e.polytope, changed)  # it happened then, even if step e.step was skipped
+            self._ev_i += 1
+        for name, poly in live.items():
+            self._apply_change(i, name, poly, changed)
+        rec, full_u, optimal = self._decide(i, i * P.dt, tuple(changed))
+        self.records.append(rec)
+        self._prev_u, self._prev_optimal = full_u, optimal
+        self._u[i] = rec.applied
+        self._next = i + 1
+        if i + 1 <= N:  # the model's prediction until the next measurement
+            self._x[i + 1] = A @ x + B @ rec.applied
+        return rec
+
+    # --- the scripted loop ------------------------------------------------------
+    def run(self) -> RecedingHorizonResult:
+        """Run Algorithm 2 over the whole horizon with the scripted events; never raises once started."""
+        P = self.problem
+        N = P.horizon_steps
+        self.reset()
+        x = self.plant.reset(P.x0)
+        for i in range(N):
+            rec = self.step(i * P.dt, x)
+            try:
+                x = self.plant.step(rec.applied)
+            except MtlMilpError as exc:  # pragma: no cover - plant failure: hold the state
+                x = self._x[i].copy()
+                self.records[-1] = replace(rec, status="error", message=f"{rec.message}; plant: {exc}")
+            if self.progress is not None:
+                self.progress(self.records[-1], N)
+        return self.result(x)
+
+    def _problem_at(self, i) -> Problem:
+        """Step ``i``'s problem: the world as known (past as it was), the measured past fixed."""
+        x_meas, u_app, w_past = self._x, self._u, self._w
+        P = replace(self.problem, x0=x_meas[0].copy()).with_regions(self._regions)
+        P = P.with_region_history(self.region_schedule.history)
+        if not self._mismatch:
             return P.with_fixed_inputs(u_app[:i])
         sysm = P.system
         n, m = sysm.n_states, sysm.n_inputs
@@ -396,29 +576,33 @@ class RecedingHorizonController:
         P = replace(P, system=aug, input_weights=np.concatenate([R, np.zeros(n)]))
         return P.with_fixed_inputs(np.hstack([u_app[:i], w_past[:i]]))
 
-    def _evaluate(self, Pi: Problem, u_full: np.ndarray, n_model_inputs: int):
-        """Simulate the fixed-past problem with the model inputs ``u_full`` (N, m); robustness and states."""
+    @staticmethod
+    def _simulate(Pi: Problem, u_full: np.ndarray, n_model_inputs: int):
+        """States and full input matrix of the fixed-past problem with the model inputs ``u_full`` (N, m)."""
         sysm = Pi.system
-        m_aug = sysm.n_inputs
-        U = np.zeros((Pi.horizon_steps, m_aug))
+        U = np.zeros((Pi.horizon_steps, sysm.n_inputs))
         U[:, :n_model_inputs] = u_full
         if Pi.fixed_inputs is not None:
             U[: Pi.fixed_inputs.shape[0]] = Pi.fixed_inputs
-        x = sysm.simulate(Pi.x0, U)
+        return sysm.simulate(Pi.x0, U), U
+
+    def _evaluate(self, Pi: Problem, u_full: np.ndarray, n_model_inputs: int):
+        """Simulate the fixed-past problem with the model inputs ``u_full`` (N, m); robustness and states."""
+        x, U = self._simulate(Pi, u_full, n_model_inputs)
         rob = Pi.monitor().evaluate(Pi.outputs(x), witness=False).value
         return x, U, rob
 
-    def _step(self, i, t_i, regions, changed, x_meas, u_app, w_past, mismatch, prev_u, prev_optimal,
-              hints, u_lo, u_hi):
+    def _decide(self, i, t_i, changed):
         P = self.problem
         m = P.system.n_inputs
         rho_d = P.rho_d
+        prev_u, prev_optimal, hints = self._prev_u, self._prev_optimal, self._hints
+        u_app, w_past = self._u, self._w
         t0 = time.perf_counter()
         try:
-            Pi = self._problem_at(i, regions, x_meas, u_app, w_past, mismatch)
+            Pi = self._problem_at(i)
         except MtlMilpError as exc:
-            return self._fallback_record(i, t_i, changed, t0, x_meas, u_app, prev_u, None, "error", str(exc),
-                                         u_lo, u_hi, ""), prev_u, False
+            return self._fallback_record(i, t_i, changed, t0, prev_u, None, "error", str(exc), ""), prev_u, False
         candidate = None
         cand_rob = -math.inf
         if prev_u is not None:
@@ -455,8 +639,8 @@ class RecedingHorizonController:
         try:
             res = solve(Pi, self.method, encoding=self.encoding, solver=self.solver, time_limit=limit, **kwargs)
         except Exception as exc:  # noqa: BLE001 - the controller must always have an input
-            return self._fallback_record(i, t_i, changed, t0, x_meas, u_app, prev_u, None, "error",
-                                         f"{type(exc).__name__}: {exc}", u_lo, u_hi, "error"), prev_u, False
+            return self._fallback_record(i, t_i, changed, t0, prev_u, None, "error",
+                                         f"{type(exc).__name__}: {exc}", "error", Pi=Pi), prev_u, False
         elapsed = time.perf_counter() - t0
         self._harvest(state, hints)
         iters = int(res.counts.nodes or 0) if self.method == "bnb" else (
@@ -473,50 +657,163 @@ class RecedingHorizonController:
         if late and res.ok:
             msg = f"a verified plan arrived after {elapsed:.3g} s > budget {budget:g} s"
         iterate = None
-        if res.u is not None and np.all(np.isfinite(res.u)) and not res.ok:
-            iterate = np.asarray(res.u)[:, :m]
+        if res.u is not None and np.all(np.isfinite(res.u)):
+            iterate = np.asarray(res.u)[:, :m]  # unverified, or verified but late
         elif state.get("iterate") is not None:  # critical: its last MILP trajectory, unverified
             iterate = np.asarray(state["iterate"][1])[:, :m]
-        rec = self._fallback_record(i, t_i, changed, t0, x_meas, u_app, prev_u, iterate, status, msg, u_lo,
-                                    u_hi, res.status.value, iters=iters, Pi=Pi, elapsed=elapsed)
-        # the sequence applied is the "previous plan" of the next step; a late verified plan,
-        # when it was not applied, still is the best guess for the future
-        if late and res.ok:
-            nxt = np.asarray(res.u)[:, :m].copy()
-        else:
-            nxt = iterate if rec.fallback == "iterate" else prev_u
+        rec = self._fallback_record(i, t_i, changed, t0, prev_u, iterate, status, msg, res.status.value,
+                                    iters=iters, Pi=Pi, budget=budget)
+        # the sequence applied is the "previous plan" of the next step
+        nxt = self._fallback_sequence
         if nxt is not None:
             nxt = nxt.copy()
             nxt[i] = rec.applied
         return rec, nxt, False
 
-    def _fallback_record(self, i, t_i, changed, t0, x_meas, u_app, prev_u, iterate, status, msg, u_lo, u_hi,
-                         solver_status, *, iters=0, Pi=None, elapsed=None):
-        """Apply the best input sequence at hand: of the method's iterate and the previous plan shifted,
-        the one whose past-and-plan robustness is higher (the iterate on a tie); brake without either."""
-        options = [(k, q) for k, q in (("iterate", iterate), ("previous_plan", prev_u)) if q is not None]
-        best = None  # (robustness, kind, sequence, planned states)
-        for kind, seq in options:
-            rob, plan = -math.inf, x_meas[i:i + 1].copy()
-            if Pi is not None:
+    # --- when there is no plan ----------------------------------------------------
+    def _safety_formula(self, i: int):
+        """``G[(i+1) dt, N dt] (!U_1 & ...)`` over the formula's unsafe regions: keep away from every known
+        obstacle from the first step the input can still move (``None`` without unsafe regions)."""
+        if not self._unsafe:
+            return None
+        from ..logic import parse
+
+        P = self.problem
+        avoid = " & ".join(f"!{name}" for name in sorted(self._unsafe))
+        return parse(f"G[{(i + 1) * P.dt!r},{P.horizon_steps * P.dt!r}] ({avoid})")
+
+    def _fallback_record(self, i, t_i, changed, t0, prev_u, iterate, status, msg, solver_status, *,
+                         iters=0, Pi=None, budget=None):
+        """The input when no fresh plan can be applied; never one that drives into a known obstacle.
+
+        Candidates: the method's iterate, the previous plan, and braking at every step (each with the
+        measured past).  A candidate is *safe* when it keeps the outputs outside every unsafe region
+        of the formula (as known now, bloated by ``rho_d``) from step ``i + 1`` on, the first step the
+        input can still change.  Of the safe candidates the one with the highest robustness of the
+        whole formula is applied.  If none is safe, a plan that only avoids the unsafe regions is
+        solved for (``avoid``, with what is left of the budget, at least a fifth of it); if even that
+        fails, the candidate that comes least deep into an obstacle (usually braking) is applied.
+        """
+        P = self.problem
+        m = P.system.n_inputs
+        u_lo = np.asarray(P.system.input_lower, float)
+        u_hi = np.asarray(P.system.input_upper, float)
+        self._fallback_sequence = prev_u
+        if Pi is None:
+            u = self._brake(self._x[i], u_lo, u_hi)
+            return StepRecord(i, t_i, time.perf_counter() - t0, iters, True, None, changed, status, "brake",
+                              self._x[i:i + 1].copy(), u, solver_status, f"{msg}; applied the brake")
+        # "the rest of the spec": the same problem with the past forgiven (no known obstacle at steps <= i,
+        # which no input can change any more); it ranks the candidates, and after a proof of infeasibility
+        # it is solved for first, so that a violation that already happened does not stop the robot from
+        # doing the rest (reaching the goal, avoiding what is ahead)
+        rest = self._forgiving(i, Pi)
+        if status == "infeasible" and rest is not Pi:
+            planned = self._solve_within(rest, t0, budget)
+            if planned is not None:
+                seq = np.asarray(planned.u)[:, :m]
                 try:
-                    x, _, rob = self._evaluate(Pi, np.vstack([u_app[:i], seq[i:]]), u_app.shape[1])
-                    plan = x[i:]
+                    x, _U, rob = self._evaluate(Pi, seq, m)
                 except MtlMilpError:
-                    pass
-            if best is None or rob > best[0]:
-                best = (rob, kind, seq, plan)
-        if best is not None:
-            rob, kind, seq, plan = best
-            u = seq[i]
-            rob = None if not np.isfinite(rob) else float(rob)
+                    x = None
+                if x is not None:
+                    self._fallback_sequence = seq
+                    return StepRecord(i, t_i, time.perf_counter() - t0, iters, True,
+                                      None if not np.isfinite(rob) else float(rob), changed, status, "rest",
+                                      x[i:], np.clip(seq[i], u_lo, u_hi), solver_status,
+                                      f"{msg}; the past already violates the formula: applied a plan for the rest "
+                                      f"of it (robustness {float(planned.robustness):.4g} with the past forgiven)")
+        safety = self._safety_formula(i)
+        safety_mon = None
+        if safety is not None:
+            from ..logic import Monitor
+
+            safety_mon = Monitor(safety, Pi.regions, P.dt, Pi.output_names)
+        brake_seq = self._brake_sequence(i, Pi)
+        options = [(k, q) for k, q in (("iterate", iterate), ("previous_plan", prev_u), ("brake", brake_seq))
+                   if q is not None]
+        scored = []  # (safe, safety robustness, robustness, order, kind, sequence, planned states)
+        for order, (kind, seq) in enumerate(options):
+            seq = np.vstack([self._u[:i], np.clip(seq[i:], u_lo, u_hi)])
+            try:
+                x, _U, rob = self._evaluate(Pi, seq, m)
+                y = Pi.outputs(x)
+                rest_rob = rob if rest is Pi else rest.monitor().evaluate(y, witness=False).value
+                srob = math.inf if safety_mon is None else safety_mon.evaluate(y, witness=False).value
+            except MtlMilpError:
+                continue
+            safe = srob >= P.rho_d - ROBUSTNESS_TOLERANCE
+            scored.append((safe, srob, rest_rob, -order, kind, seq, x[i:], rob))
+        safe_ones = [c for c in scored if c[0]]
+        if safe_ones:
+            best = max(safe_ones, key=lambda c: (c[2], c[3]))
         else:
-            # brake: cancel the model's velocity as far as the input bounds allow
-            u, kind, rob, plan = self._brake(x_meas[i], u_lo, u_hi), "brake", None, x_meas[i:i + 1].copy()
-        u = np.clip(np.asarray(u, float), u_lo, u_hi)
-        solve_s = (time.perf_counter() - t0) if elapsed is None else elapsed
-        return StepRecord(i, t_i, solve_s, iters, True, rob, changed, status, kind, plan, u, solver_status,
-                          f"{msg}; applied the {kind.replace('_', ' ')}")
+            best = self._avoid_plan(i, Pi, safety, t0, budget)
+            if best is None and scored:
+                best = max(scored, key=lambda c: (c[1], c[3]))
+        if best is None:
+            u = self._brake(self._x[i], u_lo, u_hi)
+            return StepRecord(i, t_i, time.perf_counter() - t0, iters, True, None, changed, status, "brake",
+                              self._x[i:i + 1].copy(), u, solver_status, f"{msg}; applied the brake")
+        _safe, _srob, _rest_rob, _o, kind, seq, plan, rob = best
+        self._fallback_sequence = seq
+        note = "" if best[0] else " (no input keeps clear of every unsafe region: the least deep one)"
+        return StepRecord(i, t_i, time.perf_counter() - t0, iters, True, None if not np.isfinite(rob) else float(rob),
+                          changed, status, kind, plan, np.clip(seq[i], u_lo, u_hi), solver_status,
+                          f"{msg}; applied the {kind.replace('_', ' ')}{note}")
+
+    def _forgiving(self, i: int, Pi: Problem) -> Problem:
+        """``Pi`` with every unsafe-only region absent on steps ``0 .. i`` (what is done cannot be undone)."""
+        names = sorted(self._unsafe - self._safe)
+        if not names:
+            return Pi
+        history = dict(Pi.region_history or {})
+        for name in names:
+            history[name] = ((i + 1, absent_region(self.problem, name)),)
+        try:
+            return Pi.with_region_history(history)
+        except MtlMilpError:  # pragma: no cover - the names and steps come from Pi itself
+            return Pi
+
+    def _solve_within(self, Pq: Problem, t0: float, budget):
+        """A verified plan of ``Pq`` with what is left of the budget (at least a fifth of it), or None."""
+        spent = time.perf_counter() - t0
+        share = self.budget if budget is None else budget
+        limit = max(BUDGET_SHARE * (share - spent), 0.2 * share)
+        try:
+            res = solve(Pq, self.method, encoding=self.encoding, solver=self.solver, time_limit=limit)
+        except Exception:  # noqa: BLE001 - a fallback of the fallback: the candidates follow
+            return None
+        return res if res.ok else None
+
+    def _avoid_plan(self, i, Pi, safety, t0, budget):
+        """Solve for inputs that only keep clear of the unsafe regions (from step ``i + 1`` on)."""
+        if safety is None:
+            return None
+        m = self.problem.system.n_inputs
+        res = self._solve_within(replace(Pi, formula=safety), t0, budget)
+        if res is None:
+            return None
+        seq = np.asarray(res.u)[:, :m]
+        try:
+            x, _U, rob = self._evaluate(Pi, seq, m)
+        except MtlMilpError:
+            return None
+        return (True, float(res.robustness), rob, 1, "avoid", seq, x[i:], rob)
+
+    def _brake_sequence(self, i, Pi) -> np.ndarray | None:
+        """Braking at every step from ``i`` on, simulated on the model from the measured state."""
+        P = self.problem
+        sysm = P.system
+        A, B = np.asarray(sysm.A), np.asarray(sysm.B)
+        u_lo = np.asarray(sysm.input_lower, float)
+        u_hi = np.asarray(sysm.input_upper, float)
+        seq = self._u.copy()
+        x = self._x[i].copy()
+        for k in range(i, P.horizon_steps):
+            seq[k] = self._brake(x, u_lo, u_hi)
+            x = A @ x + B @ seq[k]
+        return seq
 
     def _brake(self, x, u_lo, u_hi):
         sysm = self.problem.system
@@ -539,35 +836,56 @@ class RecedingHorizonController:
         if state.get("commitments") is not None:  # bnb: the whole state_out is its initial_commitments
             hints["commitments"] = dict(state)
 
-    def _finish(self, regions, x_meas, u_app, records) -> RecedingHorizonResult:
+    # --- the verdict ----------------------------------------------------------------
+    def result(self, x_final=None) -> RecedingHorizonResult:
+        """The run so far, judged against the world as it was at every step.
+
+        ``x_final`` is the state measured after the last step's input (default: the model's prediction).
+        The executed trajectory is ``x_0 .. x_{i+1}`` for the steps taken; a run that stopped early is
+        judged on the samples it has (windows cut at the end).
+        """
         P = self.problem
-        final = P.with_regions(regions)
+        taken = self._next
+        x_meas = self._x[: taken + 1].copy()
+        if x_final is not None and taken > 0:
+            x_meas[taken] = np.asarray(x_final, dtype=float).reshape(-1)
+        u_app = self._u[:taken].copy()
+        schedule = self.region_schedule
+        final = replace(P, x0=x_meas[0].copy()).with_regions(self._regions).with_region_history(schedule.history)
         sysm = P.system
-        t = P.times
-        x_model = sysm.simulate(P.x0, u_app)
+        x_model = sysm.simulate(x_meas[0], u_app)
         y = final.outputs(x_meas)
         mon = final.monitor()
+        partial = taken < P.horizon_steps
         try:
-            rob = float(mon.evaluate(y, witness=False).value)
+            rob = float(mon.evaluate(y, witness=False, allow_partial=partial).value)
         except MtlMilpError:
             rob = -math.inf
         dev_pos = np.linalg.norm(final.outputs(x_model) - y, axis=1)
+        A, B = np.asarray(sysm.A), np.asarray(sysm.B)
         one_step = np.array([0.0] + [float(np.linalg.norm(
-            final.outputs((np.asarray(sysm.A) @ x_meas[k] + np.asarray(sysm.B) @ u_app[k])[None])[0] - y[k + 1]))
-            for k in range(len(u_app))])
+            final.outputs((A @ x_meas[k] + B @ u_app[k])[None])[0] - y[k + 1])) for k in range(len(u_app))])
+        try:
+            rob_model = float(mon.evaluate(final.outputs(x_model), witness=False, allow_partial=partial).value)
+        except MtlMilpError:
+            rob_model = -math.inf
         deviation = {
             "max_open_loop_m": float(dev_pos.max()),
             "max_one_step_m": float(one_step.max()),
             "mean_one_step_m": float(one_step.mean()),
-            "robustness_model": float(mon.evaluate(final.outputs(x_model), witness=False).value),
+            "robustness_model": rob_model,
         }
         if hasattr(self.plant, "saturated_s"):
             deviation["wheel_saturated_s"] = float(self.plant.saturated_s)
-        status = "satisfied" if rob >= P.rho_d - ROBUSTNESS_TOLERANCE else "violated"
+        if partial:
+            status = "incomplete"
+        else:
+            status = "satisfied" if rob >= P.rho_d - ROBUSTNESS_TOLERANCE else "violated"
         return RecedingHorizonResult(
             status=status, method=self.method, plant=self.plant_name, dt=P.dt, rho_d=P.rho_d,
-            budget_s=self.budget, t=t, x=x_meas, u=u_app, y=y, robustness=rob, steps=tuple(records),
-            regions=dict(regions), x_model=x_model, deviation=deviation, name=P.name,
+            budget_s=self.budget, t=np.arange(taken + 1) * P.dt, x=x_meas, u=u_app, y=y, robustness=rob,
+            steps=tuple(self.records), regions=dict(self._regions), x_model=x_model, deviation=deviation,
+            name=P.name, region_changes=tuple(self._changes), region_schedule=schedule,
         )
 
 

@@ -22,11 +22,12 @@ needs is an :class:`~mtlmilp.errors.EncodingError` naming it.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Mapping
 
 import numpy as np
 
 from ..errors import EncodingError
-from ..geometry import Polytope
+from ..geometry import Polytope, RegionSchedule
 from ..logic import LinearPredicate, Not, Region
 from .model import MilpBuilder
 
@@ -52,12 +53,20 @@ class HalfSpaces:
     label: str
 
 
-def atom_halfspaces(node, regions: dict[str, Polytope], output_names: tuple[str, ...]) -> HalfSpaces:
-    """The half-spaces of a positive atom: a region's faces, or one linear inequality."""
+def atom_halfspaces(node, regions: Mapping[str, Polytope], output_names: tuple[str, ...],
+                    step: int | None = None) -> HalfSpaces:
+    """The half-spaces of a positive atom: a region's faces, or one linear inequality.
+
+    With a :class:`~mtlmilp.geometry.RegionSchedule` and a ``step``, a region's faces are those
+    it has at that step (a world that changes over time).
+    """
     if isinstance(node, Not):
         node = node.operand
     if isinstance(node, Region):
-        poly = regions[node.name]
+        if step is not None and isinstance(regions, RegionSchedule):
+            poly = regions.at(node.name, step)
+        else:
+            poly = regions[node.name]
         return HalfSpaces(np.asarray(poly.A), np.asarray(poly.b), node.name)
     if isinstance(node, LinearPredicate):
         a = np.zeros(len(output_names))
@@ -131,8 +140,15 @@ class AtomEncoder:
         self._faces: dict[object, list[tuple[np.ndarray, np.ndarray]]] = {}
         self._extremes: dict[tuple, tuple[float, float]] = {}
 
-    def _face_nonzeros(self, node, hs: HalfSpaces) -> list[tuple[np.ndarray, np.ndarray]]:
+    def _key(self, node, k: int):
+        """Cache key of an atom at step ``k``: the node, and the region's segment when it changes over time."""
         key = node.operand if isinstance(node, Not) else node
+        if isinstance(key, Region) and isinstance(self.regions, RegionSchedule) and key.name in self.regions.changing:
+            return (key, self.regions.version(key.name, k))
+        return key
+
+    def _face_nonzeros(self, node, hs: HalfSpaces, k: int) -> list[tuple[np.ndarray, np.ndarray]]:
+        key = self._key(node, k)
         faces = self._faces.get(key)
         if faces is None:
             faces = []
@@ -142,10 +158,12 @@ class AtomEncoder:
             self._faces[key] = faces
         return faces
 
-    def halfspaces(self, node) -> HalfSpaces:
-        key = node.operand if isinstance(node, Not) else node
+    def halfspaces(self, node, k: int = 0) -> HalfSpaces:
+        """The atom's rows at step ``k`` (the step matters only for a region that changes over time)."""
+        key = self._key(node, k)
         if key not in self._cache:
-            self._cache[key] = atom_halfspaces(key, self.regions, self.output_names)
+            atom = node.operand if isinstance(node, Not) else node
+            self._cache[key] = atom_halfspaces(atom, self.regions, self.output_names, k)
         return self._cache[key]
 
     def _bounds(self, a: np.ndarray, k: int, label: str, need: str) -> tuple[float, float]:
@@ -165,9 +183,9 @@ class AtomEncoder:
 
     def safe(self, node, k: int, guard: int | None) -> None:
         """``a_i . y_k <= b_i - rho`` for every row, switched on by ``guard`` (None: always)."""
-        hs = self.halfspaces(node)
+        hs = self.halfspaces(node, k)
         cols_k = self.y[k]
-        for a, b, (nz, a_nz) in zip(hs.A, hs.b, self._face_nonzeros(node, hs)):
+        for a, b, (nz, a_nz) in zip(hs.A, hs.b, self._face_nonzeros(node, hs, k)):
             thr = b - self.rho
             if guard is None:
                 self.sink.add(cols_k[nz], a_nz, -np.inf, thr)
@@ -183,7 +201,7 @@ class AtomEncoder:
 
         ``None`` means the bounds alone already keep ``y_k`` outside.
         """
-        hs = self.halfspaces(node)
+        hs = self.halfspaces(node, k)
         cols_k = self.y[k]
         faces = []
         Ms = []
@@ -204,7 +222,7 @@ class AtomEncoder:
             self.sink.add(w, np.ones(len(faces)), 1.0, np.inf)
         else:
             self.sink.add(np.append(w, guard), np.append(np.ones(len(faces)), -1.0), 0.0, np.inf)
-        nonzeros = self._face_nonzeros(node, hs)
+        nonzeros = self._face_nonzeros(node, hs, k)
         for wi, i, M in zip(w, faces, Ms):
             nz, a_nz = nonzeros[i]
             self.sink.add(np.append(cols_k[nz], wi), np.append(a_nz, -M), hs.b[i] + self.rho - M, np.inf)

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import EncodingError
+from ..geometry import RegionSchedule
 from ..logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
 from ..logic.transform import interval_steps
 from .instances import window
@@ -119,9 +120,12 @@ class RobustnessEncoder:
     def _faces(self, node, k: int) -> list[tuple[np.ndarray, float, np.ndarray, float, float]]:
         """Per face ``(a, b, nonzeros, min a.y, max a.y)`` at step ``k`` (cached; the bounds are often uniform)."""
         key = (node, -1 if self._uniform else k)
+        if (isinstance(node, Region) and isinstance(self.regions, RegionSchedule)
+                and node.name in self.regions.changing):
+            key = (node, k)  # a region that changes over time: its faces at this step
         faces = self._face_cache.get(key)
         if faces is None:
-            hs = atom_halfspaces(node, self.regions, self.output_names)
+            hs = atom_halfspaces(node, self.regions, self.output_names, k)
             faces = []
             for a, b in zip(hs.A, hs.b):
                 mn, mx = box_extremes(a, self.y_lo[k], self.y_hi[k])

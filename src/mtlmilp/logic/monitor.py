@@ -38,7 +38,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ..errors import SpecError, TrajectoryError
-from ..geometry import Polytope
+from ..geometry import Polytope, RegionSchedule
 from .ast import (
     Always, And, Constant, Eventually, Formula, LinearPredicate, Not, Or, Region, Release, Until,
 )
@@ -193,6 +193,8 @@ class Monitor:
     ----------
     formula : Formula or str
     regions : mapping of region name to :class:`~mtlmilp.geometry.Polytope`
+        Or a :class:`~mtlmilp.geometry.RegionSchedule`: then region ``p`` at step ``k`` is
+        ``regions.at(p, k)`` (a world that changes over time; docs/conventions.md).
     dt : float
         Sample time in seconds; every time bound must be a multiple of it.
     output_names : sequence of str, optional
@@ -231,7 +233,7 @@ class Monitor:
         self.formula = nnf(formula)
         self.dt = float(dt)
         self.semantics = semantics
-        self.regions = dict(regions or {})
+        self.regions = regions if isinstance(regions, RegionSchedule) else dict(regions or {})
         check_regions(self.formula, self.regions)
         self.horizon_steps = _horizon_steps(self.formula, self.dt)
         self.output_names = tuple(output_names) if output_names is not None else None
@@ -319,8 +321,19 @@ class Monitor:
         ``atom_signals`` replaces the signals of the atoms it names (NNF atom nodes: a region, a negated
         region, a linear atom) by the given arrays of length ``T``; the rest of the formula is combined
         from them as usual.  The infeasibility diagnosis uses it with +-1 signals (proven false / not).
+
+        ``regions`` may be a :class:`~mtlmilp.geometry.RegionSchedule` (it then replaces the compiled
+        regions); a plain mapping replaces the named regions at every step.
         """
-        regs = self.regions if regions is None else {**self.regions, **regions}
+        if regions is None:
+            regs = self.regions
+        elif isinstance(regions, RegionSchedule):
+            regs = regions
+        elif isinstance(self.regions, RegionSchedule):
+            keep = {k: v for k, v in self.regions.history.items() if k not in regions}
+            regs = RegionSchedule({**self.regions, **regions}, keep)
+        else:
+            regs = {**self.regions, **regions}
         if regions is not None:
             check_regions(self.formula, regs)
         Y = self._trajectory(trajectory, regs, allow_partial)
@@ -333,9 +346,12 @@ class Monitor:
             elif k == "const":
                 s = np.full(T, op.bound)
             elif k in ("region", "not_region"):
-                poly = regs[op.region]  # type: ignore[index]
-                s = poly.signed_distance(Y) if self.semantics == "euclidean" else poly.margin(Y)
-                s = np.asarray(s, dtype=float)
+                if isinstance(regs, RegionSchedule) and op.region in regs.changing:
+                    s = np.empty(T)
+                    for a, b, poly in regs.segments(op.region, T):
+                        s[a:b] = self._measure(poly, Y[a:b])
+                else:
+                    s = self._measure(regs[op.region], Y)  # type: ignore[index]
                 if k == "not_region":
                     s = -s
             elif k == "linear":
@@ -361,6 +377,10 @@ class Monitor:
         signals = {op.node: s for op, s in zip(self._ops, sig)}
         critical = self._witness(sig, Y, regs) if witness else None
         return RobustnessResult(float(root[0]), root, critical, self.formula, self.semantics, signals)
+
+    def _measure(self, poly: Polytope, Y: np.ndarray) -> np.ndarray:
+        s = poly.signed_distance(Y) if self.semantics == "euclidean" else poly.margin(Y)
+        return np.asarray(s, dtype=float)
 
     # --- witness ----------------------------------------------------------------
     def _witness(self, sig: list[np.ndarray], Y: np.ndarray, regs: Mapping[str, Polytope]) -> CriticalWitness | None:
@@ -399,7 +419,8 @@ class Monitor:
         face = None
         if op.kind in ("region", "not_region"):
             # Least slack: inside, the nearest face; outside, the most violated one.
-            face = int(np.argmin(regs[op.region].slacks(Y[k])))  # type: ignore[index]
+            poly = regs.at(op.region, k) if isinstance(regs, RegionSchedule) else regs[op.region]  # type: ignore[index]
+            face = int(np.argmin(poly.slacks(Y[k])))
             atom, safe = op.region, op.kind == "region"
         elif op.kind == "linear":
             atom, safe = str(node), True

@@ -59,6 +59,11 @@ that ``!unsafe2`` holds everywhere with room to spare and the problem stays
 buildable.  Such a region must occur only negated (unsafe); a safe region
 has to be defined in ``[regions]``.  :meth:`Scenario.regions_at` applies the
 events up to a time (a removed region becomes the placeholder again).
+
+An event changes the world from its time on (docs/conventions.md, "Regions that
+change over time").  Its time is a multiple of ``dt`` strictly before the horizon
+(the controller's last decision is one step before it), and one region changes at
+most once at a time.
 """
 
 from __future__ import annotations
@@ -120,6 +125,19 @@ class RegionEvent:
     step: int
     region: str
     polytope: Polytope | None
+
+    def __post_init__(self) -> None:
+        # checked where an event is made: a NaN time would sort anywhere and block the events after it
+        if isinstance(self.time, bool) or not isinstance(self.time, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(self.time) or self.time < 0:
+            raise ScenarioError(f"an event's time must be finite, non-negative seconds, got {self.time!r:.40}")
+        if isinstance(self.step, bool) or not isinstance(self.step, (int, np.integer)) or self.step < 0:
+            raise ScenarioError(f"an event's step must be a non-negative integer, got {self.step!r:.40}")
+        if not isinstance(self.region, str) or not self.region:
+            raise ScenarioError(f"an event's region must be a non-empty name, got {self.region!r:.40}")
+        if self.polytope is not None and not isinstance(self.polytope, Polytope):
+            raise ScenarioError(f"the event of region '{self.region}' needs a Polytope or None (removal), "
+                                f"got {type(self.polytope).__name__}")
 
 
 @dataclass(frozen=True)
@@ -466,10 +484,12 @@ class _Parser:
                     "spec.formula" if "bound of" in msg or "unknown output" in msg else "spec")
             raise self.fail(path, msg) from None
         last = max((ev.step for ev in events), default=0)
-        if last > problem.horizon_steps:
+        if last >= problem.horizon_steps:
+            # the controller's last decision is at (N - 1) dt: a change at N dt could never be acted on
             ev = max(events, key=lambda e: e.step)
-            raise self.fail("events", f"the event of region '{ev.region}' at {ev.time:g} s is after the horizon "
-                                      f"({problem.horizon_steps * dt:g} s)")
+            raise self.fail("events", f"the event of region '{ev.region}' at {ev.time:g} s is not before the "
+                                      f"horizon ({problem.horizon_steps * dt:g} s); the controller's last "
+                                      f"decision is at {(problem.horizon_steps - 1) * dt:g} s")
         return Scenario(name=name, problem=problem, events=events, workspace=workspace, solver=solver,
                         placeholders=placeholders, source=self.source, raw=self.data, description=description)
 
@@ -524,7 +544,12 @@ class _Parser:
                 poly = None
             else:
                 poly = self.polytope(geometry, path, region, p)
-            out.append(RegionEvent(time=time, step=int(round(steps)), region=region, polytope=poly))
+            ev = RegionEvent(time=time, step=int(round(steps)), region=region, polytope=poly)
+            twin = next((j for j, o in enumerate(out) if o.region == region and o.step == ev.step), None)
+            if twin is not None:
+                raise self.fail(path, f"region '{region}' already changes at {time:g} s (events[{twin}]); "
+                                      "two changes of one region at one time are ambiguous")
+            out.append(ev)
         out.sort(key=lambda e: e.time)
         return tuple(out)
 

@@ -124,24 +124,38 @@ class _Atoms:
         self.names = problem.output_names
 
     def false_steps(self, atom) -> np.ndarray:
-        """Boolean mask over ``k = 0 .. N``: the atom is false at ``k`` for every trajectory."""
-        lo, hi, rho = self.lo, self.hi, self.rho
+        """Boolean mask over ``k = 0 .. N``: the atom is false at ``k`` for every trajectory.
+
+        A region that changes over time is judged per segment, with the polytope it has there.
+        """
+        if isinstance(atom, (Region, Not)):
+            name = atom.name if isinstance(atom, Region) else atom.operand.name
+            out = np.zeros(len(self.lo), bool)
+            for a, b, poly in self.problem.region_schedule.segments(name, len(self.lo)):
+                out[a:b] = self._region_false(atom, poly, self.lo[a:b], self.hi[a:b])
+            return out
+        return self._linear_false(atom)
+
+    def _region_false(self, atom, poly, lo, hi) -> np.ndarray:
+        rho = self.rho
         if isinstance(atom, Region):
-            poly = self.problem.regions[atom.name]
             if _inradius(poly) < rho - PROOF_TOLERANCE:
                 return np.ones(len(lo), bool)
             r_lo, r_hi = _bounding_box(poly.shrink(rho))
             return np.any((hi < r_lo - PROOF_TOLERANCE) | (lo > r_hi + PROOF_TOLERANCE), axis=1)
-        if isinstance(atom, Not):  # an unsafe region: false where the bloated set covers the whole box
-            poly = self.problem.regions[atom.operand.name].bloat(rho)
-            p = lo.shape[1]
-            if p > MAX_CORNER_OUTPUTS or not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
-                return np.zeros(len(lo), bool)
-            out = np.zeros(len(lo), bool)
-            for k in range(len(lo)):
-                corners = np.array(list(itertools.product(*zip(lo[k], hi[k]))))
-                out[k] = bool(np.all(poly.margin(corners) > PROOF_TOLERANCE))
-            return out
+        # an unsafe region: false where the bloated set covers the whole box
+        poly = poly.bloat(rho)
+        p = lo.shape[1]
+        if p > MAX_CORNER_OUTPUTS or not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            return np.zeros(len(lo), bool)
+        out = np.zeros(len(lo), bool)
+        for k in range(len(lo)):
+            corners = np.array(list(itertools.product(*zip(lo[k], hi[k]))))
+            out[k] = bool(np.all(poly.margin(corners) > PROOF_TOLERANCE))
+        return out
+
+    def _linear_false(self, atom) -> np.ndarray:
+        lo, hi, rho = self.lo, self.hi, self.rho
         if isinstance(atom, LinearPredicate):
             a = np.zeros(len(self.names))
             for name, c in atom.terms:
@@ -160,7 +174,7 @@ class _Atoms:
         else:
             where = f"at t = {step * dt:g} s"
         if isinstance(atom, Region):
-            poly = self.problem.regions[atom.name]
+            poly = self.problem.region_schedule.at(atom.name, step)
             radius = _inradius(poly)
             if radius < rho - PROOF_TOLERANCE:
                 return (f"region '{atom.name}' is empty once shrunk by rho_d = {rho:g}; the largest rho_d it "

@@ -59,11 +59,11 @@ def build_full_model(problem: Problem, encoding: str | None = "boolean") -> tupl
     builder, traj = base_model(problem)
     y_lo, y_hi = traj.y_lower, traj.y_upper
     if encoding == "boolean":
-        atoms = AtomEncoder(builder, traj.y, y_lo, y_hi, problem.regions, problem.output_names, problem.rho_d)
+        atoms = AtomEncoder(builder, traj.y, y_lo, y_hi, problem.region_schedule, problem.output_names, problem.rho_d)
         BooleanEncoder(builder, atoms, problem.dt, problem.horizon_steps).encode(problem.normal_form)
         atoms.sink.flush(builder, "formula")
     else:
-        enc = RobustnessEncoder(builder, traj.y, y_lo, y_hi, problem.regions, problem.output_names,
+        enc = RobustnessEncoder(builder, traj.y, y_lo, y_hi, problem.region_schedule, problem.output_names,
                                 problem.dt, problem.horizon_steps)
         enc.require(problem.normal_form, problem.rho_d)
         enc.sink.flush(builder, "formula")

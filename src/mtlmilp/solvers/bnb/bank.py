@@ -72,8 +72,8 @@ class RowBank:
     """Pre-encoded atom rows: ``rows[atom][k, i]`` is the LP row of ``a_i . y_k`` (-1 if the step is never reached)."""
 
     rows: dict = field(default_factory=dict)          # atom node -> int array (N+1, faces)
-    A: dict = field(default_factory=dict)             # atom node -> (faces, p)
-    b: dict = field(default_factory=dict)             # atom node -> (faces,)
+    A: dict = field(default_factory=dict)             # atom node -> (N+1, faces, p): its faces at each step
+    b: dict = field(default_factory=dict)             # atom node -> (N+1, faces)
     can_separate: dict = field(default_factory=dict)  # atom node -> bool array (N+1, faces)
     thr_lo: np.ndarray | None = None                  # per bank row: the "lo" value of an unsafe commitment
     thr_hi: np.ndarray | None = None                  # per bank row: the "hi" value of a safe commitment
@@ -95,6 +95,28 @@ def _reached_atoms(f, N: int, dt: float) -> dict:
     return out
 
 
+def atom_faces(atom, problem: Problem, N: int) -> tuple[np.ndarray, np.ndarray]:
+    """``A`` (N+1, faces, p) and ``b`` (N+1, faces) of a positive atom at every step.
+
+    A region that changes over time (:attr:`Problem.region_history`) has the faces of its polytope
+    at each step; versions with fewer faces are padded with ``0 . y <= inf`` (never binding, never
+    separating).  An atom that does not change is one (faces, p) block broadcast over the steps
+    (a view, no copy).
+    """
+    schedule = problem.region_schedule
+    if not (isinstance(atom, Region) and atom.name in schedule.changing):
+        hs = atom_halfspaces(atom, schedule, problem.output_names)
+        A, b = np.asarray(hs.A, float), np.asarray(hs.b, float)
+        return np.broadcast_to(A, (N + 1, *A.shape)), np.broadcast_to(b, (N + 1, b.size))
+    polys = [schedule.at(atom.name, k) for k in range(N + 1)]
+    nf = max(p.n_faces for p in polys)
+    A = np.zeros((N + 1, nf, problem.system.n_outputs))
+    b = np.full((N + 1, nf), np.inf)
+    for k, poly in enumerate(polys):
+        A[k, : poly.n_faces], b[k, : poly.n_faces] = poly.A, poly.b
+    return A, b
+
+
 def build_bank(problem: Problem, f, y_y, first_row: int, y_lo: np.ndarray, y_hi: np.ndarray) -> RowBank:
     """The bank rows of NNF formula ``f`` (columns ``y_y[k]`` hold ``y_k``), numbered from ``first_row``.
 
@@ -109,27 +131,34 @@ def build_bank(problem: Problem, f, y_y, first_row: int, y_lo: np.ndarray, y_hi:
     coo_r, coo_c, coo_v, lo_thr, hi_thr = [], [], [], [], []
     n = 0
     for atom, steps in reached.items():
-        hs = atom_halfspaces(atom, problem.regions, problem.output_names)
-        A, b = np.asarray(hs.A, float), np.asarray(hs.b, float)
-        nf = A.shape[0]
+        A, b = atom_faces(atom, problem, N)  # per step: (N+1, faces, p), (N+1, faces)
+        nf = A.shape[1]
         idx = np.full((N + 1, nf), -1, dtype=np.int64)
         ks = np.array(sorted(steps), dtype=np.int64)
         block = np.arange(ks.size * nf).reshape(ks.size, nf) + n
         idx[ks] = block + bank.first_row
-        for i in range(nf):
-            nz = np.flatnonzero(A[i])
-            # rows block[:, i], one entry per (step, nonzero output)
-            coo_r.append(np.repeat(block[:, i], nz.size))
-            coo_c.append(y_y[ks][:, nz].reshape(-1))
-            coo_v.append(np.tile(A[i, nz], ks.size))
-        lo_thr.append(np.broadcast_to(b + rho, (ks.size, nf)).reshape(-1))
-        hi_thr.append(np.broadcast_to(b - rho, (ks.size, nf)).reshape(-1))
+        # groups of steps with the same faces (one group, unless the region changes over time)
+        if isinstance(atom, Region) and atom.name in problem.region_schedule.changing:
+            versions = np.array([problem.region_schedule.version(atom.name, int(k)) for k in ks])
+        else:
+            versions = np.zeros(ks.size, dtype=np.int64)
+        for v in np.unique(versions):
+            sel = np.flatnonzero(versions == v)
+            Av = A[ks[sel[0]]]
+            for i in range(nf):
+                nz = np.flatnonzero(Av[i])
+                # rows block[sel, i], one entry per (step, nonzero output)
+                coo_r.append(np.repeat(block[sel, i], nz.size))
+                coo_c.append(y_y[ks[sel]][:, nz].reshape(-1))
+                coo_v.append(np.tile(Av[i, nz], sel.size))
+        lo_thr.append((b[ks] + rho).reshape(-1))
+        hi_thr.append((b[ks] - rho).reshape(-1))
         n += ks.size * nf
         # max of a_i . y_k over the output box at step k, for all (k, i) at once
         with np.errstate(invalid="ignore"):
-            hi_part = np.maximum(A[None, :, :] * y_lo[:, None, :], A[None, :, :] * y_hi[:, None, :])
-        mx = np.where(A[None, :, :] != 0, hi_part, 0.0).sum(axis=2)
-        sep = mx >= b[None, :] + rho - 1e-9
+            hi_part = np.maximum(A * y_lo[:, None, :], A * y_hi[:, None, :])
+        mx = np.where(A != 0, hi_part, 0.0).sum(axis=2)
+        sep = mx >= b + rho - 1e-9
         bank.rows[atom], bank.A[atom], bank.b[atom], bank.can_separate[atom] = idx, A, b, sep
     pad = np.full(bank.first_row, np.nan)
     bank.thr_lo = np.concatenate([pad, *lo_thr]) if n else pad

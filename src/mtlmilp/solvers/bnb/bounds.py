@@ -43,9 +43,9 @@ def output_box(problem: Problem, reachability: bool):
     return y_lo, y_hi
 
 
-def atom_box(atom, problem: Problem, rho: float):
-    """The box ``[lo, hi]`` on the outputs that a safe atom's axis-aligned faces give (tightened by ``rho``)."""
-    hs = atom_halfspaces(atom, problem.regions, problem.output_names)
+def atom_box(atom, problem: Problem, rho: float, k: int = 0):
+    """The box ``[lo, hi]`` on the outputs that a safe atom's axis-aligned faces give at step ``k`` (tightened by ``rho``)."""
+    hs = atom_halfspaces(atom, problem.region_schedule, problem.output_names, k)
     A, b = np.asarray(hs.A, float), np.asarray(hs.b, float)
     ny = A.shape[1]
     lo, hi = np.full(ny, -np.inf), np.full(ny, np.inf)
@@ -81,6 +81,7 @@ def implied_output_box(f, problem: Problem, N: int, y_lo: np.ndarray, y_hi: np.n
     dt = problem.dt
     memo: dict = {}
     atom_boxes: dict = {}
+    schedule = problem.region_schedule
 
     def fits(box):
         for j, (lo, hi) in box.items():
@@ -120,9 +121,10 @@ def implied_output_box(f, problem: Problem, N: int, y_lo: np.ndarray, y_hi: np.n
         if key in memo:
             return memo[key]
         if isinstance(g, (Region, LinearPredicate)):
-            if g not in atom_boxes:
-                atom_boxes[g] = atom_box(g, problem, rho)
-            lo, hi = atom_boxes[g]
+            akey = (g, schedule.version(g.name, k)) if isinstance(g, Region) else (g, 0)
+            if akey not in atom_boxes:
+                atom_boxes[akey] = atom_box(g, problem, rho, k)
+            lo, hi = atom_boxes[akey]
             out = {k: (lo, hi)} if np.isfinite(lo).any() or np.isfinite(hi).any() else {}
         elif isinstance(g, Constant):
             out = {} if g.value else None

@@ -238,7 +238,7 @@ class Walk:
         alts = []
         if kd == _K_NOT:
             atom = self.atom[g]
-            A, b = self.bank.A[atom], self.bank.b[atom]
+            A, b = self.bank.A[atom][k], self.bank.b[atom][k]
             y = x[y_cols[k]]
             slack = A @ y - b  # > rho: face i separates
             rows = self.bank.rows[atom][k]
