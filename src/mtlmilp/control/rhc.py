@@ -538,6 +538,36 @@ class RecedingHorizonController:
             self._x[i + 1] = A @ x + B @ rec.applied
         return rec
 
+    def replace_applied(self, u) -> None:
+        """Say that the last step's input was ``u``, not the one returned (a caller that braked instead).
+
+        The fixed past then holds ``u``, and the next measurement is compared with the model's
+        prediction under ``u``.
+        """
+        if self._next == 0:
+            raise ControllerError("no step has been taken yet")
+        P = self.problem
+        m = P.system.n_inputs
+        try:
+            u = np.asarray(u, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ControllerError(f"the input must be numeric, got {u!r:.60}") from None
+        if u.size != m or not np.all(np.isfinite(u)):
+            raise ControllerError(f"the input must be {m} finite numbers, got {np.array2string(u, precision=4)}")
+        i = self._next - 1
+        self._u[i] = np.clip(u, np.asarray(P.system.input_lower, float), np.asarray(P.system.input_upper, float))
+        self._x[i + 1] = np.asarray(P.system.A) @ self._x[i] + np.asarray(P.system.B) @ self._u[i]
+        if self._prev_u is not None:
+            self._prev_u = self._prev_u.copy()
+            self._prev_u[i] = self._u[i]
+        self._prev_optimal = False  # the plan it belonged to is not being followed
+
+    def brake_input(self, x) -> np.ndarray:
+        """The input that cancels the model's velocity at state ``x`` as far as the input bounds allow."""
+        P = self.problem
+        return self._brake(np.asarray(x, dtype=float).reshape(-1), np.asarray(P.system.input_lower, float),
+                           np.asarray(P.system.input_upper, float))
+
     # --- the scripted loop ------------------------------------------------------
     def run(self) -> RecedingHorizonResult:
         """Run Algorithm 2 over the whole horizon with the scripted events; never raises once started."""

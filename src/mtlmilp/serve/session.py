@@ -59,72 +59,31 @@ def step_label(status: str) -> str:
 
 
 class _StepAdapter:
-    """One sample of Algorithm 2 at a time, around :class:`RecedingHorizonController`.
-
-    Temporary: issue 15 item 1 gives the controller its own ``step(t, x, regions)`` / ``reset()``;
-    until it lands this adapter runs the body of ``RecedingHorizonController.run`` one sample per
-    call (same ``_step``, same budget, fallbacks and warm starts), so there is one controller.
-    """
+    """The session's view of the controller's step API (:meth:`RecedingHorizonController.step`)."""
 
     def __init__(self, controller: RecedingHorizonController) -> None:
         self.c = controller
         self.reset()
 
     def reset(self) -> None:
-        P = self.c.problem
-        N, n, m = P.horizon_steps, P.system.n_states, P.system.n_inputs
-        self.regions = dict(self.c.initial_regions)
-        self.x_meas = np.zeros((N + 1, n))
-        self.u_app = np.zeros((N, m))
-        self.w_past = np.zeros((N, n))
-        self.mismatch = False
-        self.prev_u = None
-        self.prev_optimal = False
-        self.hints: dict[str, Any] = {}
-        self.records: list[StepRecord] = []
-        self.ev_i = 0
-        self.i = 0
+        self.c.reset()
+
+    @property
+    def records(self) -> list[StepRecord]:
+        return self.c.records
 
     def step(self, t: float, x: np.ndarray, regions: Mapping[str, Polytope | None] | None = None) -> StepRecord:
-        c, P = self.c, self.c.problem
-        i = self.i
-        self.x_meas[i] = x
-        changed: list[str] = []
-        while self.ev_i < len(c.events) and c.events[self.ev_i].time <= t + 1e-9:
-            e = c.events[self.ev_i]
-            self.regions[e.region] = e.polytope.renamed(e.region) if e.polytope is not None else absent_region(P, e.region)
-            changed.append(e.region)
-            self.ev_i += 1
-        for name, poly in (regions or {}).items():
-            self.regions[name] = poly.renamed(name) if poly is not None else absent_region(P, name)
-            if name not in changed:
-                changed.append(name)
-        if i > 0:
-            A, B = np.asarray(P.system.A), np.asarray(P.system.B)
-            self.w_past[i - 1] = x - (A @ self.x_meas[i - 1] + B @ self.u_app[i - 1])
-            if np.abs(self.w_past[i - 1]).max() > 1e-9:
-                self.mismatch = True
-        u_lo = np.asarray(P.system.input_lower, float)
-        u_hi = np.asarray(P.system.input_upper, float)
-        rec, full_u, optimal = c._step(i, t, self.regions, tuple(changed), self.x_meas, self.u_app, self.w_past,
-                                       self.mismatch, self.prev_u, self.prev_optimal, self.hints, u_lo, u_hi)
-        self.records.append(rec)
-        self.prev_u, self.prev_optimal = full_u, optimal
-        self.u_app[i] = rec.applied
-        self.i += 1
-        return rec
+        return self.c.step(t, x, regions)
 
     def applied(self, u: np.ndarray) -> None:
         """The input really applied at the last step (the session brakes instead of a stale plan)."""
-        self.u_app[self.i - 1] = u
+        self.c.replace_applied(u)
 
     def brake(self, x: np.ndarray) -> np.ndarray:
-        P = self.c.problem
-        return self.c._brake(x, np.asarray(P.system.input_lower, float), np.asarray(P.system.input_upper, float))
+        return self.c.brake_input(x)
 
     def finish(self, x_final: np.ndarray):
-        self.x_meas[self.i] = x_final
-        return self.c._finish(self.regions, self.x_meas, self.u_app, self.records)
+        return self.c.result(x_final)
 
 
 @dataclass(frozen=True)

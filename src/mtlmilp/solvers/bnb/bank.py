@@ -38,7 +38,7 @@ import numpy as np
 from ...encoding.instances import reachable_atom_steps
 from ...encoding.predicates import atom_halfspaces
 from ...errors import SolverError
-from ...logic import Constant, Not
+from ...logic import Constant, Not, Region
 from ...problem import Problem
 from ...status import Status
 from ..backends import SolverOptions
