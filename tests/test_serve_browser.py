@@ -136,7 +136,32 @@ def test_the_page_shows_the_robot_and_a_drawn_obstacle_is_avoided(tmp_path):
             assert all(s["status"] in ("planned", "kept", "final") for s in run["executed"])
 
             page.click("#reset")
-            _wait(page, "window.mtl.world.next_step <= 1 && window.mtl.world.phase !== 'finished'", what="reset")
+            _wait(page, "window.mtl.world.phase === 'running' && !window.mtl.world.regions.obstacle1", what="reset")
+            _wait(page, "window.mtl.last && window.mtl.last.step >= 1", what="the new run")
+            # an obstacle over the goal: the page says the spec can no longer be met, and the robot brakes
+            a = page.evaluate("window.mtl.toScreen(6.8, 5.2)")
+            b = page.evaluate("window.mtl.toScreen(9.2, 2.8)")
+            page.mouse.move(a["x"], a["y"])
+            page.mouse.down()
+            page.mouse.move(b["x"], b["y"], steps=5)
+            page.mouse.up()
+            _wait(page, "window.mtl.last.status === 'infeasible'", what="an infeasible step")
+            assert "can no longer be met" in page.inner_text("#banner") and "brakes" in page.inner_text("#banner")
+            assert page.evaluate("window.mtl.last.braking")
+            assert "braking" in page.get_attribute("circle.robot", "class")
+            # drag that obstacle up by 3 m with the mouse: the server's world has it moved, all its faces
+            before = page.evaluate("window.mtl.world.regions.obstacle2")
+            c = page.evaluate("window.mtl.toScreen(8.0, 4.0)")
+            d = page.evaluate("window.mtl.toScreen(8.0, 7.0)")
+            page.mouse.move(c["x"], c["y"])
+            page.mouse.down()
+            page.mouse.move(d["x"], d["y"], steps=6)
+            page.mouse.up()
+            _wait(page, f"window.mtl.world.regions.obstacle2.b.join() !== '{','.join(map(str, before['b']))}'",
+                  what="the dragged obstacle")
+            after = page.evaluate("window.mtl.world.regions.obstacle2")
+            lo, hi = Polytope(np.array(after["A"]), np.array(after["b"])).bounding_box()
+            assert np.allclose(lo, [6.8, 5.8], atol=0.05) and np.allclose(hi, [9.2, 8.2], atol=0.05)
             assert Path(tmp_path / "serve_page.png").stat().st_size > 10_000
         finally:
             browser.close()

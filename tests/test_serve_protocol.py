@@ -183,13 +183,20 @@ def test_regions_appear_move_and_go_and_slots_run_out(robot_server):
         assert recv(ws)["type"] == "ack"
         _expect_error(ws, json.dumps({"type": "remove", "name": "goal"}), "is not there")
         # without its goal the rest of the spec cannot be met: the server says so and brakes
-        x1 = make_plant("model", PHI2.problem.system)
-        x1.reset(PHI2.problem.x0)
-        reply = _state(ws, 1, x1.step(np.array(reply["u"])))
-        assert reply["status"] in ("infeasible", "fallback")
-        assert reply["braking"] or reply["status"] == "fallback"
-        if reply["status"] == "infeasible":
-            assert "can no longer be met" in reply["message"]
+        plant = make_plant("model", PHI2.problem.system)
+        plant.reset(PHI2.problem.x0)
+        x = plant.step(np.array(reply["u"]))
+        for k in (1, 2):
+            reply = _state(ws, k, x)
+            assert reply["status"] == "infeasible" and reply["braking"]
+            assert reply["message"].startswith("the specification can no longer be met; braking")
+            x = plant.step(np.array(reply["u"]))
+        assert np.abs(x[2:]).max() < 1e-9  # at most 1 m/s^2 stops phi2's robot within two samples here
+        # the goal comes back: the controller plans again from where the robot stopped
+        ws.send(json.dumps({"type": "region", "name": "goal", "box": [[7, 9], [3, 5]]}))
+        assert recv(ws)["type"] == "ack"
+        reply = _state(ws, 3, x)
+        assert reply["status"] == "replanned" and not reply["braking"]
 
 
 def test_a_10_megabyte_message_and_a_burst_of_1000_each_get_an_error(robot_server):

@@ -52,6 +52,26 @@ MAX_REGION_EXTENT = 10.0
 TIME_TOLERANCE = 1e-6
 
 
+def brake_input(system, x) -> np.ndarray:
+    """The input that leaves the plant as nearly at rest as the input bounds allow.
+
+    "At rest" means a next state that the free system would not move from:
+    :math:`u = \\arg\\min_u \\|(A - I)(A x + B u)\\|_2`, clipped to the input box.  For the double
+    integrator :math:`(A - I) x' = (v' dt, 0)`, so this is :math:`u = -v / dt`: full braking.
+    """
+    A, B = np.asarray(system.A, float), np.asarray(system.B, float)
+    n, m = A.shape[0], system.n_inputs
+    M = (A - np.eye(n)) @ B[:, :m]
+    r = (A - np.eye(n)) @ (A @ np.asarray(x, float))
+    try:
+        u, *_ = np.linalg.lstsq(M, -r, rcond=None)
+    except np.linalg.LinAlgError:  # pragma: no cover - lstsq on finite data
+        u = np.zeros(m)
+    lo = np.asarray(system.input_lower, float)[:m]
+    hi = np.asarray(system.input_upper, float)[:m]
+    return np.clip(np.where(np.isfinite(u), u, 0.0), lo, hi)
+
+
 def step_label(status: str) -> str:
     """The page's word for a controller step status: replanned, kept, fallback, infeasible, error."""
     return {"planned": "replanned", "kept": "kept", "fallback": "fallback", "infeasible": "infeasible"}.get(
@@ -80,7 +100,7 @@ class _StepAdapter:
         self.c.replace_applied(u)
 
     def brake(self, x: np.ndarray) -> np.ndarray:
-        return self.c.brake_input(x)
+        return brake_input(self.c.problem.system, x)
 
     def finish(self, x_final: np.ndarray):
         return self.c.result(x_final)
@@ -339,6 +359,9 @@ class LiveSession:
             "regions_changed": [self._client_name(r) for r in rec.regions_changed],
             "message": " ".join(str(message).split())[:300], "done": self.next_step >= self.N,
         }
+        dense = getattr(rec, "robustness_continuous", None)  # issue 10: between the samples too, when computed
+        if dense is not None and math.isfinite(dense):
+            reply["robustness_continuous"] = float(dense)
         if tag is not None:
             reply["id"] = tag
         return reply

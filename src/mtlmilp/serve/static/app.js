@@ -82,7 +82,9 @@
     $("formula").textContent = w.formula;
     $("mode").textContent = `${w.mode}, ${w.method}, plant ${w.plant}, dt ${w.dt} s, budget ${(w.budget_s * 1e3).toFixed(0)} ms`;
     $("pause").textContent = w.phase === "paused" ? "Resume" : "Pause";
-    if (w.phase === "finished" && w.verdict) {
+    if (w.output_names.length !== 2) {
+      banner(`This page draws 2-D workspaces; ${w.scenario} has ${w.output_names.length} outputs (the WebSocket works).`, "bad");
+    } else if (w.phase === "finished" && w.verdict) {
       const v = w.verdict, rho = v.robustness === null ? "-" : v.robustness.toFixed(3);
       banner(`Run over: the executed path ${v.status === "satisfied" ? "satisfies" : "violates"} the specification ` +
              `(robustness ${rho}, required ${v.rho_d}). Press Reset to run again.`,
