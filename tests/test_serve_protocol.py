@@ -139,6 +139,11 @@ def test_every_bad_message_gets_one_error_line_and_the_run_goes_on(robot_server)
             reply = _state(ws, k, x)
             # errors between steps leave the step sequence alone
             _expect_error(ws, '{"type": "state", "t": 0, "x": [0.5, 4, 0, 0]}', "expected the state at")
+        ws.send(json.dumps({"type": "pause"}))
+        assert recv(ws)["type"] == "ack"
+        _expect_error(ws, json.dumps({"type": "state", "t": (k + 1) * PHI2.problem.dt, "x": X0}), "paused")
+        ws.send(json.dumps({"type": "pause", "paused": False}))
+        assert recv(ws)["type"] == "ack"
         x = plant.step(np.array(reply["u"]))
         final = _state(ws, PHI2.problem.horizon_steps, x)
         assert final["status"] == "finished" and final["done"]

@@ -408,6 +408,9 @@ class LiveSession:
         if x.shape != (P.system.n_states,):
             raise ProtocolError(f"state: x has {x.size} entries, the system has {P.system.n_states} states")
         with self.lock:
+            if self.paused:
+                raise ProtocolError("state: the run is paused; hold the robot still and send "
+                                    "{\"type\": \"pause\", \"paused\": false} to resume")
             i = self.next_step
             k = round(t / self.dt)
             if abs(t - k * self.dt) > TIME_TOLERANCE * max(1.0, self.dt):
