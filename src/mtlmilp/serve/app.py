@@ -46,7 +46,8 @@ class LiveServer:
         self.session = session
         self.token = token
         self.clients: set[WebSocket] = set()
-        self.wake = asyncio.Event()
+        self.wake = asyncio.Event()  # the loop waits on it while paused, finished or unwatched
+        self.restart = asyncio.Event()  # a pause, resume or reset cuts the current tick short
         self.loop_task: asyncio.Task | None = None
         self.steps_pushed = 0
 
@@ -117,17 +118,13 @@ class LiveServer:
                 next_tick = time.perf_counter()
                 delay = 0.0
             try:
-                await asyncio.wait_for(self._restart.wait(), timeout=delay)
-                self._restart.clear()
+                await asyncio.wait_for(self.restart.wait(), timeout=delay)
+                self.restart.clear()
                 next_tick = time.perf_counter()
             except asyncio.TimeoutError:
                 pass
 
-    _restart = None  # set in startup (an Event of the running loop)
-
     async def startup(self) -> None:
-        self.wake = asyncio.Event()
-        self._restart = asyncio.Event()
         if self.session.simulate:
             self.loop_task = asyncio.create_task(self.simulate_loop())
 
@@ -142,8 +139,7 @@ class LiveServer:
     def poke(self) -> None:
         """Wake the loop after a pause, resume or reset."""
         self.wake.set()
-        if self._restart is not None:
-            self._restart.set()
+        self.restart.set()
 
     # --- messages ---------------------------------------------------------------------------
     async def handle(self, ws: WebSocket, raw: str | bytes) -> None:

@@ -162,7 +162,11 @@ class LiveSession:
         self.plant_name = plant
         self.plant = make_plant(plant, problem.system) if self.simulate else None
         self.adapter = _StepAdapter(self.controller)
-        self.lock = threading.RLock()  # one step at a time; region changes queue under it briefly
+        # Two locks, so that a client's change is acknowledged at once even while a step is solving:
+        # `lock` guards the world and the record (held briefly), `step_lock` makes steps and resets one at a time.
+        self.lock = threading.RLock()
+        self.step_lock = threading.Lock()
+        self._solving = False
         self.names = tuple(sorted(base.regions))  # the scenario's own regions
         self.unsafe = set(problem.unsafe_regions)
         ws = scenario.workspace
@@ -196,7 +200,7 @@ class LiveSession:
 
     def reset(self) -> None:
         """Back to ``t = 0``: x0, the scenario's regions, no drawn regions, a fresh controller state."""
-        with self.lock:
+        with self.step_lock, self.lock:
             self._reset_state()
 
     def set_paused(self, paused: bool) -> None:
@@ -287,8 +291,9 @@ class LiveSession:
                 self.user[name] = target
             self.pending[target] = poly.renamed(target)
             self.present[name] = poly
-            self.region_log.append((self.next_step, name, poly))
-        return f"region '{name}' {'moved' if target in self.names else 'set'}; it counts from step {self.next_step}"
+            first = self.next_step + self._solving
+            self.region_log.append((first, name, poly))
+        return f"region '{name}' {'moved' if target in self.names else 'set'}; it counts from step {first}"
 
     def remove_region(self, name: str) -> str:
         with self.lock:
@@ -301,8 +306,9 @@ class LiveSession:
                     raise ProtocolError(f"region '{name}' is not there (it has not appeared, or was removed)")
                 self.present[name] = None
             self.pending[target] = None
-            self.region_log.append((self.next_step, name, None))
-        return f"region '{name}' removed from step {self.next_step} on"
+            first = self.next_step + self._solving
+            self.region_log.append((first, name, None))
+        return f"region '{name}' removed from step {first} on"
 
     def regions_view(self) -> dict[str, dict]:
         out = {}
@@ -322,30 +328,41 @@ class LiveSession:
 
     # --- steps --------------------------------------------------------------------------------
     def _advance(self, t: float, x: np.ndarray, tag: Any = None) -> dict[str, Any]:
-        """One controller step at sample ``next_step`` from the measured ``x`` (lock held)."""
+        """One controller step at sample ``next_step`` from the measured ``x`` (``step_lock`` held).
+
+        The world lock is held around the bookkeeping only, not during the solve.
+        """
         P = self.problem
-        i = self.next_step
-        changes, self.pending = self.pending, {}
-        events = self.controller.events
-        while self._scripted < len(events) and events[self._scripted].time <= t + 1e-9:
-            e = events[self._scripted]  # the scenario's own [[events]]: the clients see them too
-            if e.region in self.present and e.region not in changes:
-                self.present[e.region] = e.polytope
-            self._scripted += 1
-        rec = self.adapter.step(t, x, changes)
-        status = getattr(rec.status, "value", rec.status)
-        u = np.asarray(rec.applied, float)
-        braking = rec.fallback == "brake"
-        if status == "infeasible" and not braking:
-            # the rest of the spec cannot be met: stop rather than replay a plan into the world as it is now
-            u = self.adapter.brake(x)
-            self.adapter.applied(u)
-            braking = True
-        self.last_record = rec
+        with self.lock:
+            i = self.next_step
+            changes, self.pending = self.pending, {}
+            events = self.controller.events
+            while self._scripted < len(events) and events[self._scripted].time <= t + 1e-9:
+                e = events[self._scripted]  # the scenario's own [[events]]: the clients see them too
+                if e.region in self.present and e.region not in changes:
+                    self.present[e.region] = e.polytope
+                self._scripted += 1
+            self._solving = True
+        try:
+            rec = self.adapter.step(t, x, changes)
+            status = getattr(rec.status, "value", rec.status)
+            u = np.asarray(rec.applied, float)
+            braking = rec.fallback == "brake"
+            if status == "infeasible" and not braking:
+                # the rest of the spec cannot be met: stop rather than replay a plan into the world as it is now
+                u = self.adapter.brake(x)
+                self.adapter.applied(u)
+                braking = True
+        finally:
+            with self.lock:
+                self._solving = False
         y = P.outputs(x[None, :])[0]
-        self.executed.append(ExecutedStep(i, t, tuple(map(float, x)), tuple(map(float, y)), tuple(map(float, u)),
-                                          status, braking))
-        self.next_step = i + 1
+        with self.lock:
+            self.last_record = rec
+            self.executed.append(ExecutedStep(i, t, tuple(map(float, x)), tuple(map(float, y)),
+                                              tuple(map(float, u)), status, braking))
+            self.next_step = i + 1
+            changed = [self._client_name(r) for r in rec.regions_changed]
         plan = np.asarray(rec.plan, float)
         message = rec.message
         if status == "infeasible":
@@ -356,7 +373,7 @@ class LiveSession:
             "controller_status": str(status), "fallback": rec.fallback,
             "robustness": None if rec.robustness is None or not math.isfinite(rec.robustness) else float(rec.robustness),
             "solve_s": float(rec.solve_s), "over_budget": bool(rec.over_budget), "braking": braking,
-            "regions_changed": [self._client_name(r) for r in rec.regions_changed],
+            "regions_changed": changed,
             "message": " ".join(str(message).split())[:300], "done": self.next_step >= self.N,
         }
         dense = getattr(rec, "robustness_continuous", None)  # issue 10: between the samples too, when computed
@@ -385,17 +402,21 @@ class LiveSession:
 
     def simulate_step(self) -> dict[str, Any] | None:
         """Simulate mode: one sample (measure, decide, apply).  ``None`` when paused or finished."""
-        with self.lock:
-            if self.paused or self.finished:
-                return None
-            i = self.next_step
-            reply = self._advance(i * self.dt, self.x.copy())
+        with self.step_lock:
+            with self.lock:
+                if self.paused or self.finished:
+                    return None
+                i, x = self.next_step, self.x.copy()
+            reply = self._advance(i * self.dt, x)
             try:
-                self.x = self.plant.step(np.asarray(reply["u"]))
+                x_next = self.plant.step(np.asarray(reply["u"]))
             except MtlMilpError as exc:  # pragma: no cover - plant failure: hold the state
+                x_next = x
                 reply["message"] = f"{reply['message']}; plant: {exc}"
-            if self.next_step >= self.N:
-                self._conclude(self.x.copy())
+            with self.lock:
+                self.x = x_next
+                if self.next_step >= self.N:
+                    self._conclude(x_next.copy())
             return reply
 
     def robot_step(self, t: float, x, tag: Any = None) -> dict[str, Any]:
@@ -407,6 +428,11 @@ class LiveSession:
         x = np.asarray(x, dtype=float)
         if x.shape != (P.system.n_states,):
             raise ProtocolError(f"state: x has {x.size} entries, the system has {P.system.n_states} states")
+        with self.step_lock:
+            return self._robot_step(float(t), x, tag)
+
+    def _robot_step(self, t: float, x: np.ndarray, tag: Any) -> dict[str, Any]:
+        P = self.problem
         with self.lock:
             if self.paused:
                 raise ProtocolError("state: the run is paused; hold the robot still and send "
@@ -436,7 +462,7 @@ class LiveSession:
                 if tag is not None:
                     reply["id"] = tag
                 return reply
-            return self._advance(float(t), x, tag)
+        return self._advance(t, x, tag)
 
     # --- views --------------------------------------------------------------------------------
     def world(self) -> dict[str, Any]:
