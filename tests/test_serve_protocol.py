@@ -88,8 +88,7 @@ BAD_MESSAGES = [
     ('{"type": "state", "t": 0, "x": []}', ["x: has 0 entries"]),
     ('{"type": "state", "t": 0, "x": [0.5, 4, 0]}', ["x has 3 entries", "4 states"]),
     ('{"type": "state", "t": 0.3, "x": [0.5, 4, 0, 0]}', ["not a sample time"]),
-    ('{"type": "state", "t": 1.0, "x": [0.5, 4, 0, 0]}', ["expected the state at t = 0 s"]),
-    ('{"type": "state", "t": 0, "x": [1, 1, 0, 0]}', ["must be x0"]),
+    ('{"type": "state", "t": 10.5, "x": [0.5, 4, 0, 0]}', ["after the horizon"]),
     ('{"type": "state", "t": 0, "x": [0.5, 4, 0, 0], "speed": 3}', ["unknown key `speed`"]),
     ('{"type": "region", "box": [[1, 2], [1, 2]]}', ["`name` is missing"]),
     ('{"type": "region", "name": 7, "box": [[1, 2], [1, 2]]}', ["name: must be string"]),
@@ -138,7 +137,7 @@ def test_every_bad_message_gets_one_error_line_and_the_run_goes_on(robot_server)
             x = plant.step(np.array(reply["u"]))
             reply = _state(ws, k, x)
             # errors between steps leave the step sequence alone
-            _expect_error(ws, '{"type": "state", "t": 0, "x": [0.5, 4, 0, 0]}', "expected the state at")
+            _expect_error(ws, '{"type": "state", "t": 0, "x": [0.5, 4, 0, 0]}', "step 0 (t = 0 s) is already past")
         ws.send(json.dumps({"type": "pause"}))
         assert recv(ws)["type"] == "ack"
         _expect_error(ws, json.dumps({"type": "state", "t": (k + 1) * PHI2.problem.dt, "x": X0}), "paused")
@@ -202,6 +201,20 @@ def test_regions_appear_move_and_go_and_slots_run_out(robot_server):
         assert recv(ws)["type"] == "ack"
         reply = _state(ws, 3, x)
         assert reply["status"] == "replanned" and not reply["braking"]
+
+
+def test_a_robot_may_start_off_x0_and_skip_a_sample(robot_server):
+    with _open(robot_server) as (ws, _):
+        _reset(ws)
+        start = [0.6, 3.9, 0.0, 0.0]
+        reply = _state(ws, 0, start)
+        assert reply["status"] == "replanned" and np.allclose(reply["plan"][0], start)
+        plant = make_plant("model", PHI2.problem.system)
+        plant.reset(start)
+        plant.step(np.array(reply["u"]))
+        x2 = plant.step(np.array(reply["u"]))  # the robot held u_0 over two samples and reports at t = 1 s
+        reply = _state(ws, 2, x2)
+        assert reply["robustness"] >= PHI2.problem.rho_d - 1e-6 and np.allclose(reply["plan"][0], x2)
 
 
 def test_a_10_megabyte_message_and_a_burst_of_1000_each_get_an_error(robot_server):

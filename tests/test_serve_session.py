@@ -45,3 +45,18 @@ def test_rate_limiter_allows_bursts_then_refills():
     assert [r.allow() for _ in range(4)] == [True, True, True, False]
     now[0] += 0.1
     assert r.allow() and not r.allow()
+
+
+def test_an_obstacle_drawn_over_the_path_already_driven_counts_from_now_on():
+    from mtlmilp.control.plants import make_plant
+
+    s = LiveSession(load_scenario("phi2"), simulate=False)
+    plant = make_plant("model", s.problem.system)
+    x = plant.reset(s.problem.x0)
+    for k in range(3):
+        reply = s.robot_step(k * s.dt, x)
+        x = plant.step(np.array(reply["u"]))
+    s.set_region({"name": "rock", "box": [[0.2, 0.8], [3.7, 4.3]]})  # over the start, behind the robot
+    reply = s.robot_step(3 * s.dt, x)
+    assert reply["status"] in ("replanned", "kept") and reply["robustness"] >= s.problem.rho_d - 1e-6
+    assert reply["regions_changed"] == ["rock"]

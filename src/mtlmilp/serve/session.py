@@ -78,34 +78,6 @@ def step_label(status: str) -> str:
         str(getattr(status, "value", status)), "error")
 
 
-class _StepAdapter:
-    """The session's view of the controller's step API (:meth:`RecedingHorizonController.step`)."""
-
-    def __init__(self, controller: RecedingHorizonController) -> None:
-        self.c = controller
-        self.reset()
-
-    def reset(self) -> None:
-        self.c.reset()
-
-    @property
-    def records(self) -> list[StepRecord]:
-        return self.c.records
-
-    def step(self, t: float, x: np.ndarray, regions: Mapping[str, Polytope | None] | None = None) -> StepRecord:
-        return self.c.step(t, x, regions)
-
-    def applied(self, u: np.ndarray) -> None:
-        """The input really applied at the last step (the session brakes instead of a stale plan)."""
-        self.c.replace_applied(u)
-
-    def brake(self, x: np.ndarray) -> np.ndarray:
-        return brake_input(self.c.problem.system, x)
-
-    def finish(self, x_final: np.ndarray):
-        return self.c.result(x_final)
-
-
 @dataclass(frozen=True)
 class ExecutedStep:
     """What the server recorded at one sample: the measured state and the input sent."""
@@ -161,7 +133,6 @@ class LiveSession:
                                                     plant=plant, solver=solver, initial_regions=problem.regions)
         self.plant_name = plant
         self.plant = make_plant(plant, problem.system) if self.simulate else None
-        self.adapter = _StepAdapter(self.controller)
         # Two locks, so that a client's change is acknowledged at once even while a step is solving:
         # `lock` guards the world and the record (held briefly), `step_lock` makes steps and resets one at a time.
         self.lock = threading.RLock()
@@ -180,7 +151,7 @@ class LiveSession:
     # --- state --------------------------------------------------------------------------------
     def _reset_state(self) -> None:
         P, sc = self.problem, self.scenario
-        self.adapter.reset()
+        self.controller.reset()
         # what the clients see: the scenario's regions that are there at t = 0 (event-only ones are not yet)
         self.present: dict[str, Polytope | None] = {}
         for name in self.names:
@@ -328,13 +299,14 @@ class LiveSession:
 
     # --- steps --------------------------------------------------------------------------------
     def _advance(self, t: float, x: np.ndarray, tag: Any = None) -> dict[str, Any]:
-        """One controller step at sample ``next_step`` from the measured ``x`` (``step_lock`` held).
+        """One controller step at sample ``t`` (``>= next_step``) from the measured ``x`` (``step_lock`` held).
 
-        The world lock is held around the bookkeeping only, not during the solve.
+        The world lock is held around the bookkeeping only, not during the solve.  A robot that skips
+        samples is allowed: the controller holds the last input over them (its step API).
         """
         P = self.problem
         with self.lock:
-            i = self.next_step
+            i = int(round(t / self.dt))
             changes, self.pending = self.pending, {}
             events = self.controller.events
             while self._scripted < len(events) and events[self._scripted].time <= t + 1e-9:
@@ -344,14 +316,14 @@ class LiveSession:
                 self._scripted += 1
             self._solving = True
         try:
-            rec = self.adapter.step(t, x, changes)
+            rec = self.controller.step(t, x, changes)
             status = getattr(rec.status, "value", rec.status)
             u = np.asarray(rec.applied, float)
             braking = rec.fallback == "brake"
             if status == "infeasible" and not braking:
                 # the rest of the spec cannot be met: stop rather than replay a plan into the world as it is now
-                u = self.adapter.brake(x)
-                self.adapter.applied(u)
+                u = brake_input(P.system, x)
+                self.controller.replace_applied(u)
                 braking = True
         finally:
             with self.lock:
@@ -391,7 +363,7 @@ class LiveSession:
 
     def _conclude(self, x_final: np.ndarray) -> None:
         try:
-            result = self.adapter.finish(x_final)
+            result = self.controller.result(x_final)
             self.verdict = {"status": result.status, "robustness": float(result.robustness)
                             if math.isfinite(result.robustness) else None, "rho_d": float(result.rho_d)}
         except Exception as exc:  # noqa: BLE001 - the verdict is a report; the server keeps serving
@@ -443,18 +415,17 @@ class LiveSession:
                 raise ProtocolError(f"state: t = {t:g} s is not a sample time (a multiple of dt = {self.dt:g} s)")
             if i > self.N:
                 raise ProtocolError(f"state: the run is over (the horizon is {self.N} steps); send reset to start again")
-            if k != i:
-                raise ProtocolError(f"state: expected the state at t = {i * self.dt:g} s (step {i}), got t = {t:g} s")
-            if i == 0 and np.abs(x - P.x0).max() > 1e-9 * max(1.0, float(np.abs(P.x0).max())):
-                raise ProtocolError(f"state: the run starts at x0 = {np.round(P.x0, 6).tolist()}; "
-                                    "the state at t = 0 must be x0")
-            if i == self.N:  # the final measurement: the run is judged, the robot holds still
+            if k < i:
+                raise ProtocolError(f"state: step {k} (t = {t:g} s) is already past; the next is t = {i * self.dt:g} s")
+            if k > self.N:
+                raise ProtocolError(f"state: t = {t:g} s is after the horizon ({self.N * self.dt:g} s)")
+            if k == self.N:  # the final measurement: the run is judged, the robot holds still
                 self._conclude(x)
-                self.next_step = i + 1
-                u = self.adapter.brake(x)
+                self.next_step = k + 1
+                u = brake_input(P.system, x)
                 y = P.outputs(x[None, :])[0]
                 v = self.verdict or {}
-                reply = {"type": "input", "step": i, "t": float(t), "x": x.tolist(), "y": y.tolist(),
+                reply = {"type": "input", "step": k, "t": float(t), "x": x.tolist(), "y": y.tolist(),
                          "u": u.tolist(), "plan": [x.tolist()], "plan_y": [y.tolist()], "status": "finished",
                          "controller_status": "finished", "fallback": "brake", "robustness": v.get("robustness"),
                          "solve_s": 0.0, "over_budget": False, "braking": True, "regions_changed": [],
@@ -489,6 +460,6 @@ class LiveSession:
                 "executed": [s.__dict__ for s in self.executed],
                 "region_changes": [{"step": k, "name": n, "A": None if p is None else p.A.tolist(),
                                     "b": None if p is None else p.b.tolist()} for k, n, p in self.region_log],
-                "solve_s": [float(r.solve_s) for r in self.adapter.records],
+                "solve_s": [float(r.solve_s) for r in self.controller.records],
                 "time": time.time(),
             }
