@@ -509,7 +509,7 @@ def check_instance(inst, time_limit=10.0, brute=None, brute_cap=1500):
         problems.append(f"in_theorem1_fragment {not g_and} but own check {g_and}")
     crit_note = None
     if crit.status is not Status.ERROR:
-        if g_and and crit.status is not Status.TIME_LIMIT:
+        if g_and and crit.status not in (Status.TIME_LIMIT, Status.NOT_FOUND):
             if (crit.status is Status.OPTIMAL) != (opt is not None):
                 problems.append(f"critical (G/&): status {crit.status} vs full_boolean {ref.status}")
             elif opt is not None and not close(crit.cost, opt):
@@ -534,8 +534,10 @@ def check_instance(inst, time_limit=10.0, brute=None, brute_cap=1500):
                 else:
                     crit_note = "optimal"
             elif crit.status is Status.INFEASIBLE and opt is not None:
-                crit_note = "false-infeasible"
-            elif crit.status is Status.INFEASIBLE:
+                problems.append(f"critical claims proven infeasibility outside G/&, but the optimum is {opt!r}")
+            elif crit.status is Status.NOT_FOUND and opt is not None:
+                crit_note = "not-found"  # nothing proven, and rightly so: the problem is feasible
+            elif crit.status in (Status.INFEASIBLE, Status.NOT_FOUND):
                 crit_note = "infeasible"
             else:
                 crit_note = "time_limit"

@@ -169,7 +169,7 @@ def test_json_iterations(phi1):
 def test_iteration_budget():
     p = paper_problem(PHI1)
     crit = solve_critical(p, max_iterations=2)
-    assert crit.status is Status.TIME_LIMIT
+    assert crit.status is Status.NOT_FOUND
     assert "iteration budget" in crit.message and "max_iterations = 2" in crit.message
     assert len(crit.iterations) == 3 and crit.counts.lps == 3
 
@@ -185,7 +185,7 @@ def test_callback_stops_the_loop():
     p = paper_problem(PHI1)
     seen = []
     crit = solve_critical(p, callback=lambda rec: seen.append(rec) or len(seen) >= 2)
-    assert crit.status is Status.TIME_LIMIT and "callback" in crit.message
+    assert crit.status is Status.NOT_FOUND and "callback" in crit.message
     assert tuple(seen) == crit.iterations and len(seen) == 2
 
 

@@ -24,6 +24,7 @@ EXIT_BAD_INPUT = 2
 EXIT_INFEASIBLE = 3
 EXIT_TIME_LIMIT = 4
 EXIT_SOLVER_ERROR = 5
+EXIT_NOT_FOUND = 6
 #: A reader closed the pipe (``mtlmilp ... | head``): what a shell reports for a process killed by SIGPIPE.
 EXIT_BROKEN_PIPE = 128 + 13
 
@@ -33,7 +34,9 @@ EXIT_CODES_HELP = """exit codes:
   2  bad input (unreadable or invalid scenario, bad option); one line on stderr
   3  infeasible: no trajectory satisfies the formula with the required robustness
   4  time limit reached without any solution
-  5  solver error (or a solution that failed the robustness/dynamics re-check)"""
+  5  solver error (or a solution that failed the robustness/dynamics re-check)
+  6  no solution found, nothing proven (status not_found: critical outside the G/& fragment,
+     or stopped by its iteration budget); the problem may be feasible: methods full and bnb decide it"""
 
 
 class _Parser(argparse.ArgumentParser):

@@ -6,7 +6,8 @@ import argparse
 import sys
 
 from . import (
-    EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_OK, EXIT_SOLVER_ERROR, EXIT_TIME_LIMIT, check_output,
+    EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_NOT_FOUND, EXIT_OK, EXIT_SOLVER_ERROR, EXIT_TIME_LIMIT,
+    check_output,
     error, plot_suffixes, write_record,
 )
 from ..status import Status
@@ -15,6 +16,7 @@ STATUS_EXIT = {
     Status.OPTIMAL: EXIT_OK,
     Status.FEASIBLE: EXIT_OK,
     Status.INFEASIBLE: EXIT_INFEASIBLE,
+    Status.NOT_FOUND: EXIT_NOT_FOUND,
     Status.TIME_LIMIT: EXIT_TIME_LIMIT,
     Status.ERROR: EXIT_SOLVER_ERROR,
 }
@@ -109,7 +111,8 @@ def run(args: argparse.Namespace) -> int:
 def summary(result, scenario, verbose: bool = False) -> str:
     """A few human-readable lines about ``result``."""
     r = result
-    lines = [f"{scenario.name}: {r.status}  (method {r.method}, encoding {r.encoding}, solver {r.solver}, "
+    encoding = "" if r.encoding is None else f", encoding {r.encoding}"  # bnb has no MILP encoding
+    lines = [f"{scenario.name}: {r.status}  (method {r.method}{encoding}, solver {r.solver}, "
              f"N = {r.horizon_steps}, dt = {r.dt:g} s)"]
     if r.message:
         lines.append(f"  {r.message}")

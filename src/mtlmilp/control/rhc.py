@@ -81,11 +81,11 @@ from ..logic import polarity
 from ..problem import ROBUSTNESS_TOLERANCE, Problem
 from ..solvers.api import solve
 from ..solvers.registry import check, method_names, select
-from ..status import Status
+from ..status import Status, StrEnum
 from .plants import make_plant
 
 __all__ = [
-    "RecedingHorizonController", "RecedingHorizonResult", "StepRecord", "absent_region",
+    "RecedingHorizonController", "RecedingHorizonResult", "RunVerdict", "StepRecord", "StepStatus", "absent_region",
     "available_methods", "controller_for_scenario", "default_method", "run_receding_horizon",
 ]
 
@@ -95,7 +95,33 @@ MATCH_TOLERANCE = 1e-9
 #: Share of the remaining budget given to the method as its time limit (the rest covers model build and checks).
 BUDGET_SHARE = 0.85
 
-STEP_STATUSES = ("planned", "kept", "fallback", "infeasible", "error")
+
+
+class StepStatus(StrEnum):
+    """What one step of Algorithm 2 did (a ``str`` enum; the JSON carries the value).
+
+    ``PLANNED``: a verified plan within the budget; ``KEPT``: the previous plan re-checked, no solve;
+    ``FALLBACK``: no verified plan within the budget (see :attr:`StepRecord.fallback`); ``INFEASIBLE``:
+    the remainder was proven infeasible; ``ERROR``: the method or the plant failed.
+    """
+
+    PLANNED = "planned"
+    KEPT = "kept"
+    FALLBACK = "fallback"
+    INFEASIBLE = "infeasible"
+    ERROR = "error"
+
+
+class RunVerdict(StrEnum):
+    """A whole run: the executed trajectory has robustness ``>= rho_d`` (``SATISFIED``) or not (``VIOLATED``);
+    ``INCOMPLETE`` for a run judged before its last step."""
+
+    SATISFIED = "satisfied"
+    VIOLATED = "violated"
+    INCOMPLETE = "incomplete"
+
+
+STEP_STATUSES = tuple(s.value for s in StepStatus)
 
 
 def available_methods() -> tuple[str, ...]:
@@ -166,7 +192,7 @@ class StepRecord:
     over_budget: bool
     robustness: float | None
     regions_changed: tuple[str, ...]
-    status: str
+    status: StepStatus
     fallback: str | None
     plan: np.ndarray
     applied: np.ndarray
@@ -182,7 +208,7 @@ class StepRecord:
         return {
             "step": self.step, "time": self.time, "solve_s": self.solve_s, "iterations": self.iterations,
             "over_budget": self.over_budget, "robustness": _num(self.robustness),
-            "regions_changed": list(self.regions_changed), "status": self.status, "fallback": self.fallback,
+            "regions_changed": list(self.regions_changed), "status": str(self.status), "fallback": self.fallback,
             "solver_status": self.solver_status, "message": self.message,
             "applied": np.asarray(self.applied).tolist(), "plan": np.asarray(self.plan).tolist(),
         }
@@ -200,7 +226,7 @@ class RecedingHorizonResult:
     ``deviation`` summarises model-vs-plant differences.
     """
 
-    status: str
+    status: RunVerdict
     method: str
     plant: str
     dt: float
@@ -221,7 +247,7 @@ class RecedingHorizonResult:
 
     @property
     def ok(self) -> bool:
-        return self.status == "satisfied"
+        return self.status is RunVerdict.SATISFIED
 
     @property
     def total_solve_s(self) -> float:
@@ -236,9 +262,9 @@ class RecedingHorizonResult:
     def to_dict(self) -> dict[str, Any]:
         counts: dict[str, int] = {}
         for s in self.steps:
-            counts[s.status] = counts.get(s.status, 0) + 1
+            counts[str(s.status)] = counts.get(str(s.status), 0) + 1
         return {
-            "name": self.name, "status": self.status, "method": self.method, "plant": self.plant,
+            "name": self.name, "status": str(self.status), "method": self.method, "plant": self.plant,
             "dt": self.dt, "rho_d": self.rho_d, "budget_s": self.budget_s,
             "robustness": _num(self.robustness),
             "trajectory": {"t": self.t.tolist(), "x": self.x.tolist(), "u": self.u.tolist(), "y": self.y.tolist()},
@@ -581,7 +607,7 @@ class RecedingHorizonController:
                 x = self.plant.step(rec.applied)
             except MtlMilpError as exc:  # pragma: no cover - plant failure: hold the state
                 x = self._x[i].copy()
-                self.records[-1] = replace(rec, status="error", message=f"{rec.message}; plant: {exc}")
+                self.records[-1] = replace(rec, status=StepStatus.ERROR, message=f"{rec.message}; plant: {exc}")
             if self.progress is not None:
                 self.progress(self.records[-1], N)
         return self.result(x)
@@ -632,7 +658,7 @@ class RecedingHorizonController:
         try:
             Pi = self._problem_at(i)
         except MtlMilpError as exc:
-            return self._fallback_record(i, t_i, changed, t0, prev_u, None, "error", str(exc), ""), prev_u, False
+            return self._fallback_record(i, t_i, changed, t0, prev_u, None, StepStatus.ERROR, str(exc), ""), prev_u, False
         candidate = None
         cand_rob = -math.inf
         if prev_u is not None:
@@ -646,7 +672,7 @@ class RecedingHorizonController:
         landed = i == 0 or np.abs(w_past[i - 1]).max() <= max(MATCH_TOLERANCE, self.replan_tolerance)
         if (self.reuse and candidate is not None and not changed and landed and prev_optimal
                 and cand_rob >= rho_d - ROBUSTNESS_TOLERANCE):
-            rec = StepRecord(i, t_i, time.perf_counter() - t0, 0, False, cand_rob, changed, "kept", None,
+            rec = StepRecord(i, t_i, time.perf_counter() - t0, 0, False, cand_rob, changed, StepStatus.KEPT, None,
                              candidate[0][i:], cand_u[i].copy(), "reused",
                              "previous optimal plan still satisfies the formula; kept without solving")
             return rec, cand_u, True
@@ -669,7 +695,7 @@ class RecedingHorizonController:
         try:
             res = solve(Pi, self.method, encoding=self.encoding, solver=self.solver, time_limit=limit, **kwargs)
         except Exception as exc:  # noqa: BLE001 - the controller must always have an input
-            return self._fallback_record(i, t_i, changed, t0, prev_u, None, "error",
+            return self._fallback_record(i, t_i, changed, t0, prev_u, None, StepStatus.ERROR,
                                          f"{type(exc).__name__}: {exc}", "error", Pi=Pi), prev_u, False
         elapsed = time.perf_counter() - t0
         self._harvest(state, hints)
@@ -679,10 +705,10 @@ class RecedingHorizonController:
         if res.ok and not late:
             u_full = np.asarray(res.u)[:, :m]
             over = budget is not None and elapsed > budget
-            rec = StepRecord(i, t_i, elapsed, iters, over, float(res.robustness), changed, "planned", None,
+            rec = StepRecord(i, t_i, elapsed, iters, over, float(res.robustness), changed, StepStatus.PLANNED, None,
                              np.asarray(res.x)[i:], u_full[i].copy(), res.status.value, res.message)
             return rec, u_full, res.status is Status.OPTIMAL
-        status = "infeasible" if res.status is Status.INFEASIBLE else "fallback"
+        status = StepStatus.INFEASIBLE if res.status is Status.INFEASIBLE else StepStatus.FALLBACK
         msg = res.message or res.status.value
         if late and res.ok:
             msg = f"a verified plan arrived after {elapsed:.3g} s > budget {budget:g} s"
@@ -738,7 +764,7 @@ class RecedingHorizonController:
         # it is solved for first, so that a violation that already happened does not stop the robot from
         # doing the rest (reaching the goal, avoiding what is ahead)
         rest = self._forgiving(i, Pi)
-        if status == "infeasible" and rest is not Pi:
+        if status is StepStatus.INFEASIBLE and rest is not Pi:
             planned = self._solve_within(rest, t0, budget)
             if planned is not None:
                 seq = np.asarray(planned.u)[:, :m]
@@ -908,9 +934,9 @@ class RecedingHorizonController:
         if hasattr(self.plant, "saturated_s"):
             deviation["wheel_saturated_s"] = float(self.plant.saturated_s)
         if partial:
-            status = "incomplete"
+            status = RunVerdict.INCOMPLETE
         else:
-            status = "satisfied" if rob >= P.rho_d - ROBUSTNESS_TOLERANCE else "violated"
+            status = RunVerdict.SATISFIED if rob >= P.rho_d - ROBUSTNESS_TOLERANCE else RunVerdict.VIOLATED
         return RecedingHorizonResult(
             status=status, method=self.method, plant=self.plant_name, dt=P.dt, rho_d=P.rho_d,
             budget_s=self.budget, t=np.arange(taken + 1) * P.dt, x=x_meas, u=u_app, y=y, robustness=rob,

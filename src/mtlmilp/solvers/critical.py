@@ -47,7 +47,9 @@ and only when the final MILP-cur was solved to optimality, otherwise
 ``FEASIBLE`` ("Algorithm 1 is optimal only for G/& formulas").
 
 **Termination, made safe.**  A re-solve without solution: infeasible ->
-``INFEASIBLE`` ("No feasible trajectory exists"); a time limit ->
+``INFEASIBLE`` ("No feasible trajectory exists") inside the G/& fragment (or
+when the dynamics and bounds alone are infeasible), ``NOT_FOUND`` ("No
+trajectory found": nothing is proven) outside it; a time limit ->
 ``TIME_LIMIT``.  A critical pair that is already active means the solver
 returned a point that violates a row it was given: if the robustness is
 still within :data:`~mtlmilp.problem.ROBUSTNESS_TOLERANCE` of ``rho_d``
@@ -55,8 +57,9 @@ the trajectory is returned (the solver's feasibility tolerance, accepted by
 :func:`~mtlmilp.solvers.result.verified_result`); otherwise ``ERROR`` with
 the reason.  The iteration budget (``max_iterations``), the time budget
 (``options.time_limit``, over the whole loop) and a ``callback`` that
-returns ``True`` stop the loop with ``TIME_LIMIT`` (or the last trajectory,
-``FEASIBLE``, when it already satisfies the formula).  Each pair is switched
+returns ``True`` stop the loop with ``NOT_FOUND`` (``TIME_LIMIT`` for the time
+budget), or with the last trajectory, ``FEASIBLE``, when it already satisfies
+the formula.  Each pair is switched
 on at most once, so the loop ends after at most ``|pairs| + 1`` solves.
 """
 
@@ -218,7 +221,7 @@ def solve_critical(
         receding-horizon steps).  Each must be a pair the formula can ask for.
     callback : callable, optional
         ``callback(record)`` after every solve with a trajectory; returning
-        ``True`` stops the loop with ``TIME_LIMIT`` unless that trajectory
+        ``True`` stops the loop with ``NOT_FOUND`` unless that trajectory
         already satisfies the formula (then the result is as without it).
     state_out : dict, optional
         Receives ``"active"``: the frozenset of active (atom node, step)
@@ -303,11 +306,15 @@ def solve_critical(
         if not res.status.has_solution or res.x is None:
             x = u = None
             if res.status is Status.INFEASIBLE:
-                status = Status.INFEASIBLE
-                message = "No feasible trajectory exists"
+                # MILP-cur is a relaxation of Problem 1 only inside the G/& fragment (Theorem 1), or
+                # before any critical constraint was chosen (then the dynamics and bounds alone fail)
+                proven = theorem1 or (last is None and not initial_active)
+                status = Status.INFEASIBLE if proven else Status.NOT_FOUND
+                message = "No feasible trajectory exists" if proven else "No trajectory found"
                 if last is not None:
                     message += f" (MILP-cur became infeasible when {_atom_label(last[0])} at step {last[1]} was constrained"
-                    message += ")" if theorem1 else "; outside the G/& fragment this does not prove Problem 1 infeasible)"
+                    message += ")" if proven else ("; outside the G/& fragment this does not prove Problem 1 "
+                                                   "infeasible: method full or bnb decides it)")
             elif res.status is Status.TIME_LIMIT:
                 status, message = Status.TIME_LIMIT, f"the time limit was reached in MILP solve {lps} without a solution"
             else:
@@ -333,9 +340,16 @@ def solve_critical(
             break
         if crit is None or isinstance(crit.node, Constant):
             x = u = None
-            status = Status.INFEASIBLE
-            message = ("No feasible trajectory exists (the critical part of the formula is "
-                       f"{'a window past the horizon' if crit is None else crit.atom}, which no trajectory satisfies)")
+            what = "a window past the horizon" if crit is None else crit.atom
+            if theorem1:  # under G and & alone, that part is required of every trajectory
+                status = Status.INFEASIBLE
+                message = f"No feasible trajectory exists (the critical part of the formula is {what}, which no " \
+                          "trajectory satisfies)"
+            else:
+                status = Status.NOT_FOUND
+                message = (f"No trajectory found (the critical part of this trajectory is {what}, which no "
+                           "trajectory satisfies; outside the G/& fragment another alternative of the formula "
+                           "may hold: method full or bnb decides it)")
             break
         key = (crit.node, crit.step)
         pair = pairs.get(key)
@@ -352,10 +366,10 @@ def solve_critical(
                        "returned a point that violates a row it was given (numerical tolerance)")
             break
         if stop:
-            status, message = Status.TIME_LIMIT, f"stopped by the callback after {lps} MILP solves"
+            status, message = Status.NOT_FOUND, f"stopped by the callback after {lps} MILP solves"
             break
         if switched >= budget:
-            status, message = Status.TIME_LIMIT, (
+            status, message = Status.NOT_FOUND, (
                 f"the iteration budget (max_iterations = {budget}) was used up before the robustness "
                 f"reached rho_d (last: {rob.value:.6g})")
             break

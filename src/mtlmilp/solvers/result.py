@@ -9,7 +9,7 @@ the dynamics residual, and turns a solution that fails either into an
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -65,6 +65,57 @@ class SynthesisResult:
 
     ``robustness`` is always recomputed by the monitor (margin semantics, the
     one the encodings use); ``robustness_euclidean`` is S-TaLiRo's.
+
+    Attributes
+    ----------
+    status : Status
+        What was found and proven (a ``str`` enum: ``status == "optimal"`` works).
+    method : str
+        The method that ran (``auto`` is resolved).
+    solver : str
+        The backend (``highs``, ``gurobi``).
+    encoding : str or None
+        The MILP encoding; ``None`` for ``bnb``, which has none.
+    horizon_steps : int
+        ``N``.
+    dt : float
+        Seconds per step.
+    rho_d : float
+        The required robustness.
+    t : numpy.ndarray, shape (N + 1,), optional
+        Times in seconds (``None`` without a solution, as are ``x``, ``u``, ``y``).
+    x : numpy.ndarray, shape (N + 1, n), optional
+        States ``x_0 .. x_N``.
+    u : numpy.ndarray, shape (N, m), optional
+        Inputs ``u_0 .. u_{N-1}``.
+    y : numpy.ndarray, shape (N + 1, p), optional
+        Outputs.
+    cost : float, optional
+        The objective J, evaluated directly from ``x`` and ``u``.
+    robustness : float, optional
+        Recomputed by the monitor (margin semantics).
+    robustness_euclidean : float, optional
+        The same with S-TaLiRo's Euclidean distances.
+    critical : CriticalWitness, optional
+        The atom and step that attain the robustness.
+    timings : Timings
+        Seconds spent encoding, solving and in all.
+    counts : Counts
+        Model and search sizes.
+    bound : float, optional
+        The best proven lower bound on J.
+    gap : float, optional
+        Relative gap between ``cost`` and ``bound``.
+    raw_status : str
+        The MILP solver's own last status (empty for ``bnb``, which has no single solver status).
+    message : str
+        Why, for anything but a plain optimum.
+    iterations : tuple of IterationRecord
+        One record per MILP solve of a lazy method (``critical``); empty otherwise.
+    name : str
+        The problem's name.
+    extra_stats : mapping of str to float
+        Method-specific measurements (``bnb``: ``lp_s``, ``monitor_s`` seconds).
     """
 
     status: Status
@@ -90,11 +141,18 @@ class SynthesisResult:
     message: str = ""
     iterations: tuple[IterationRecord, ...] = ()
     name: str = ""
+    extra_stats: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
         """A verified trajectory is available."""
         return self.status.has_solution
+
+    def __repr__(self) -> str:
+        cost = "" if self.cost is None else f", cost={self.cost:.6g}"
+        rob = "" if self.robustness is None else f", robustness={self.robustness:.6g}"
+        return (f"SynthesisResult(status={self.status.value!r}, method={self.method!r}, solver={self.solver!r}"
+                f"{cost}{rob}, horizon_steps={self.horizon_steps}, total_s={self.timings.total_s:.3g})")
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict (the CLI's ``--json``)."""
@@ -129,6 +187,7 @@ class SynthesisResult:
             "timings": asdict(self.timings),
             "counts": asdict(self.counts),
             "iterations": [it.to_dict() for it in self.iterations],
+            "extra_stats": {k: num(v) for k, v in self.extra_stats.items()},
             "trajectory": {"t": arr(self.t), "x": arr(self.x), "u": arr(self.u), "y": arr(self.y)},
         }
 

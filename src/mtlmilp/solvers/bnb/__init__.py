@@ -245,7 +245,6 @@ def solve_bnb(
         message = ""
     return verified_result(
         problem, status, x, u, method="bnb", solver="highs", encoding=None, timings=timings, counts=counts,
-        bound=bound, gap=gap,
-        raw_status=f"nodes={search.nodes} lps={lp.lps} lp_s={lp.lp_s:.3f} monitor_s={lp.monitor_s:.3f}",
+        bound=bound, gap=gap, extra_stats={"lp_s": float(lp.lp_s), "monitor_s": float(lp.monitor_s)},
         message=message,
     )
