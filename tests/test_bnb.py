@@ -4,12 +4,16 @@ when ``full`` is; the time-limit path; counts and warm starts."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 import mtlmilp
 from mtlmilp import Polytope
+from mtlmilp.logic import Region
 from mtlmilp.problem import Problem
+from mtlmilp.solvers.result import Commitment, WarmStart
 from mtlmilp.status import Status
 from mtlmilp.systems import double_integrator
 
@@ -128,15 +132,28 @@ def test_time_limit_path():
 
 def test_warm_starts_keep_the_optimum():
     p = paper_problem(PHI2)
-    state: dict = {}
-    first = mtlmilp.solve(p, method="bnb", state_out=state)
-    assert state["commitments"] and state["decisions"]
-    again = mtlmilp.solve(p, method="bnb", initial_commitments=state, incumbent=(first.x, first.u))
+    first = mtlmilp.solve(p, method="bnb")
+    state = first.warm_start
+    assert state.commitments and state.decisions
+    again = mtlmilp.solve(p, method="bnb", warm_start=replace(state, incumbent=(first.x, first.u)))
     assert again.status is Status.OPTIMAL and again.cost == pytest.approx(first.cost, rel=REL)
     # receding horizon: fix the first inputs of the optimum, the plan stays optimal
     q = p.with_fixed_inputs(first.u[:3])
-    r = mtlmilp.solve(q, method="bnb", initial_commitments=state)
+    r = mtlmilp.solve(q, method="bnb", warm_start=state)
     assert r.status is Status.OPTIMAL and r.cost == pytest.approx(first.cost, rel=REL)
+
+
+def test_a_warm_start_of_another_problem_is_dropped_not_an_error():
+    """Decisions and commitments that do not fit (other formula, steps past the horizon, bad choices)."""
+    p = paper_problem(PHI2)
+    other = paper_problem(PHI1)
+    first = mtlmilp.solve(other, method="bnb")
+    node = next(iter(first.warm_start.decisions), None)
+    junk = WarmStart(commitments=(Commitment(Region("goal"), 999, 0, "lo"), Commitment(Region("nope"), 0, 0, "hi")),
+                     decisions={**first.warm_start.decisions, **({(node[0], 999): 1} if node else {}),
+                                **{key: 10**6 for key in mtlmilp.solve(p, method="bnb").warm_start.decisions}})
+    r = mtlmilp.solve(p, method="bnb", warm_start=junk)
+    assert r.status is Status.OPTIMAL and r.cost == pytest.approx(mtlmilp.solve(p, "full").cost, rel=REL)
 
 
 def test_a_failing_node_lp_is_an_error_result_not_an_exception(monkeypatch):

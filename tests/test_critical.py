@@ -13,6 +13,7 @@ from mtlmilp.errors import SpecError
 from mtlmilp.logic import Not, Region
 from mtlmilp.solvers import critical
 from mtlmilp.solvers.critical import candidate_steps, in_theorem1_fragment, solve_critical
+from mtlmilp.solvers.result import WarmStart
 from mtlmilp.systems import double_integrator
 
 PHI1 = "G !unsafe & G[8.5,10] goal"
@@ -212,22 +213,22 @@ def test_repeat_within_tolerance_is_accepted(monkeypatch, phi1):
 
 def test_warm_start_from_active_set(phi1):
     p, full, _ = phi1
-    state = {}
-    first = solve_critical(p, state_out=state)
-    active = state["active"]
+    first = solve_critical(p)
+    active = first.warm_start.active
     assert len(active) == first.counts.lps - 1
     assert all(step in range(p.horizon_steps + 1) for _, step in active)
-    again = solve_critical(p, initial_active=active, state_out=state)
+    assert first.warm_start.iterate is not None
+    again = solve_critical(p, warm_start=first.warm_start)
     assert again.status is Status.OPTIMAL and again.counts.lps == 1
     assert again.cost == pytest.approx(full.cost, rel=1e-6)
     assert again.iterations[0].binaries == first.counts.binaries
-    assert state["active"] == active
+    assert again.warm_start.active == active
 
 
-def test_initial_active_must_be_a_candidate():
+def test_warm_start_active_must_be_a_candidate():
     p = paper_problem(PHI1)
-    with pytest.raises(SpecError, match="initial_active"):
-        solve_critical(p, initial_active=[(Region("goal"), 3)])  # G[8.5,10] goal never asks at step 3
+    with pytest.raises(SpecError, match="warm_start.active"):
+        solve_critical(p, warm_start=WarmStart(active=frozenset({(Region("goal"), 3)})))  # never asked at step 3
 
 
 def test_encoding_is_checked():

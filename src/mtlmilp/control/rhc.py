@@ -40,10 +40,11 @@ re-checked with the monitor and kept without solving (``status="kept"``).
 A plant that lands within ``replan_tolerance`` of the prediction also keeps
 the plan, re-simulated from the measured state, if it still has robustness
 ``>= rho_d`` (it is then near-optimal, not re-proven optimal).
-Otherwise the method gets what its signature accepts: ``critical`` the
-active set of the previous step (``initial_active=``), ``bnb`` the previous
-plan as incumbent when it still satisfies the formula under the new regions
-(``incumbent=``) and its commitments (``initial_commitments=``).
+Otherwise the method gets a :class:`~mtlmilp.solvers.result.WarmStart`
+(``warm_start=``, which every method takes) built from the previous step's
+result: ``critical`` uses its active set, ``bnb`` the previous plan as
+incumbent when it still satisfies the formula under the new regions and its
+commitments and decisions.
 
 Regions that are not there.  A region that has not appeared yet, or has
 vanished (an event with ``polytope=None``), is replaced by a tiny box far
@@ -67,7 +68,6 @@ The verdict (:meth:`RecedingHorizonController.result`) is the monitor's robustne
 
 from __future__ import annotations
 
-import inspect
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -80,6 +80,7 @@ from ..geometry import Polytope, RegionSchedule
 from ..logic import polarity
 from ..problem import ROBUSTNESS_TOLERANCE, Problem
 from ..solvers.api import solve
+from ..solvers.result import WarmStart
 from ..solvers.registry import check, method_names, select
 from ..status import Status, StrEnum
 from .plants import make_plant
@@ -353,7 +354,6 @@ class RecedingHorizonController:
         info = select(problem, solver, encoding) if method in (None, "auto") else check(method, problem, solver, encoding)
         self.method = info.name
         self._fn = info.function()
-        self._accepts = set(inspect.signature(self._fn).parameters)
         self.problem = problem
         self.budget = float(problem.dt if budget is None else budget)
         if not self.budget > 0:
@@ -678,16 +678,12 @@ class RecedingHorizonController:
             return rec, cand_u, True
 
         kwargs = dict(self.method_options)
-        state: dict[str, Any] = {}
-        if "state_out" in self._accepts:
-            kwargs["state_out"] = state
-        if "initial_active" in self._accepts and hints.get("active"):
-            kwargs["initial_active"] = hints["active"]
-        if "initial_commitments" in self._accepts and hints.get("commitments") is not None:
-            kwargs["initial_commitments"] = hints["commitments"]
-        if ("incumbent" in self._accepts and candidate is not None
-                and cand_rob >= rho_d - ROBUSTNESS_TOLERANCE):
-            kwargs["incumbent"] = (candidate[0], candidate[1])
+        # every method takes a WarmStart and uses what it can: critical the active pairs, bnb the
+        # incumbent (the previous plan, when it still satisfies the formula) and the commitments
+        warm = hints.get("warm_start") or WarmStart()
+        if candidate is not None and cand_rob >= rho_d - ROBUSTNESS_TOLERANCE:
+            warm = replace(warm, incumbent=(candidate[0], candidate[1]))
+        kwargs["warm_start"] = warm
         budget = self.budget if i > 0 else self.initial_budget
         limit = None
         if budget is not None:
@@ -698,7 +694,8 @@ class RecedingHorizonController:
             return self._fallback_record(i, t_i, changed, t0, prev_u, None, StepStatus.ERROR,
                                          f"{type(exc).__name__}: {exc}", "error", Pi=Pi), prev_u, False
         elapsed = time.perf_counter() - t0
-        self._harvest(state, hints)
+        learnt = res.warm_start or WarmStart()
+        hints["warm_start"] = self._harvest(hints.get("warm_start"), res.warm_start)
         iters = int(res.counts.nodes or 0) if self.method == "bnb" else (
             len(res.iterations) if self.method == "critical" else int(res.counts.nodes or 0))
         late = budget is not None and elapsed > budget and self.strict_budget
@@ -715,8 +712,8 @@ class RecedingHorizonController:
         iterate = None
         if res.u is not None and np.all(np.isfinite(res.u)):
             iterate = np.asarray(res.u)[:, :m]  # unverified, or verified but late
-        elif state.get("iterate") is not None:  # critical: its last MILP trajectory, unverified
-            iterate = np.asarray(state["iterate"][1])[:, :m]
+        elif learnt.iterate is not None:  # critical: its last MILP trajectory, unverified
+            iterate = np.asarray(learnt.iterate[1])[:, :m]
         rec = self._fallback_record(i, t_i, changed, t0, prev_u, iterate, status, msg, res.status.value,
                                     iters=iters, Pi=Pi, budget=budget)
         # the sequence applied is the "previous plan" of the next step
@@ -883,16 +880,15 @@ class RecedingHorizonController:
         u = np.where(np.isfinite(u_lo) | np.isfinite(u_hi), u, 0.0)
         return np.clip(u, u_lo, u_hi)
 
-    def _harvest(self, state: Mapping[str, Any], hints: dict[str, Any]) -> None:
-        """Carry what the method learnt to the next step (keys as the methods publish them)."""
-        for key in ("active", "active_set", "initial_active"):
-            if state.get(key):
-                hints["active"] = set(state[key])
-                break
-        if state.get("commitments") is not None:  # bnb: the whole state_out is its initial_commitments
-            hints["commitments"] = dict(state)
+    @staticmethod
+    def _harvest(previous: WarmStart | None, learnt: WarmStart | None) -> WarmStart | None:
+        """What the next step's solve starts from: the method's latest warm start, keeping the last
+        non-empty active set (a solve that ended without one does not forget it)."""
+        if learnt is None:
+            return previous
+        active = learnt.active or (previous.active if previous is not None else frozenset())
+        return WarmStart(active=active, commitments=learnt.commitments, decisions=learnt.decisions)
 
-    # --- the verdict ----------------------------------------------------------------
     def result(self, x_final=None) -> RecedingHorizonResult:
         """The run so far, judged against the world as it was at every step.
 

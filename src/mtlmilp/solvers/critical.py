@@ -68,7 +68,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, replace
-from typing import Callable, Collection, Hashable
+from typing import Callable, Hashable
 
 import numpy as np
 
@@ -83,7 +83,7 @@ from .registry import check, method_info
 from .backends import SolverOptions, make_backend
 from .progress import Ticker
 from .full import base_model
-from .result import Counts, IterationRecord, SynthesisResult, Timings, verified_result
+from .result import Counts, IterationRecord, SynthesisResult, Timings, WarmStart, verified_result
 
 __all__ = ["solve_critical", "candidate_steps", "in_theorem1_fragment", "LOOP_TOLERANCE"]
 
@@ -197,9 +197,8 @@ def solve_critical(
     solver: str = "highs",
     options: SolverOptions | None = None,
     max_iterations: int | None = None,
-    initial_active: Collection[tuple[Hashable, int]] | None = None,
+    warm_start: WarmStart | None = None,
     callback: Callable[[IterationRecord], bool | None] | None = None,
-    state_out: dict | None = None,
 ) -> SynthesisResult:
     """Algorithm 1 of the paper (see the module docstring for the MILP and its guarantees).
 
@@ -216,20 +215,15 @@ def solve_critical(
     max_iterations : int, optional
         Most critical constraints to switch on (default: all candidate pairs,
         which is also the most the loop can ever take).
-    initial_active : collection of (NNF atom node, step), optional
-        Pairs switched on before the first solve (warm start between
-        receding-horizon steps).  Each must be a pair the formula can ask for.
+    warm_start : WarmStart, optional
+        Its ``active`` pairs are switched on before the first solve (warm
+        start between receding-horizon steps, e.g. an earlier result's
+        ``warm_start``); each must be a pair the formula can ask for.  The
+        other fields are not used.
     callback : callable, optional
         ``callback(record)`` after every solve with a trajectory; returning
         ``True`` stops the loop with ``NOT_FOUND`` unless that trajectory
         already satisfies the formula (then the result is as without it).
-    state_out : dict, optional
-        Receives ``"active"``: the frozenset of active (atom node, step)
-        pairs at the end, to pass as ``initial_active`` next time, and
-        ``"iterate"``: ``(x, u)`` of the last MILP solution, verified or not
-        (None if there was none), which a receding-horizon controller applies
-        when the step's budget ends before a verified plan.
-
     Returns
     -------
     SynthesisResult
@@ -243,7 +237,9 @@ def solve_critical(
         candidate pre-encoded.  ``timings.encode_s``: building the model
         with every candidate (as for ``full``); ``solve_s``: the MILP solves;
         ``total_s``: everything, including loading the model into the solver,
-        the switches and the monitor.
+        the switches and the monitor.  ``warm_start``: ``active`` (the pairs
+        switched on at the end, for the next solve) and ``iterate`` (the last
+        MILP trajectory, verified or not, ``None`` if there was none).
     """
     encoding = encoding or method_info("critical").encodings[0]
     check("critical", problem, solver, encoding)
@@ -275,10 +271,11 @@ def solve_critical(
     n_bin = 0
     switched = 0
 
-    for key in initial_active or ():
+    initial_active = warm_start.active if warm_start is not None else frozenset()
+    for key in initial_active:
         if key not in pairs:
             node, step = key
-            raise SpecError(f"`initial_active` pair ({node}, step {step}) is not an atom instance this formula "
+            raise SpecError(f"`warm_start.active` pair ({node}, step {step}) is not an atom instance this formula "
                             "can ask for")
         if not pairs[key].active:
             _switch_on(backend, pairs[key])
@@ -382,11 +379,9 @@ def solve_critical(
         status = Status.FEASIBLE
     if status.has_solution and not theorem1:
         message = _NOT_OPTIMAL
-    if state_out is not None:
-        state_out["active"] = frozenset(k for k, p in pairs.items() if p.active)
-        # Unverified: a receding-horizon controller applies it only when nothing verified is at hand,
-        # as the paper's example does for three steps after the new region appears.
-        state_out["iterate"] = last_iterate
+    # The iterate is unverified: a receding-horizon controller applies it only when nothing verified is
+    # at hand, as the paper's example does for three steps after the new region appears.
+    learnt = WarmStart(active=frozenset(k for k, p in pairs.items() if p.active), iterate=last_iterate)
     aux = None
     if status.has_solution and is_mld(problem.system):  # checked by the system's own equations
         aux = traj.extract_aux(res.x)
@@ -396,4 +391,5 @@ def solve_critical(
     return verified_result(
         problem, status, x, u, method="critical", solver=solver, encoding=encoding, aux=aux,
         timings=timings, counts=counts, raw_status=raw, message=message, iterations=tuple(records),
+        warm_start=learnt,
     )

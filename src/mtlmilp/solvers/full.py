@@ -31,7 +31,7 @@ from ..status import Status
 from ..systems.kind import is_mld
 from .registry import check, method_info
 from .backends import SolverOptions, make_backend
-from .result import Counts, SynthesisResult, Timings, verified_result
+from .result import Counts, SynthesisResult, Timings, WarmStart, verified_result
 
 ENCODINGS = ("boolean", "robustness")
 
@@ -71,7 +71,7 @@ def build_full_model(problem: Problem, encoding: str | None = "boolean") -> tupl
 
 
 def solve_full(problem: Problem, *, encoding: str | None = None, solver: str = "highs",
-               options: SolverOptions | None = None) -> SynthesisResult:
+               options: SolverOptions | None = None, warm_start: WarmStart | None = None) -> SynthesisResult:
     """Build and solve the full MILP (see the module docstring).
 
     Parameters
@@ -84,6 +84,10 @@ def solve_full(problem: Problem, *, encoding: str | None = None, solver: str = "
         The MILP backend.
     options : SolverOptions, optional
         Time limit, threads, seed, MIP gap, solver log.
+    warm_start : WarmStart, optional
+        Accepted so that every method takes the same warm start; no field
+        is used yet (the full MILP is solved from scratch: a MIP start from
+        ``incumbent`` would need a start interface in the backends).
 
     Returns
     -------

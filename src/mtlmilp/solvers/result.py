@@ -9,7 +9,7 @@ the dynamics residual, and turns a solution that fails either into an
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Any, Mapping
+from typing import Any, Hashable, Mapping
 
 import numpy as np
 
@@ -57,6 +57,51 @@ class IterationRecord:
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+@dataclass(frozen=True)
+class Commitment:
+    """A row ``bnb`` committed to: face ``face`` of ``atom`` (an NNF atom node) at ``step``, on side ``lo``/``hi``."""
+
+    atom: Hashable
+    step: int
+    face: int
+    side: str
+
+
+@dataclass(frozen=True)
+class WarmStart:
+    """What one solve hands the next (e.g. the next receding-horizon step); every field is optional.
+
+    A method takes the fields it can use and ignores the others, and a warm start never
+    changes what is proven: a field that does not fit the new problem is dropped.
+
+    Attributes
+    ----------
+    incumbent : tuple (x, u) of numpy.ndarray, optional
+        A known trajectory.  ``bnb`` uses it as the first upper bound when it satisfies the
+        formula and the dynamics (and returns it if nothing better is found).
+    active : frozenset of (NNF atom node, step)
+        ``critical``: the pairs switched on at the end (switched on before the first solve next time).
+    commitments : tuple of Commitment
+        ``bnb``: the rows committed at the incumbent's node (the start of a heuristic dive next time).
+    decisions : mapping of (formula node, step) to int
+        ``bnb``: the alternative chosen for each branched (node, step) at the incumbent's node.
+    iterate : tuple (x, u) of numpy.ndarray, optional
+        ``critical``: the last MILP trajectory, verified or not; a receding-horizon controller applies
+        it only when the budget ends before a verified plan (as the paper's example does).
+    """
+
+    incumbent: tuple[np.ndarray, np.ndarray] | None = None
+    active: frozenset = frozenset()
+    commitments: tuple[Commitment, ...] = ()
+    decisions: Mapping[tuple[Hashable, int], int] = field(default_factory=dict)
+    iterate: tuple[np.ndarray, np.ndarray] | None = None
+
+    def __repr__(self) -> str:
+        return (f"WarmStart(incumbent={'yes' if self.incumbent is not None else None}, active={len(self.active)}, "
+                f"commitments={len(self.commitments)}, decisions={len(self.decisions)}, "
+                f"iterate={'yes' if self.iterate is not None else None})")
 
 
 @dataclass(frozen=True)
@@ -116,6 +161,9 @@ class SynthesisResult:
         The problem's name.
     extra_stats : mapping of str to float
         Method-specific measurements (``bnb``: ``lp_s``, ``monitor_s`` seconds).
+    warm_start : WarmStart, optional
+        What this solve learnt for the next one (``critical``: active pairs and last iterate;
+        ``bnb``: commitments and decisions); pass it as ``warm_start=``.
     """
 
     status: Status
@@ -142,6 +190,7 @@ class SynthesisResult:
     iterations: tuple[IterationRecord, ...] = ()
     name: str = ""
     extra_stats: Mapping[str, float] = field(default_factory=dict)
+    warm_start: WarmStart | None = field(default=None, compare=False)
 
     @property
     def ok(self) -> bool:

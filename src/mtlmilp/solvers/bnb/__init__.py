@@ -119,7 +119,7 @@ from ...problem import Problem
 from ...status import Status
 from ..backends import SolverOptions
 from ..registry import check
-from ..result import Counts, SynthesisResult, Timings, verified_result
+from ..result import Counts, SynthesisResult, Timings, WarmStart, verified_result
 from .search import NODE_SELECTIONS, Search
 from .warmstart import describe_state, external_incumbent, hint_node
 
@@ -136,9 +136,7 @@ def solve_bnb(
     plunge: bool = True,
     reachability: bool = True,
     implied_bounds: bool = True,
-    incumbent=None,
-    initial_commitments=None,
-    state_out: dict | None = None,
+    warm_start: WarmStart | None = None,
 ) -> SynthesisResult:
     """Critical-point branch-and-bound over LPs (see the module docstring for the search).
 
@@ -169,22 +167,21 @@ def solve_bnb(
         Bound the output columns at every node by the box the formula implies
         at each step (bounding boxes of the alternatives of ``|`` and ``F``
         that the reachable box allows; see :func:`.bounds.implied_output_box`).
-    incumbent : tuple (x, u), optional
-        A known trajectory; when it satisfies the formula its cost is the
-        first upper bound (and it is returned if nothing better is found).
-    initial_commitments : dict, optional
-        A ``state_out`` of an earlier solve (e.g. the previous receding-horizon
-        step): a dive through those decisions is tried first, as a heuristic
-        (the search stays exact).
-    state_out : dict, optional
-        Filled with ``"commitments"`` (``[(atom, step, face, side)]``) and
-        ``"decisions"`` (``{(node, step): choice}``) of the incumbent's node.
+    warm_start : WarmStart, optional
+        ``incumbent``: a known trajectory; when it satisfies the formula and
+        the dynamics its cost is the first upper bound (and it is returned if
+        nothing better is found).  ``commitments`` and ``decisions`` (an
+        earlier result's ``warm_start``, e.g. the previous receding-horizon
+        step): a dive through those that fit this problem is tried first, as
+        a heuristic (the search stays exact).  ``active`` and ``iterate`` are
+        not used.
 
     Returns
     -------
     SynthesisResult
         ``method="bnb"``; ``counts.nodes`` (nodes processed), ``counts.lps``
-        (LPs solved), ``counts.iterations`` (simplex), ``bound``, ``gap``.
+        (LPs solved), ``counts.iterations`` (simplex), ``bound``, ``gap``;
+        ``warm_start``: the commitments and decisions of the incumbent's node.
     """
     options = options or SolverOptions()
     if node_selection not in NODE_SELECTIONS:
@@ -193,13 +190,15 @@ def solve_bnb(
     t_start = time.perf_counter()
     deadline = math.inf if options.time_limit is None else t_start + options.time_limit
     search = Search(problem, options, node_selection, plunge, reachability, implied_bounds)
-    ext_incumbent = external_incumbent(search, problem, incumbent) if incumbent is not None else None
+    warm_start = warm_start or WarmStart()
+    ext_incumbent = None
+    if warm_start.incumbent is not None:
+        ext_incumbent = external_incumbent(search, problem, warm_start.incumbent)
 
     # 1. warm-start dive through the previous commitments (heuristic only)
-    if initial_commitments:
-        hint = hint_node(search, initial_commitments)
-        if hint is not None:
-            search.dive(hint, deadline)
+    hint = hint_node(search, warm_start)
+    if hint is not None:
+        search.dive(hint, deadline)
     # 2. the exact search from the root
     search.run(deadline)
 
@@ -227,9 +226,6 @@ def solve_bnb(
         x, u, _ = search.traj.extract(best_x)
     elif ext_incumbent is not None:
         x, u = ext_incumbent
-    if state_out is not None:
-        state_out.clear()
-        state_out.update(describe_state(search, search.best_state))
     t_end = time.perf_counter()
     lp = search.lp
     counts = Counts(binaries=0, rows=lp.n_rows, columns=lp.n_cols, iterations=lp.iterations,
@@ -246,5 +242,5 @@ def solve_bnb(
     return verified_result(
         problem, status, x, u, method="bnb", solver="highs", encoding=None, timings=timings, counts=counts,
         bound=bound, gap=gap, extra_stats={"lp_s": float(lp.lp_s), "monitor_s": float(lp.monitor_s)},
-        message=message,
+        message=message, warm_start=describe_state(search, search.best_state),
     )

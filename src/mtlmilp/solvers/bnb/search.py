@@ -142,6 +142,25 @@ class Walk:
         """The integer key of the instance ``(g, k)`` (``g`` a formula node)."""
         return self.index[g] * (self.N + 1) + k
 
+    def fits(self, g: int, k: int, choice) -> bool:
+        """Whether ``choice`` is an alternative of instance ``(g, k)`` of this formula (a warm start's check).
+
+        ``|``: 0 or 1; ``F``/``U``: a step of the window; ``R``: ``None`` or a step of the window;
+        ``!p``: one of ``p``'s faces.  Other nodes are never branched on.
+        """
+        kd = self.kind[g]
+        if kd == _K_OR:
+            return choice in (0, 1)
+        if kd in (_K_F, _K_U, _K_R):
+            if choice is None:
+                return kd == _K_R
+            start, stop = self.win[g][k]
+            return isinstance(choice, (int, np.integer)) and start <= choice < stop
+        if kd == _K_NOT:
+            faces = self.bank.A.get(self.atom[g])
+            return faces is not None and isinstance(choice, (int, np.integer)) and 0 <= choice < len(faces)
+        return False
+
     def instance(self, key: int):
         """The ``(node, step)`` of an integer instance key."""
         g, k = divmod(key, self.N + 1)
@@ -397,13 +416,10 @@ class Search:
 
     def dive(self, hint: Node, deadline: float) -> None:
         """Follow the best child from ``hint`` until an incumbent, a dead end or the deadline (a heuristic)."""
-        stack = [hint]
-        try:
-            while stack and time.perf_counter() < deadline and self.best_x is None:
-                kids, _ = self.process(stack.pop())
-                stack.extend(reversed(kids[:1]))
-        except (IndexError, KeyError, TypeError):
-            pass  # decisions of another problem that do not fit this one: only a heuristic was lost
+        stack = [hint]  # built by warmstart.hint_node from decisions this formula has (Walk.fits)
+        while stack and time.perf_counter() < deadline and self.best_x is None:
+            kids, _ = self.process(stack.pop())
+            stack.extend(reversed(kids[:1]))
 
     def run(self, deadline: float) -> None:
         """The exact search from the root until it is exhausted, proven optimal or the deadline."""

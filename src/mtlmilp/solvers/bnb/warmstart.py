@@ -3,9 +3,10 @@
 * :func:`external_incumbent` checks a caller's ``(x, u)`` with the search's own
   monitor and the dynamics; a satisfying one gives the first upper bound.
 * :func:`describe_state` turns the incumbent's node ``(rows, D)`` into the
-  problem-independent form ``{"commitments": [(atom, step, face, "lo"|"hi")],
-  "decisions": {(formula node, step): choice}}`` (``state_out``);
-* :func:`hint_node` maps such a description back onto a new search (e.g. the
+  problem-independent :class:`~mtlmilp.solvers.result.WarmStart` (commitments
+  ``(atom, step, face, "lo"|"hi")`` and decisions ``{(formula node, step): choice}``),
+  the result's ``warm_start``;
+* :func:`hint_node` maps such a warm start back onto a new search (e.g. the
   next receding-horizon step), dropping what does not fit, as the start of a
   heuristic dive.  The search itself stays exact.
 """
@@ -17,7 +18,7 @@ import math
 import numpy as np
 
 from ...problem import Problem
-from ..result import dynamics_residual, problem_cost
+from ..result import Commitment, WarmStart, dynamics_residual, problem_cost
 from .search import Node, Search
 
 __all__ = ["describe_state", "external_incumbent", "hint_node"]
@@ -40,10 +41,10 @@ def external_incumbent(search: Search, problem: Problem, incumbent):
     return None
 
 
-def describe_state(search: Search, state) -> dict:
+def describe_state(search: Search, state) -> WarmStart:
     """The commitments and decisions of the node ``state = (rows, D)`` in problem-independent terms."""
     if state is None:
-        return {"commitments": [], "decisions": {}}
+        return WarmStart()
     rows, D = state
     where = {}
     for atom, idx in search.bank.rows.items():
@@ -52,22 +53,30 @@ def describe_state(search: Search, state) -> dict:
     commitments = []
     for s in sorted(rows):
         atom, k, i = where[s >> 1]
-        commitments.append((atom, k, i, "hi" if s & 1 else "lo"))
+        commitments.append(Commitment(atom, k, i, "hi" if s & 1 else "lo"))
     walk = search.walk
-    return {"commitments": commitments, "decisions": {walk.instance(key): c for key, c in D.items()}}
+    return WarmStart(commitments=tuple(commitments), decisions={walk.instance(key): c for key, c in D.items()})
 
 
-def hint_node(search: Search, state: dict) -> Node | None:
-    """The node of an earlier solve's ``state`` in this search (``None`` if nothing of it fits)."""
+def hint_node(search: Search, warm_start: WarmStart) -> Node | None:
+    """The node of an earlier solve's commitments and decisions in this search (``None`` if none fits).
+
+    A commitment whose atom, step or face this problem does not have, and a decision for a
+    (node, step) this formula does not have or with a choice that is not one of its
+    alternatives (:meth:`Walk.fits`), is dropped: the dive only starts from what fits.
+    """
     rows = set()
     bank, walk, N = search.bank, search.walk, search.N
-    for atom, k, i, side in state.get("commitments", ()):
-        idx = bank.rows.get(atom)
-        if idx is None or not (0 <= k <= N) or i >= idx.shape[1] or idx[k, i] < 0:
+    for c in warm_start.commitments:
+        idx = bank.rows.get(c.atom)
+        if idx is None or not (0 <= c.step <= N) or not (0 <= c.face < idx.shape[1]) or idx[c.step, c.face] < 0:
             continue
-        rows.add(2 * int(idx[k, i]) + (1 if side == "hi" else 0))
-    D = {walk.key_of(*key): c for key, c in dict(state.get("decisions", {})).items()
-         if isinstance(key, tuple) and len(key) == 2 and key[0] in walk.index and 0 <= key[1] <= N}
+        rows.add(2 * int(idx[c.step, c.face]) + (1 if c.side == "hi" else 0))
+    D = {}
+    for (node, k), choice in warm_start.decisions.items():
+        g = walk.index.get(node)
+        if g is not None and 0 <= k <= N and walk.fits(g, k, choice):
+            D[walk.key_of(node, k)] = choice
     if not rows and not D:
         return None
     return Node((-math.inf, 0, -1), frozenset(rows), D, -math.inf, 0)
