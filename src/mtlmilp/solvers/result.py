@@ -266,17 +266,21 @@ def dynamics_residual(problem: Problem, x: np.ndarray, u: np.ndarray) -> float:
     return start
 
 
-def _with_cause(problem: Problem, message: str) -> str:
-    """``message`` with the cheap cause of infeasibility appended (:mod:`.diagnose`), when one is found."""
+def _with_cause(problem: Problem, message: str) -> tuple[str, bool]:
+    """``message`` with the cheap cause of infeasibility appended (:mod:`.diagnose`), and whether one was found.
+
+    A cause is a proof of infeasibility, so it also turns a method's unproven ``NOT_FOUND`` into
+    ``INFEASIBLE``.
+    """
     from .diagnose import explain_infeasible
 
     try:
         cause = explain_infeasible(problem)
     except Exception:  # noqa: BLE001 - a diagnosis must never turn an answer into a crash
-        return message
+        return message, False
     if cause is None:
-        return message
-    return f"{message}; {cause}" if message else str(cause)
+        return message, False
+    return (f"{message}; {cause}" if message else str(cause)), True
 
 
 def verified_result(
@@ -305,8 +309,9 @@ def verified_result(
     base = dict(method=method, solver=solver, encoding=encoding, horizon_steps=problem.horizon_steps,
                 dt=problem.dt, rho_d=problem.rho_d, name=problem.name)
     if not status.has_solution or x is None or u is None:
-        if status is Status.INFEASIBLE:
-            message = _with_cause(problem, message)
+        if status in (Status.INFEASIBLE, Status.NOT_FOUND):
+            message, proven = _with_cause(problem, message)
+            status = Status.INFEASIBLE if proven else status
         return SynthesisResult(status=status, message=message, **base, **fields)
     x = np.asarray(x, dtype=float)
     u = np.asarray(u, dtype=float)
