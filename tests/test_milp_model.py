@@ -129,9 +129,9 @@ def test_state_tracking_cost_rows():
 
 def test_x0_errors_name_the_entry():
     sys = double_integrator(1, 0.5, position_bounds=(-1.0, 2.0))
-    with pytest.raises(SystemModelError, match=r"`x0\[0\]` = 3.0 is above `state_upper\[0\]` = 2.0"):
+    with pytest.raises(SystemModelError, match=r"`x0\[0\]` = 3 is outside the state bounds \[-1, 2\]"):
         encode_dynamics(MilpBuilder(), sys, [3.0, 0.0], 4)
-    with pytest.raises(SystemModelError, match=r"`x0\[0\]` = -5.0 is below `state_lower\[0\]` = -1.0"):
+    with pytest.raises(SystemModelError, match=r"`x0\[0\]` = -5 is outside the state bounds \[-1, 2\]"):
         encode_dynamics(MilpBuilder(), sys, [-5.0, 0.0], 4)
     with pytest.raises(SystemModelError, match="`x0` has 3 entries, the system has 2 states"):
         encode_dynamics(MilpBuilder(), sys, [0.0, 0.0, 0.0], 4)

@@ -240,7 +240,7 @@ def test_bounds_and_weights_shapes(base):
     with pytest.raises(ScenarioError, match=r"objective\.input_weights: has 1 entries, the system has 2 inputs"):
         parse_scenario(base)
     base["objective"]["input_weights"] = [1.0, -1.0]
-    with pytest.raises(ScenarioError, match=r"objective\.input_weights: must be non-negative"):
+    with pytest.raises(ScenarioError, match=r"objective\.input_weights\[1\]: must be non-negative"):
         parse_scenario(base)
 
 

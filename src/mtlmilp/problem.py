@@ -22,6 +22,7 @@ that form; every solution is re-checked with :class:`~mtlmilp.logic.Monitor`.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field, replace
 from typing import Mapping
 
@@ -31,6 +32,7 @@ from .errors import SpecError, SystemModelError
 from .geometry import Polytope, RegionSchedule
 from .logic import Formula, Monitor, check_bounds, check_regions, nnf, parse, polarity
 from .logic import horizon as formula_horizon
+from .systems.linear import DiscreteSystem
 from .logic.transform import minimum_horizon, output_names as formula_output_names, seconds_to_steps
 
 # A solution passes when its recomputed robustness is at least rho_d minus this.
@@ -46,12 +48,155 @@ def negative_rho_d_message(rho_d: float) -> str:
             "robustness violates the formula (rho_d = 0 asks for plain satisfaction)")
 
 
+def _argument_error(cls, argument: str, detail: str, index: int | None = None) -> Exception:
+    """``cls("`argument[index]` detail")`` that also carries ``argument``, ``index`` and ``detail``.
+
+    The scenario loader re-raises it under the TOML key of the argument, so the rule and its
+    wording live here only.
+    """
+    where = argument if index is None else f"{argument}[{index}]"
+    exc = cls(f"`{where}` {detail}")
+    exc.argument, exc.index, exc.detail = argument, index, detail
+    return exc
+
+
 def _floats(value, what: str) -> np.ndarray:
-    """``value`` as a float array, or a :class:`SystemModelError` naming the argument."""
+    """``value`` as a float array (a copy), or a :class:`SystemModelError` naming the argument."""
     try:
-        return np.asarray(value, dtype=float)
+        return np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise SystemModelError(f"`{what}` must be numeric, got {value!r:.60}: {exc}") from None
+        raise _argument_error(SystemModelError, what, f"must be numeric, got {value!r:.60}: {exc}") from None
+
+
+def _frozen(arr: np.ndarray) -> np.ndarray:
+    arr.setflags(write=False)
+    return arr
+
+
+def _is_number(value) -> bool:
+    """A real number (Python or NumPy), not a bool."""
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def check_x0(system: DiscreteSystem, x0, tol: float = 1e-9) -> np.ndarray:
+    """``x0`` as a read-only float copy of shape ``(n,)``, finite and within the state bounds.
+
+    Raises
+    ------
+    SystemModelError
+        Naming the entry: "`x0[2]` = 3 is outside the state bounds [-2, 2]".
+    """
+    x0 = _floats(x0, "x0").reshape(-1)
+    n = system.n_states
+    if x0.size != n:
+        raise _argument_error(SystemModelError, "x0", f"has {x0.size} entries, the system has {n} states")
+    if not np.all(np.isfinite(x0)):
+        raise _argument_error(SystemModelError, "x0", f"must be finite, got {x0}")
+    lo, hi = np.asarray(system.state_lower, float), np.asarray(system.state_upper, float)
+    bad = np.flatnonzero((x0 > hi + tol) | (x0 < lo - tol))
+    if bad.size:
+        i = int(bad[0])
+        raise _argument_error(SystemModelError, "x0", f"= {x0[i]:g} is outside the state bounds "
+                                                      f"[{lo[i]:g}, {hi[i]:g}]", i)
+    return _frozen(x0)
+
+
+def check_weights(value, size: int, name: str) -> np.ndarray | None:
+    """A cost weight (``input_weights``/``state_weights``): ``None``, or a read-only ``(size,)`` array >= 0.
+
+    A scalar is broadcast.
+    """
+    if value is None:
+        return None
+    w = _floats(value, name)
+    if w.ndim == 0:
+        w = np.full(size, float(w))
+    if w.shape != (size,):
+        raise _argument_error(SystemModelError, name, f"has {w.size} entries, expected {size}")
+    if not np.all(np.isfinite(w)):
+        raise _argument_error(SystemModelError, name, "must be finite")
+    bad = np.flatnonzero(w < 0)
+    if bad.size:
+        raise _argument_error(SystemModelError, name, "must be non-negative", int(bad[0]))
+    return _frozen(w)
+
+
+def check_x_ref(value, n_states: int, horizon_steps: int) -> np.ndarray | None:
+    """The tracking reference: ``None``, or a finite read-only array of shape ``(n,)`` or ``(N + 1, n)``."""
+    if value is None:
+        return None
+    ref = _floats(value, "x_ref")
+    if ref.shape not in ((n_states,), (horizon_steps + 1, n_states)):
+        raise _argument_error(SystemModelError, "x_ref", f"has shape {ref.shape}, expected ({n_states},) or "
+                                                         f"({horizon_steps + 1}, {n_states})")
+    if not np.all(np.isfinite(ref)):
+        raise _argument_error(SystemModelError, "x_ref", "must be finite")
+    return _frozen(ref)
+
+
+def _problem_iv(problem: "Problem") -> None:
+    """Validate every field of ``problem`` and normalise its arrays (the only validator of a Problem).
+
+    Runs in ``__post_init__``, so :meth:`Problem.create`, direct construction and
+    :func:`dataclasses.replace` all pass through it; the encoders and methods trust its result.
+    """
+    set_ = object.__setattr__
+    system = problem.system
+    if not isinstance(system, DiscreteSystem):
+        missing = [a for a in ("dt", "n_states", "n_inputs", "n_outputs", "output_names", "C", "state_lower",
+                               "state_upper", "input_lower", "input_upper", "output_bounds") if not hasattr(system, a)]
+        raise _argument_error(SystemModelError, "system", f"must be a LinearSystem or MLDSystem (the DiscreteSystem "
+                                                          f"protocol), got {type(system).__name__} (it has no "
+                                                          f"`{missing[0] if missing else '?'}`)")
+    formula = problem.formula
+    if not isinstance(formula, Formula):
+        raise SpecError(f"`formula` must be a Formula or its text, got {type(formula).__name__}")
+    regions = problem.regions
+    if not isinstance(regions, Mapping):
+        raise SpecError(f"`regions` must be a mapping of names to Polytope, got {type(regions).__name__}")
+    for key, poly in regions.items():
+        if not isinstance(poly, Polytope):
+            raise SpecError(f"region '{key}' must be a Polytope, got {type(poly).__name__}")
+        if poly.dim != system.n_outputs:
+            raise SpecError(f"region '{key}' is {poly.dim}-dimensional, the system has {system.n_outputs} outputs")
+    dt = float(system.dt)
+    check_regions(formula, regions)
+    check_bounds(formula, dt)
+    names = tuple(system.output_names)
+    for out in sorted(formula_output_names(formula)):
+        if out not in names:
+            raise SpecError(f"unknown output '{out}' in the formula (outputs: {', '.join(names)})")
+    rho_d = problem.rho_d
+    if not (_is_number(rho_d) and math.isfinite(rho_d)):
+        raise SpecError(f"the required robustness rho_d must be a finite number, got {rho_d!r}")
+    if rho_d < 0:
+        raise SpecError(negative_rho_d_message(rho_d))
+    set_(problem, "rho_d", float(rho_d))
+    steps = problem.horizon_steps
+    if not (isinstance(steps, (int, np.integer)) and not isinstance(steps, (bool, np.bool_))):
+        raise SpecError(f"`horizon_steps` must be an integer number of steps, got {steps!r}")
+    if steps < 1:
+        raise SpecError("the horizon must be at least one sample step")
+    if steps > MAX_HORIZON_STEPS:
+        raise SpecError(f"the horizon is {float(steps):.4g} steps of dt = {dt:g} s; "
+                        f"at most {MAX_HORIZON_STEPS} are supported")
+    set_(problem, "horizon_steps", int(steps))
+    set_(problem, "x0", check_x0(system, problem.x0))
+    set_(problem, "input_weights", check_weights(problem.input_weights, system.n_inputs, "input_weights"))
+    set_(problem, "state_weights", check_weights(problem.state_weights, system.n_states, "state_weights"))
+    set_(problem, "x_ref", check_x_ref(problem.x_ref, system.n_states, int(steps)))
+    if problem.fixed_inputs is not None:
+        u = _floats(problem.fixed_inputs, "fixed_inputs")
+        if u.ndim != 2 or u.shape[1] != system.n_inputs:
+            raise _argument_error(SystemModelError, "fixed_inputs", f"has shape {u.shape}, expected "
+                                                                    f"(i, {system.n_inputs})")
+        if u.shape[0] > steps:
+            raise SystemModelError(f"{u.shape[0]} fixed inputs, but the horizon has only {steps} steps")
+        if not np.all(np.isfinite(u)):
+            raise _argument_error(SystemModelError, "fixed_inputs", "must be finite")
+        set_(problem, "fixed_inputs", _frozen(u) if u.shape[0] else None)
+    if not isinstance(problem.name, str):
+        raise SpecError(f"`name` must be a string, got {type(problem.name).__name__}")
 
 
 @dataclass(frozen=True)
@@ -82,7 +227,7 @@ class Problem:
         they had then.  Set it with :meth:`with_region_history`.
     """
 
-    system: object
+    system: DiscreteSystem
     x0: np.ndarray
     formula: Formula
     regions: Mapping[str, Polytope]
@@ -97,6 +242,7 @@ class Problem:
     normal_form: Formula = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        _problem_iv(self)
         object.__setattr__(self, "normal_form", nnf(self.formula))
 
     @classmethod
@@ -118,15 +264,43 @@ class Problem:
 
         Parameters
         ----------
+        system : DiscreteSystem
+            A :class:`~mtlmilp.systems.LinearSystem` or :class:`~mtlmilp.systems.MLDSystem`.
+        x0 : array_like, shape (n,)
+            The initial state, within the state bounds.
+        formula : Formula or str
+            The MTL specification (text is parsed).
+        regions : mapping of str to Polytope, optional
+            The regions the formula names (in the output space); each is renamed to its key.
+        rho_d : float
+            The required robustness, ``>= 0`` (margin semantics: safe regions shrink and unsafe
+            ones grow by it).
         horizon : float, optional
             In seconds.  Needed when the formula has an unbounded operator;
             otherwise the formula's own horizon is used, and a longer one may
             be given (a shorter one is an error).
+        input_weights : float or array_like, shape (m,), optional
+            ``R`` of the cost; default all ones.
+        state_weights : float or array_like, shape (n,), optional
+            ``Q`` of the optional tracking term.
+        x_ref : array_like, shape (n,) or (N + 1, n), optional
+            The tracking reference (default zero).
+        name : str
+            Shown in reports.
+
+        Returns
+        -------
+        Problem
+            Validated by the one validator that every construction passes through.
+
+        Raises
+        ------
+        SpecError, SystemModelError
+            The message names the argument and the rule.
         """
-        for attr in ("dt", "n_states", "n_inputs", "n_outputs", "output_names", "C"):
-            if not hasattr(system, attr):
-                raise SystemModelError(f"`system` must be a LinearSystem or MLDSystem, got {type(system).__name__} "
-                                       f"(it has no `{attr}`)")
+        if not isinstance(system, DiscreteSystem):
+            raise _argument_error(SystemModelError, "system", f"must be a LinearSystem or MLDSystem (the "
+                                                              f"DiscreteSystem protocol), got {type(system).__name__}")
         if isinstance(formula, str):
             formula = parse(formula)
         if not isinstance(formula, Formula):
@@ -140,64 +314,20 @@ class Problem:
         dt = float(system.dt)
         check_regions(formula, regions)
         check_bounds(formula, dt)
-        p = system.n_outputs
-        for key, poly in regions.items():
-            if poly.dim != p:
-                raise SpecError(f"region '{key}' is {poly.dim}-dimensional, the system has {p} outputs")
-        names = tuple(system.output_names)
-        for out in sorted(formula_output_names(formula)):
-            if out not in names:
-                raise SpecError(f"unknown output '{out}' in the formula (outputs: {', '.join(names)})")
-        if not (isinstance(rho_d, (int, float)) and math.isfinite(rho_d)):
-            raise SpecError(f"the required robustness rho_d must be a finite number, got {rho_d!r}")
-        if rho_d < 0:
-            raise SpecError(negative_rho_d_message(rho_d))
         own = formula_horizon(formula)
         if horizon is None:
             if math.isinf(own):
                 raise SpecError("the formula has an unbounded operator: give the horizon in seconds")
             steps = seconds_to_steps(own, dt, "horizon")
         else:
-            if isinstance(horizon, bool) or not isinstance(horizon, (int, float)) or not math.isfinite(horizon):
+            if not _is_number(horizon) or not math.isfinite(horizon):
                 raise SpecError(f"the horizon must be a finite number of seconds, got {horizon!r}")
             steps = seconds_to_steps(float(horizon), dt, "horizon")
             need = own if not math.isinf(own) else minimum_horizon(formula)
             if steps < seconds_to_steps(need, dt, "horizon"):
-                raise SpecError(f"the horizon {horizon:g} s is shorter than the formula's horizon {need:g} s")
-        if steps < 1:
-            raise SpecError("the horizon must be at least one sample step")
-        if steps > MAX_HORIZON_STEPS:
-            raise SpecError(f"the horizon is {float(steps):.4g} steps of dt = {dt:g} s; "
-                            f"at most {MAX_HORIZON_STEPS} are supported")
-        x0 = _floats(x0, "x0").reshape(-1)
-        if x0.size != system.n_states:
-            raise SystemModelError(f"`x0` has {x0.size} entries, the system has {system.n_states} states")
-
-        def vec(value, size, what):
-            if value is None:
-                return None
-            arr = _floats(value, what)
-            arr = np.broadcast_to(arr, (size,)) if arr.ndim == 0 else arr
-            if arr.shape != (size,):
-                raise SystemModelError(f"`{what}` has {arr.size} entries, expected {size}")
-            if not np.all(np.isfinite(arr)):
-                raise SystemModelError(f"`{what}` must be finite")
-            if np.any(arr < 0):
-                raise SystemModelError(f"`{what}` must be non-negative")
-            return np.array(arr)
-
-        return cls(
-            system=system,
-            x0=x0,
-            formula=formula,
-            regions=regions,
-            horizon_steps=steps,
-            rho_d=float(rho_d),
-            input_weights=vec(input_weights, system.n_inputs, "input_weights"),
-            state_weights=vec(state_weights, system.n_states, "state_weights"),
-            x_ref=None if x_ref is None else _floats(x_ref, "x_ref"),
-            name=name,
-        )
+                raise SpecError(f"the horizon {float(horizon):g} s is shorter than the formula's horizon {need:g} s")
+        return cls(system=system, x0=x0, formula=formula, regions=regions, horizon_steps=steps, rho_d=rho_d,
+                   input_weights=input_weights, state_weights=state_weights, x_ref=x_ref, name=name)
 
     # --- derived ----------------------------------------------------------
     @property

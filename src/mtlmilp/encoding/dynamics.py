@@ -33,6 +33,7 @@ import numpy as np
 
 from mtlmilp.encoding.model import MilpBuilder
 from mtlmilp.errors import SystemModelError
+from mtlmilp.problem import check_weights, check_x0, check_x_ref
 from mtlmilp.systems.linear import DiscreteSystem, interval_image
 from mtlmilp.systems.mld import MLDSystem
 
@@ -117,40 +118,6 @@ def _stack(*triplets):
     return tuple(np.concatenate(parts) for parts in zip(*triplets))
 
 
-def _weights(value, size: int, name: str) -> np.ndarray:
-    w = np.asarray(value, dtype=float)
-    if w.ndim == 0:
-        w = np.full(size, float(w))
-    w = w.reshape(-1)
-    if w.shape != (size,):
-        raise SystemModelError(f"`{name}` has {w.size} entries, expected {size}")
-    if not np.all(np.isfinite(w)) or np.any(w < 0):
-        raise SystemModelError(f"`{name}` must be finite and non-negative, got {w}")
-    return w
-
-
-def _check_x0(system: DiscreteSystem, x0, tol: float = 1e-9) -> np.ndarray:
-    x0 = np.asarray(x0, dtype=float).reshape(-1)
-    n = system.n_states
-    if x0.size != n:
-        raise SystemModelError(f"`x0` has {x0.size} entries, the system has {n} states")
-    if not np.all(np.isfinite(x0)):
-        raise SystemModelError(f"`x0` must be finite, got {x0}")
-    above = np.flatnonzero(x0 > system.state_upper + tol)
-    if above.size:
-        i = int(above[0])
-        raise SystemModelError(
-            f"`x0[{i}]` = {x0[i]} is above `state_upper[{i}]` = {system.state_upper[i]}"
-        )
-    below = np.flatnonzero(x0 < system.state_lower - tol)
-    if below.size:
-        i = int(below[0])
-        raise SystemModelError(
-            f"`x0[{i}]` = {x0[i]} is below `state_lower[{i}]` = {system.state_lower[i]}"
-        )
-    return x0
-
-
 def encode_dynamics(
     builder: MilpBuilder,
     system: DiscreteSystem,
@@ -200,7 +167,7 @@ def encode_dynamics(
     N = int(horizon_steps)
     if N != horizon_steps or N < 1:
         raise SystemModelError(f"`horizon_steps` must be a positive integer, got {horizon_steps}")
-    x0 = _check_x0(system, x0)
+    x0 = check_x0(system, x0)  # the rules of Problem's validator, for callers that build a model directly
     n, m, p = system.n_states, system.n_inputs, system.n_outputs
     mld = isinstance(system, MLDSystem)
     if mld:
@@ -271,7 +238,7 @@ def encode_dynamics(
         builder.add_rows(*_stack(*parts), -np.inf, np.tile(system.E5, N), name="mld", n_rows=N * q)
 
     # -- L1 input cost ----------------------------------------------------
-    R = _weights(1.0 if input_weights is None else input_weights, m, "input_weights")
+    R = check_weights(1.0 if input_weights is None else input_weights, m, "input_weights")
     active = np.flatnonzero(R > 0)
     input_slack = _l1_slack(builder, u[:, active], R[active], np.zeros((N, active.size)),
                             "input_slack", "input_cost")
@@ -279,12 +246,9 @@ def encode_dynamics(
     # -- optional L1 state tracking (k = 1..N; x_0 is fixed) --------------
     state_slack = _EMPTY
     if state_weights is not None:
-        Q = _weights(state_weights, n, "state_weights")
-        ref = np.zeros((N + 1, n)) if x_ref is None else np.asarray(x_ref, dtype=float)
-        if ref.shape == (n,):
-            ref = np.broadcast_to(ref, (N + 1, n))
-        if ref.shape != (N + 1, n):
-            raise SystemModelError(f"`x_ref` has shape {ref.shape}, expected ({n},) or ({N + 1}, {n})")
+        Q = check_weights(state_weights, n, "state_weights")
+        ref = np.zeros((N + 1, n)) if x_ref is None else check_x_ref(x_ref, n, N)
+        ref = np.broadcast_to(ref, (N + 1, n))
         active = np.flatnonzero(Q > 0)
         state_slack = _l1_slack(builder, x[1:, active], Q[active], ref[1:, active],
                                 "state_slack", "state_cost")

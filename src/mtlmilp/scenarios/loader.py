@@ -81,7 +81,7 @@ from ..errors import MtlMilpError, ScenarioError, SpecError
 from ..geometry import Polytope
 from ..logic import parse, polarity
 from ..logic import regions as formula_regions
-from ..problem import Problem, negative_rho_d_message
+from ..problem import Problem, check_weights, check_x0, negative_rho_d_message
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -112,6 +112,9 @@ _SYSTEM_KEYS = {
 _REGION_KEYS = ("box", "A", "b")
 _SPEC_KEYS = ("formula", "robustness", "horizon")
 _OBJECTIVE_KEYS = ("input_weights", "state_weights", "x_ref")
+#: Problem argument -> the TOML key it comes from (for errors of Problem's validator).
+_PROBLEM_KEYS = {"x0": "system.x0", "input_weights": "objective.input_weights",
+                 "state_weights": "objective.state_weights", "x_ref": "objective.x_ref"}
 _SOLVER_KEYS = ("method", "encoding", "solver", "time_limit")
 _WORKSPACE_KEYS = ("box",)
 _EVENT_KEYS = ("time", "region", "box", "A", "b", "remove")
@@ -227,6 +230,11 @@ def scenario_text(name: str) -> str:
 
 def load_scenario(path_or_name: str | Path) -> Scenario:
     """Read and validate a scenario from a TOML file, or a bundled one by name (``"phi1"``).
+
+    Parameters
+    ----------
+    path_or_name : str or pathlib.Path
+        A TOML file, or the name of a bundled scenario (:func:`list_scenarios`).
 
     Raises
     ------
@@ -479,6 +487,9 @@ class _Parser:
             problem = Problem.create(system, x0, formula, all_regions, rho_d=rho_d, horizon=horizon, name=name,
                                      **weights)
         except MtlMilpError as exc:
+            key = _PROBLEM_KEYS.get(getattr(exc, "argument", None))
+            if key is not None:  # one of Problem's rules, under the TOML key of its argument
+                raise self.fail(key if exc.index is None else f"{key}[{exc.index}]", exc.detail) from None
             msg = str(exc)
             path = ("spec.horizon" if "horizon" in msg else
                     "spec.formula" if "bound of" in msg or "unknown output" in msg else "spec")
@@ -495,9 +506,17 @@ class _Parser:
 
     def weights(self, value, path, size, what):
         w = self.vector(value, path, size, f"the system has {size} {what}")
-        if np.any(w < 0):
-            raise self.fail(path, "must be non-negative")
-        return w
+        return self.problem_rule(check_weights, w, size, path.split(".")[-1])
+
+    def problem_rule(self, rule, *args):
+        """Apply one of :class:`Problem`'s validation rules, its error re-raised under the TOML key."""
+        try:
+            return rule(*args)
+        except MtlMilpError as exc:
+            key = _PROBLEM_KEYS.get(getattr(exc, "argument", None))
+            if key is None:
+                raise
+            raise self.fail(key if exc.index is None else f"{key}[{exc.index}]", exc.detail) from None
 
     def solver(self, value) -> SolverDefaults:
         from ..solvers.backends import BACKENDS
@@ -649,11 +668,7 @@ class _Parser:
 
         n = system.n_states
         x0 = self.vector(t["x0"], "system.x0", n, f"the system has {n} states")
-        lo, hi = np.asarray(system.state_lower), np.asarray(system.state_upper)
-        for j in range(n):
-            if x0[j] < lo[j] or x0[j] > hi[j]:
-                raise self.fail(f"system.x0[{j}]", f"= {x0[j]:g} is outside the state bounds [{lo[j]:g}, {hi[j]:g}]")
-        return system, x0
+        return system, self.problem_rule(check_x0, system, x0)
 
     def selector(self, t, n: int) -> np.ndarray:
         idx = t["outputs"]

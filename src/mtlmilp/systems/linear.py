@@ -42,6 +42,9 @@ class DiscreteSystem(Protocol):
         Box bounds on :math:`u_k`, shape ``(n_inputs,)``, may hold ``±inf``.
     output_names : tuple of str
         Names of the outputs, used by formulas to refer to :math:`y_k`.
+    C : numpy.ndarray
+        Output matrix, shape ``(n_outputs, n_states)``: :math:`y_k = C x_k` (plus an MLD
+        system's feed-through terms).
     """
 
     @property
@@ -59,6 +62,7 @@ class DiscreteSystem(Protocol):
     input_lower: np.ndarray
     input_upper: np.ndarray
     output_names: tuple[str, ...]
+    C: np.ndarray
 
     def output_bounds(self) -> tuple[np.ndarray, np.ndarray]: ...
 
