@@ -942,7 +942,17 @@ class RecedingHorizonController:
 
 
 def run_receding_horizon(problem: Problem, events: Sequence = (), **options) -> RecedingHorizonResult:
-    """``RecedingHorizonController(problem, events, **options).run()``."""
+    """``RecedingHorizonController(problem, events, **options).run()``.
+
+    Parameters
+    ----------
+    problem : Problem
+        The full-horizon problem.
+    events : sequence
+        Region events (see :class:`RecedingHorizonController`).
+    **options
+        The controller's keyword arguments.
+    """
     return RecedingHorizonController(problem, events, **options).run()
 
 
@@ -951,6 +961,13 @@ def controller_for_scenario(scenario, **options) -> RecedingHorizonController:
 
     The scenario's problem already holds placeholders for the regions its events introduce,
     so its regions are the regions known at ``t = 0``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A loaded scenario (its problem and ``[[events]]``).
+    **options
+        The controller's keyword arguments (``initial_regions`` defaults to the scenario's).
     """
     options.setdefault("initial_regions", scenario.problem.regions)
     return RecedingHorizonController(scenario.problem, scenario.events, **options)

@@ -104,6 +104,8 @@ class BooleanEncoder:
             self.encode(f.left, k, int(b[0]))
             self.encode(f.right, k, int(b[1]))
             return
+        if not isinstance(f, (Always, Eventually, Until, Release)):  # before reading an interval it may not have
+            raise EncodingError(f"the Boolean encoding has no case for {type(f).__name__}")
         lo, hi = interval_steps(f.interval, self.dt)
         steps = window(k, lo, hi, self.N)
         if isinstance(f, Always):
@@ -137,7 +139,7 @@ class BooleanEncoder:
                 h = guard if len(later) == len(steps) else self._column(plus=later)
                 self.encode(f.left, i, h)
             return
-        if isinstance(f, Release):
+        if isinstance(f, Release):  # the last temporal case
             if len(steps) == 0:
                 return
             # choices: l first holds at i in [k, last) ... or never (r on the whole window)
@@ -150,5 +152,3 @@ class BooleanEncoder:
                 earlier = [int(ci) for i, ci in zip(firsts, c) if i < j]
                 g = self._column(minus=earlier, guard=guard, with_guard=True) if earlier else guard
                 self.encode(f.right, j, g)
-            return
-        raise EncodingError(f"the Boolean encoding has no case for {type(f).__name__}")

@@ -164,24 +164,25 @@ class RobustnessEncoder:
             return self._extreme([self.encode(f.left, k), self.encode(f.right, k)], "min")
         if isinstance(f, Or):
             return self._extreme([self.encode(f.left, k), self.encode(f.right, k)], "max")
+        if not isinstance(f, (Always, Eventually, Until, Release)):  # before reading an interval it may not have
+            raise EncodingError(f"the robustness encoding has no case for {type(f).__name__}")
         lo, hi = interval_steps(f.interval, self.dt)
         steps = window(k, lo, hi, self.N)
         if isinstance(f, Always):
             return self._extreme([self.encode(f.operand, j) for j in steps], "min")
         if isinstance(f, Eventually):
             return self._extreme([self.encode(f.operand, j) for j in steps], "max")
-        if isinstance(f, (Until, Release)):
-            inner, outer = ("min", "max") if isinstance(f, Until) else ("max", "min")
-            identity = Expr.constant(math.inf if inner == "min" else -math.inf)
-            prefix = identity  # pre_{k,0}
-            terms = []
-            last = steps[-1] if len(steps) else k - 1
-            for j in range(k, last + 1):
-                if j >= k + lo:
-                    terms.append(self._extreme([self.encode(f.right, j), prefix], inner))
-                prefix = self._extreme([prefix, self.encode(f.left, j)], inner)
-            return self._extreme(terms, outer)
-        raise EncodingError(f"the robustness encoding has no case for {type(f).__name__}")
+        # Until or Release
+        inner, outer = ("min", "max") if isinstance(f, Until) else ("max", "min")
+        identity = Expr.constant(math.inf if inner == "min" else -math.inf)
+        prefix = identity  # pre_{k,0}
+        terms = []
+        last = steps[-1] if len(steps) else k - 1
+        for j in range(k, last + 1):
+            if j >= k + lo:
+                terms.append(self._extreme([self.encode(f.right, j), prefix], inner))
+            prefix = self._extreme([prefix, self.encode(f.left, j)], inner)
+        return self._extreme(terms, outer)
 
     def require(self, f, rho_d: float) -> Expr:
         """Encode ``f`` at step 0 and add ``r_{f,0} >= rho_d``."""

@@ -159,6 +159,21 @@ class RobustnessResult:
 
     ``signals`` maps every NNF node to its signal, in the order of
     :attr:`Monitor.nodes` (so ``list(signals.values())[i]`` is the signal of node id ``i``).
+
+    Attributes
+    ----------
+    value : float
+        The robustness at step 0.
+    signal : numpy.ndarray, shape (T,)
+        The robustness at every step.
+    critical : CriticalWitness or None
+        The atom instance that attains ``value`` (``None`` when asked not to compute it).
+    formula : Formula
+        The NNF that was evaluated.
+    semantics : str
+        ``"margin"`` or ``"euclidean"``.
+    signals : mapping of Formula to numpy.ndarray
+        Every NNF node's signal.
     """
 
     value: float

@@ -225,6 +225,11 @@ def _describe(expected) -> tuple[str, ...]:
 def parse(text: str) -> Formula:
     """Parse MTL text into a :class:`~mtlmilp.logic.ast.Formula`.
 
+    Parameters
+    ----------
+    text : str
+        The formula (the README's "Formulas" table gives the syntax).
+
     Raises
     ------
     ParseError

@@ -25,6 +25,22 @@ def nnf(formula: Formula) -> Formula:
     inequality; the dualities are ``!G = F!``, ``!F = G!``,
     ``!(l U r) = !l R !r`` and ``!(l R r) = !l U !r``.  Robustness is
     unchanged (tested).
+
+    Parameters
+    ----------
+    formula : Formula
+        Any formula.
+
+    Returns
+    -------
+    Formula
+        The equivalent formula in negation normal form.
+
+    Examples
+    --------
+    >>> from mtlmilp import parse
+    >>> str(nnf(parse("!(G[0,2] goal)")))
+    'F[0,2] !goal'
     """
     return _nnf(formula, False)
 
@@ -69,6 +85,17 @@ def horizon(formula: Formula) -> float:
 
     ``hrz(atom) = 0``, ``hrz(G[a,b] f) = b + hrz(f)``, and for ``U``/``R``
     ``b + max(hrz(l), hrz(r))`` (Raman et al. 2014, as the paper uses).
+
+    Parameters
+    ----------
+    formula : Formula
+        Any formula.
+
+    Examples
+    --------
+    >>> from mtlmilp import parse
+    >>> horizon(parse("G[0,2] F[0,1.5] goal"))
+    3.5
     """
     f = formula
     if isinstance(f, (Constant, Region, LinearPredicate)):
@@ -94,12 +121,12 @@ def minimum_horizon(formula: Formula) -> float:
         return minimum_horizon(f.operand)
     if isinstance(f, (And, Or, Implies)):
         return max(minimum_horizon(f.left), minimum_horizon(f.right))
+    if not isinstance(f, (Always, Eventually, Until, Release)):  # before reading an interval it may not have
+        raise TypeError(f"minimum_horizon has no case for formula node {type(f).__name__}")
     reach = f.interval.hi if f.interval.bounded else f.interval.lo
     if isinstance(f, (Always, Eventually)):
         return reach + minimum_horizon(f.operand)
-    if isinstance(f, (Until, Release)):
-        return reach + max(minimum_horizon(f.left), minimum_horizon(f.right))
-    raise TypeError(f"minimum_horizon has no case for formula node {type(f).__name__}")
+    return reach + max(minimum_horizon(f.left), minimum_horizon(f.right))
 
 
 def seconds_to_steps(seconds: float, dt: float, what: str) -> int:
@@ -154,6 +181,11 @@ def polarity(formula: Formula) -> tuple[frozenset[str], frozenset[str]]:
 
     The paper shrinks safe regions and bloats unsafe ones by ``rho_d``
     (eq. predRobust).  A region can be in both sets.
+
+    Parameters
+    ----------
+    formula : Formula
+        Any formula (its NNF decides the polarity).
     """
     normal = nnf(formula)
     negated = {n.operand.name for n in normal.walk() if isinstance(n, Not)}  # type: ignore[union-attr]

@@ -155,7 +155,19 @@ class MethodInfo:
         return None
 
     def accepts(self, problem=None, solver: str = "highs", encoding: str | None = None, **options) -> str | None:
-        """``None`` when this method can solve the request, else the reason it cannot (one line)."""
+        """``None`` when this method can solve the request, else the reason it cannot (one line).
+
+        Parameters
+        ----------
+        problem : Problem, optional
+            The problem (``None``: judge the other dimensions only).
+        solver : str
+            The backend asked for.
+        encoding : str, optional
+            The encoding asked for (``None``: the method's default).
+        **options
+            Further request values, read by dimensions that need them.
+        """
         refused = self.refusal(problem, solver, encoding, **options)
         return None if refused is None else refused[1]
 
