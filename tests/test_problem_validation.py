@@ -81,3 +81,13 @@ def test_the_system_protocol_includes_C(problem):
     assert not isinstance(NoOutputs(), DiscreteSystem)
     with pytest.raises(SystemModelError, match="DiscreteSystem protocol"):
         Problem.create(NoOutputs(), [0.0], "true", horizon=1.0)
+
+
+def test_region_history_is_checked_by_the_validator_too(problem):
+    goal2 = Polytope.box([1.5], [2.5])
+    ok = dataclasses.replace(problem, region_history={"goal": [(np.int64(2), goal2)]})
+    assert ok.region_history == {"goal": ((2, goal2.renamed("goal")),)}
+    with pytest.raises(SpecError, match=r"history step 99 is outside 1 \.\. 4"):
+        dataclasses.replace(problem, region_history={"goal": [(99, goal2)]})
+    with pytest.raises(SpecError, match="which the problem does not have"):
+        dataclasses.replace(problem, region_history={"door": [(1, goal2)]})

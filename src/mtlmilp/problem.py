@@ -134,6 +134,40 @@ def check_x_ref(value, n_states: int, horizon_steps: int) -> np.ndarray | None:
     return _frozen(ref)
 
 
+def _check_region_history(problem: "Problem", history) -> dict | None:
+    """:attr:`Problem.region_history` normalised (integer steps, renamed polytopes), or the error naming it."""
+    if not history:
+        return None
+    if not isinstance(history, Mapping):
+        raise SpecError(f"`region_history` must be a mapping of region names, got {type(history).__name__}")
+    out: dict[str, tuple[tuple[int, Polytope], ...]] = {}
+    for name, entries in history.items():
+        if name not in problem.regions:
+            raise SpecError(f"`region_history` names region '{name}', which the problem does not have")
+        clean = []
+        for entry in entries:
+            try:
+                step, poly = entry
+            except (TypeError, ValueError):
+                raise SpecError(f"region '{name}': a history entry must be (step, Polytope), got {entry!r:.60}")
+            if isinstance(step, bool) or not isinstance(step, (int, np.integer)):
+                raise SpecError(f"region '{name}': a history step must be an integer, got {step!r:.40}")
+            if not 1 <= int(step) <= problem.horizon_steps:
+                raise SpecError(f"region '{name}': history step {step} is outside 1 .. {problem.horizon_steps}")
+            if not isinstance(poly, Polytope):
+                raise SpecError(f"region '{name}': history entries need a Polytope, got {type(poly).__name__}")
+            if poly.dim != problem.system.n_outputs:
+                raise SpecError(f"region '{name}' is {poly.dim}-dimensional at step {step}, "
+                                f"the system has {problem.system.n_outputs} outputs")
+            clean.append((int(step), poly if poly.name == name else poly.renamed(name)))
+        steps = [s for s, _ in clean]
+        if any(b <= a for a, b in zip(steps, steps[1:])):
+            raise SpecError(f"region '{name}': history steps must increase, got {steps}")
+        if clean:
+            out[name] = tuple(clean)
+    return out or None
+
+
 def _problem_iv(problem: "Problem") -> None:
     """Validate every field of ``problem`` and normalise its arrays (the only validator of a Problem).
 
@@ -195,6 +229,7 @@ def _problem_iv(problem: "Problem") -> None:
         if not np.all(np.isfinite(u)):
             raise _argument_error(SystemModelError, "fixed_inputs", "must be finite")
         set_(problem, "fixed_inputs", _frozen(u) if u.shape[0] else None)
+    set_(problem, "region_history", _check_region_history(problem, problem.region_history))
     if not isinstance(problem.name, str):
         raise SpecError(f"`name` must be a string, got {type(problem.name).__name__}")
 
@@ -374,36 +409,7 @@ class Problem:
             A name the problem has no region for, a step outside ``1 .. N``, steps not increasing,
             or a polytope of the wrong dimension.
         """
-        if not history:
-            return replace(self, region_history=None)
-        if not isinstance(history, Mapping):
-            raise SpecError(f"`region_history` must be a mapping of region names, got {type(history).__name__}")
-        out: dict[str, tuple[tuple[int, Polytope], ...]] = {}
-        for name, entries in history.items():
-            if name not in self.regions:
-                raise SpecError(f"`region_history` names region '{name}', which the problem does not have")
-            clean = []
-            for entry in entries:
-                try:
-                    step, poly = entry
-                except (TypeError, ValueError):
-                    raise SpecError(f"region '{name}': a history entry must be (step, Polytope), got {entry!r:.60}")
-                if isinstance(step, bool) or not isinstance(step, (int, np.integer)):
-                    raise SpecError(f"region '{name}': a history step must be an integer, got {step!r:.40}")
-                if not 1 <= int(step) <= self.horizon_steps:
-                    raise SpecError(f"region '{name}': history step {step} is outside 1 .. {self.horizon_steps}")
-                if not isinstance(poly, Polytope):
-                    raise SpecError(f"region '{name}': history entries need a Polytope, got {type(poly).__name__}")
-                if poly.dim != self.system.n_outputs:
-                    raise SpecError(f"region '{name}' is {poly.dim}-dimensional at step {step}, "
-                                    f"the system has {self.system.n_outputs} outputs")
-                clean.append((int(step), poly if poly.name == name else poly.renamed(name)))
-            steps = [s for s, _ in clean]
-            if any(b <= a for a, b in zip(steps, steps[1:])):
-                raise SpecError(f"region '{name}': history steps must increase, got {steps}")
-            if clean:
-                out[name] = tuple(clean)
-        return replace(self, region_history=out or None)
+        return replace(self, region_history=history or None)  # checked by the validator
 
     def with_fixed_inputs(self, inputs) -> "Problem":
         """The same problem with the first ``len(inputs)`` inputs fixed (the past of Algorithm 2)."""
