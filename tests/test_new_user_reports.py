@@ -422,3 +422,46 @@ def test_show_prints_a_bundled_scenario_to_start_from(tmp_path, capsys):
     assert main(["show"]) == 0 and "phi1" in capsys.readouterr().out.split()
     assert main(["show", "phi9"]) == 2
     assert "no bundled scenario is called 'phi9'; bundled: infeasible" in capsys.readouterr().err
+
+
+# --- README gaps: the examples of defining a system and of the receding-horizon API run --------------------
+
+
+def test_readme_python_examples_beyond_the_first_run(capsys):
+    import pathlib
+    import re
+
+    text = (pathlib.Path(__file__).resolve().parent.parent / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
+    assert len(blocks) >= 3
+    spaces = []
+    for block in blocks[1:]:
+        namespace: dict = {}
+        exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102 - our own README
+        spaces.append(namespace)
+    own, rhc = spaces[0], spaces[1]
+    assert own["result"].method == "full" and own["result"].status.value == "optimal"
+    assert own["result"].cost == pytest.approx(19.01, abs=1e-3) and own["check"].value >= 0.1 - 1e-6
+    assert rhc["run"].ok and "planned" in [s.status for s in rhc["run"].steps[14:17]]
+    assert "full optimal 19.01 0.1" in capsys.readouterr().out
+
+
+def test_unicycle_warns_before_a_run_that_will_saturate(monkeypatch, capsys):
+    import warnings
+
+    from mtlmilp.control import controller_for_scenario
+
+    with pytest.warns(UserWarning, match=r"up to 2 m/s per axis, the m3pi's wheels at most 0.5 m/s"):
+        controller_for_scenario(load_scenario("phi1"), plant="unicycle")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the m3pi's own scenarios fit its wheels: no warning
+        assert controller_for_scenario(load_scenario("m3pi_static"), plant="unicycle").warnings == []
+    from mtlmilp.control.rhc import RecedingHorizonController
+
+    def not_run(self):  # the warning comes before the run: stop there
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(RecedingHorizonController, "run", not_run)
+    assert main(["rhc", "phi1", "--plant", "unicycle"]) == 130
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("mtlmilp: warning: the model allows speeds up to 2 m/s") and len(err) == 2

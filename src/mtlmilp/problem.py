@@ -42,6 +42,11 @@ ROBUSTNESS_TOLERANCE = 1e-6
 MAX_HORIZON_STEPS = 100_000
 
 
+def default_input_names(n_inputs: int) -> tuple[str, ...]:
+    """``u0, u1, ...``: how linear atoms name the inputs (``u0 <= 0.5``)."""
+    return tuple(f"u{i}" for i in range(n_inputs))
+
+
 def negative_rho_d_message(rho_d: float) -> str:
     """Why a negative ``rho_d`` is refused (shared by :meth:`Problem.create` and the scenario loader)."""
     return (f"the required robustness rho_d must be >= 0, got {rho_d:g}: a trajectory with negative "
@@ -197,9 +202,11 @@ def _problem_iv(problem: "Problem") -> None:
     check_regions(formula, regions)
     check_bounds(formula, dt)
     names = tuple(system.output_names)
+    inputs = default_input_names(system.n_inputs)  # atoms may read the inputs too (u0 <= 0.5)
     for out in sorted(formula_output_names(formula)):
-        if out not in names:
-            raise SpecError(f"unknown output '{out}' in the formula (outputs: {', '.join(names)})")
+        if out not in names and out not in inputs:
+            raise SpecError(f"unknown output '{out}' in the formula (outputs: {', '.join(names)}; "
+                            f"inputs: {', '.join(inputs)})")
     rho_d = problem.rho_d
     if not (_is_number(rho_d) and math.isfinite(rho_d)):
         raise SpecError(f"the required robustness rho_d must be a finite number, got {rho_d!r}")
@@ -390,9 +397,43 @@ class Problem:
         """The regions per step (:attr:`regions` at every step unless :attr:`region_history` says otherwise)."""
         return RegionSchedule(self.regions, self.region_history)
 
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """The names linear atoms use for the inputs: ``u0, u1, ...`` (an output of the same name wins)."""
+        return default_input_names(self.system.n_inputs)
+
+    @property
+    def uses_inputs(self) -> bool:
+        """The formula has a predicate on an input (``u0 <= 0.5``, as stlpy's ``D`` matrix allows)."""
+        return bool(formula_output_names(self.formula) - set(self.output_names))
+
+    @property
+    def signal_names(self) -> tuple[str, ...]:
+        """Names of the columns the formula is judged on: the outputs, then the inputs when it reads any.
+
+        The signal at step ``k`` is ``(y_k, u_k)``; at the last step ``N`` there is no new input and
+        the signal holds ``u_{N-1}`` (zero-order hold to the end of the horizon).  Regions live in
+        the output columns.
+        """
+        return self.output_names + self.input_names if self.uses_inputs else self.output_names
+
+    def signal(self, y: np.ndarray, u: np.ndarray | None) -> np.ndarray:
+        """The columns :meth:`monitor` reads: ``y``, with the inputs ``u`` (held at step ``N``) appended
+        when the formula reads them."""
+        y = np.asarray(y, dtype=float)
+        if not self.uses_inputs:
+            return y
+        u = np.asarray(u, dtype=float).reshape(-1, self.system.n_inputs)[:, : self.system.n_inputs]
+        if not len(u):  # nothing applied yet (a run stopped before its first step)
+            u = np.zeros((1, self.system.n_inputs))
+        held = np.vstack([u, np.repeat(u[-1:], max(len(y) - len(u), 0), axis=0)])[: len(y)]
+        return np.hstack([y, held])
+
     def monitor(self, regions: Mapping[str, Polytope] | None = None, semantics: str = "margin") -> Monitor:
-        """The robustness monitor of this problem (with its region history, if any)."""
-        return Monitor(self.normal_form, regions or self.region_schedule, self.dt, self.output_names, semantics)
+        """The robustness monitor of this problem (with its region history, if any), over :meth:`signal`
+        (regions on the outputs)."""
+        return Monitor(self.normal_form, regions or self.region_schedule, self.dt, self.signal_names, semantics,
+                       n_outputs=len(self.output_names) if self.uses_inputs else None)
 
     def with_regions(self, regions: Mapping[str, Polytope]) -> "Problem":
         """The same problem with some regions replaced at every step (their history, if any, is dropped)."""

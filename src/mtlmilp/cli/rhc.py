@@ -70,8 +70,14 @@ def run(args: argparse.Namespace) -> int:
         error(problem)
         return EXIT_BAD_INPUT
     progress = _progress_bar(sys.stderr) if sys.stderr.isatty() else None
-    controller = controller_for_scenario(scenario, method=args.method, budget=args.budget, plant=args.plant,
-                                         solver=args.solver, progress=progress)
+    import warnings
+
+    with warnings.catch_warnings():  # said once, as one line, below
+        warnings.simplefilter("ignore", UserWarning)
+        controller = controller_for_scenario(scenario, method=args.method, budget=args.budget, plant=args.plant,
+                                             solver=args.solver, progress=progress)
+    for why in controller.warnings:  # before the run: it may take a while and then end "violated"
+        print(f"mtlmilp: warning: {why}", file=sys.stderr)
     result = controller.run()
     out = sys.stderr if args.json == "-" else sys.stdout
     print(summary(result, scenario, verbose=args.verbose), file=out)

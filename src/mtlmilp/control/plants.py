@@ -55,7 +55,7 @@ from scipy.integrate import solve_ivp
 from ..errors import SystemModelError
 from ..systems.kind import is_linear
 
-__all__ = ["DoubleIntegratorPlant", "ModelPlant", "UnicyclePlant", "make_plant", "PLANTS"]
+__all__ = ["saturation_warning", "DoubleIntegratorPlant", "ModelPlant", "UnicyclePlant", "make_plant", "PLANTS"]
 
 #: Half the wheel base of the m3pi (its wheels are about 9.5 cm apart), metres.
 M3PI_HALF_WHEELBASE = 0.0475
@@ -217,6 +217,26 @@ class UnicyclePlant:
 
     def sampled_outputs(self, x_measured: np.ndarray) -> np.ndarray:
         return np.asarray(x_measured)[:, :2]
+
+
+def saturation_warning(system, wheel_speed_limit: float = 0.5) -> str | None:
+    """Why the m3pi unicycle will saturate its wheels on plans of ``system``, or ``None``.
+
+    The plan may drive along one axis as fast as the model's velocity bounds allow; the m3pi's
+    wheels top out at ``wheel_speed_limit`` (both wheels at the limit: that speed, straight).  A
+    scenario sized for a faster model (e.g. phi1's 10 m workspace at up to 2 m/s) leaves the plan:
+    the run is checked on the plant's own path, and will then often be ``violated``.
+    """
+    lo = np.asarray(getattr(system, "state_lower", []), float)
+    hi = np.asarray(getattr(system, "state_upper", []), float)
+    if lo.size != 4:
+        return None
+    fastest = float(np.max(np.abs(np.concatenate([lo[2:], hi[2:]]))))
+    if fastest <= wheel_speed_limit + 1e-12:
+        return None
+    return (f"the model allows speeds up to {fastest:g} m/s per axis, the m3pi's wheels at most "
+            f"{wheel_speed_limit:g} m/s: the unicycle will saturate its wheels and leave the plan "
+            f"(velocity bounds of at most {wheel_speed_limit:g} m/s, or a smaller scenario, avoid it)")
 
 
 #: The former name of :class:`ModelPlant` (it drives any linear model, not only a double integrator).

@@ -83,7 +83,7 @@ from ..solvers.api import solve
 from ..solvers.result import WarmStart
 from ..solvers.registry import check, method_names, select
 from ..status import Status, StrEnum
-from .plants import make_plant
+from .plants import make_plant, saturation_warning
 
 __all__ = [
     "RecedingHorizonController", "RecedingHorizonResult", "RunVerdict", "StepRecord", "StepStatus", "absent_region",
@@ -360,6 +360,15 @@ class RecedingHorizonController:
             raise SpecError(f"`budget` must be positive seconds, got {budget}")
         self.events = self._check_events(events)
         self.plant = make_plant(plant, problem.system) if isinstance(plant, str) else plant
+        #: Warnings about the run, given before it starts (also issued with :func:`warnings.warn`).
+        self.warnings: list[str] = []
+        if getattr(self.plant, "name", "") == "unicycle":
+            why = saturation_warning(problem.system, getattr(self.plant, "L", 0.5))
+            if why is not None:
+                self.warnings.append(why)
+                import warnings
+
+                warnings.warn(why, UserWarning, stacklevel=2)
         self.plant_name = getattr(self.plant, "name", type(self.plant).__name__)
         self.strict_budget = strict_budget
         self.reuse = reuse
@@ -645,7 +654,7 @@ class RecedingHorizonController:
     def _evaluate(self, Pi: Problem, u_full: np.ndarray, n_model_inputs: int):
         """Simulate the fixed-past problem with the model inputs ``u_full`` (N, m); robustness and states."""
         x, U = self._simulate(Pi, u_full, n_model_inputs)
-        rob = Pi.monitor().evaluate(Pi.outputs(x), witness=False).value
+        rob = Pi.monitor().evaluate(Pi.signal(Pi.outputs(x), U), witness=False).value
         return x, U, rob
 
     def _decide(self, i, t_i, changed):
@@ -791,7 +800,7 @@ class RecedingHorizonController:
             try:
                 x, _U, rob = self._evaluate(Pi, seq, m)
                 y = Pi.outputs(x)
-                rest_rob = rob if rest is Pi else rest.monitor().evaluate(y, witness=False).value
+                rest_rob = rob if rest is Pi else rest.monitor().evaluate(rest.signal(y, _U), witness=False).value
                 srob = math.inf if safety_mon is None else safety_mon.evaluate(y, witness=False).value
             except MtlMilpError:
                 continue
@@ -910,7 +919,7 @@ class RecedingHorizonController:
         mon = final.monitor()
         partial = taken < P.horizon_steps
         try:
-            rob = float(mon.evaluate(y, witness=False, allow_partial=partial).value)
+            rob = float(mon.evaluate(final.signal(y, u_app), witness=False, allow_partial=partial).value)
         except MtlMilpError:
             rob = -math.inf
         dev_pos = np.linalg.norm(final.outputs(x_model) - y, axis=1)
@@ -918,7 +927,8 @@ class RecedingHorizonController:
         one_step = np.array([0.0] + [float(np.linalg.norm(
             final.outputs((A @ x_meas[k] + B @ u_app[k])[None])[0] - y[k + 1])) for k in range(len(u_app))])
         try:
-            rob_model = float(mon.evaluate(final.outputs(x_model), witness=False, allow_partial=partial).value)
+            rob_model = float(mon.evaluate(final.signal(final.outputs(x_model), u_app), witness=False,
+                                           allow_partial=partial).value)
         except MtlMilpError:
             rob_model = -math.inf
         deviation = {

@@ -67,7 +67,10 @@ def atom_halfspaces(node, regions: Mapping[str, Polytope], output_names: tuple[s
             poly = regions.at(node.name, step)
         else:
             poly = regions[node.name]
-        return HalfSpaces(np.asarray(poly.A), np.asarray(poly.b), node.name)
+        A = np.asarray(poly.A)
+        if A.shape[1] < len(output_names):  # the signal also has input columns: a region does not read them
+            A = np.hstack([A, np.zeros((A.shape[0], len(output_names) - A.shape[1]))])
+        return HalfSpaces(A, np.asarray(poly.b), node.name)
     if isinstance(node, LinearPredicate):
         a = np.zeros(len(output_names))
         for name, coeff in node.terms:

@@ -233,6 +233,7 @@ class Monitor:
         dt: float,
         output_names: Sequence[str] | None = None,
         semantics: str = "margin",
+        n_outputs: int | None = None,
     ):
         from .parser import parse
 
@@ -252,6 +253,8 @@ class Monitor:
         check_regions(self.formula, self.regions)
         self.horizon_steps = _horizon_steps(self.formula, self.dt)
         self.output_names = tuple(output_names) if output_names is not None else None
+        # regions live in the first n_outputs columns; later ones (inputs) are only read by linear atoms
+        self.n_outputs = None if n_outputs is None else int(n_outputs)
         self._resolved_names: tuple[str, ...] | None = None  # names the linear atoms' columns refer to
         self._ops: list[_Op] = []
         self._index: dict[Formula, int] = {}
@@ -320,9 +323,10 @@ class Monitor:
                         raise SpecError(f"unknown output '{name}' in '{op.node}' (outputs: {', '.join(names)})")
                     cols.append(names.index(name))
                 op.columns = np.array(cols, dtype=int)
-            elif op.region is not None and regions[op.region].dim != Y.shape[1]:
+            elif op.region is not None and regions[op.region].dim != (self.n_outputs or Y.shape[1]):
                 raise TrajectoryError(
-                    f"region '{op.region}' is {regions[op.region].dim}-dimensional, the trajectory has {Y.shape[1]} outputs"
+                    f"region '{op.region}' is {regions[op.region].dim}-dimensional, the trajectory has "
+                    f"{self.n_outputs or Y.shape[1]} outputs"
                 )
         self._resolved_names = names
         return Y
@@ -361,12 +365,13 @@ class Monitor:
             elif k == "const":
                 s = np.full(T, op.bound)
             elif k in ("region", "not_region"):
+                Yr = Y if self.n_outputs is None else Y[:, : self.n_outputs]  # regions read the outputs only
                 if isinstance(regs, RegionSchedule) and op.region in regs.changing:
                     s = np.empty(T)
                     for a, b, poly in regs.segments(op.region, T):
-                        s[a:b] = self._measure(poly, Y[a:b])
+                        s[a:b] = self._measure(poly, Yr[a:b])
                 else:
-                    s = self._measure(regs[op.region], Y)  # type: ignore[index]
+                    s = self._measure(regs[op.region], Yr)  # type: ignore[index]
                 if k == "not_region":
                     s = -s
             elif k == "linear":
@@ -435,7 +440,8 @@ class Monitor:
         if op.kind in ("region", "not_region"):
             # Least slack: inside, the nearest face; outside, the most violated one.
             poly = regs.at(op.region, k) if isinstance(regs, RegionSchedule) else regs[op.region]  # type: ignore[index]
-            face = int(np.argmin(poly.slacks(Y[k])))
+            yk = Y[k] if self.n_outputs is None else Y[k, : self.n_outputs]
+            face = int(np.argmin(poly.slacks(yk)))
             atom, safe = op.region, op.kind == "region"
         elif op.kind == "linear":
             atom, safe = str(node), True

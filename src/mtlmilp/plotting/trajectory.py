@@ -300,12 +300,13 @@ def _runs(mask: np.ndarray):
     return list(zip(starts, ends))
 
 
-def _threshold_artists(ax, j: int, problem) -> list:
-    """On the panel of output ``j`` over time: each linear atom over ``j`` alone, as its threshold line
-    (solid) and the threshold tightened by ``rho_d`` (dashed), where the formula reads the atom."""
+def _threshold_artists(ax, j, problem) -> list:
+    """On the panel of output ``j`` (an index, or a signal name such as ``"u0"``) over time: each
+    linear atom over it alone, as its threshold line (solid) and the threshold tightened by ``rho_d``
+    (dashed), where the formula reads the atom."""
     from ..logic import LinearPredicate
 
-    name = problem.output_names[j]
+    name = problem.output_names[j] if isinstance(j, (int, np.integer)) else j
     dt, rho = problem.dt, problem.rho_d
     artists = []
     labelled = set()
@@ -510,6 +511,8 @@ def plot_inputs(result, ax=None, problem=None, *, names: Sequence[str] | None = 
             for bound in (problem.system.input_lower[j], problem.system.input_upper[j]):
                 if np.isfinite(bound):
                     ax.axhline(bound, color=line.get_color(), ls="--", lw=0.8)
+            if problem.uses_inputs and j < len(problem.input_names):  # predicates on inputs: u0 <= 0.5
+                _threshold_artists(ax, problem.input_names[j], problem)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("input")
     ax.legend(fontsize=8)

@@ -142,7 +142,8 @@ def _atom_label(node) -> str:
 
 def _pre_encode(problem: Problem, builder, traj) -> dict[tuple[Hashable, int], _Pair]:
     """Encode every candidate pair once into ``builder``, with its rows switched off."""
-    enc = AtomEncoder(builder, traj.y, traj.y_lower, traj.y_upper, problem.region_schedule, problem.output_names, problem.rho_d)
+    enc = AtomEncoder(builder, traj.y, traj.y_lower, traj.y_upper, problem.region_schedule, problem.signal_names,
+                      problem.rho_d)
     cands = candidate_steps(problem.normal_form, problem.dt, problem.horizon_steps)
     spans = []  # (atom, step, safe, first local row, end local row, first col, end col)
     for atom in sorted(cands, key=str):

@@ -120,19 +120,33 @@ class _Atoms:
         self.problem = problem
         self.rho = problem.rho_d
         self.dt = problem.dt
-        self.lo, self.hi = reachable_output_box(problem)
-        self.names = problem.output_names
+        lo, hi = reachable_output_box(problem)
+        self.p = lo.shape[1]
+        self.names = problem.signal_names
+        if problem.uses_inputs:  # the input columns of the signal: the input box (a point once applied)
+            m = problem.system.n_inputs
+            u_lo = np.tile(np.asarray(problem.system.input_lower, float), (len(lo), 1))
+            u_hi = np.tile(np.asarray(problem.system.input_upper, float), (len(lo), 1))
+            fixed = problem.fixed_inputs
+            if fixed is not None:
+                held = np.vstack([fixed, fixed[-1:]])[: len(lo)] if len(fixed) >= len(lo) - 1 else fixed
+                u_lo[: len(held)] = held[:, :m]
+                u_hi[: len(held)] = held[:, :m]
+            lo, hi = np.hstack([lo, u_lo]), np.hstack([hi, u_hi])
+        self.lo, self.hi = lo, hi
 
     def false_steps(self, atom) -> np.ndarray:
         """Boolean mask over ``k = 0 .. N``: the atom is false at ``k`` for every trajectory.
 
-        A region that changes over time is judged per segment, with the polytope it has there.
+        A region that changes over time is judged per segment, with the polytope it has there;
+        regions live in the output columns of the signal.
         """
         if isinstance(atom, (Region, Not)):
             name = atom.name if isinstance(atom, Region) else atom.operand.name
-            out = np.zeros(len(self.lo), bool)
-            for a, b, poly in self.problem.region_schedule.segments(name, len(self.lo)):
-                out[a:b] = self._region_false(atom, poly, self.lo[a:b], self.hi[a:b])
+            lo, hi = self.lo[:, : self.p], self.hi[:, : self.p]
+            out = np.zeros(len(lo), bool)
+            for a, b, poly in self.problem.region_schedule.segments(name, len(lo)):
+                out[a:b] = self._region_false(atom, poly, lo[a:b], hi[a:b])
             return out
         return self._linear_false(atom)
 
@@ -181,18 +195,18 @@ class _Atoms:
                         f"allows is {max(radius, 0.0):.4g} (its inradius)")
             what = f"region '{atom.name}'" + (f" shrunk by rho_d = {rho:g}" if rho else "")
             if step == 0 and (window is None or window[1] == 0):
-                return f"at t = 0 the output {_fmt(self.lo[0])} is outside {what}"
+                return f"at t = 0 the output {_fmt(self.lo[0, : self.p])} is outside {what}"
             return f"the outputs cannot be in {what} {where}{self._earliest(possible)}"
         if isinstance(atom, Not):
             name = atom.operand.name
             what = f"region '{name}'" + (f" bloated by rho_d = {rho:g}" if rho else "")
             if step == 0:
-                return f"at t = 0 the output {_fmt(self.lo[0])} is inside {what}, which '!{name}' forbids"
+                return f"at t = 0 the output {_fmt(self.lo[0, : self.p])} is inside {what}, which '!{name}' forbids"
             return f"every output reachable {where} lies inside {what}, which '!{name}' forbids"
         need = f"'{atom}'" + (f" with margin rho_d = {rho:g}" if rho else "")
         if step == 0 and (window is None or window[1] == 0):
-            return f"at t = 0 the output {_fmt(self.lo[0])} does not satisfy {need}"
-        return f"no reachable output satisfies {need} {where}{self._earliest(possible)}"
+            return f"at t = 0 the output {_fmt(self.lo[0, : self.p])} does not satisfy {need}"
+        return f"no reachable value satisfies {need} {where}{self._earliest(possible)}"
 
     def _earliest(self, possible: np.ndarray) -> str:
         if not len(possible):
@@ -219,7 +233,7 @@ def explain_infeasible(problem: Problem) -> InfeasibilityCause | None:
     if not any(m.any() for m in masks.values()):
         return None
     signals = {atom: np.where(m, -1.0, 1.0) for atom, m in masks.items()}
-    result = problem.monitor().evaluate(np.zeros((T, len(problem.output_names))), atom_signals=signals)
+    result = problem.monitor().evaluate(np.zeros((T, len(problem.signal_names))), atom_signals=signals)
     if not result.value < 0 or result.critical is None:
         return None
     chain = result.critical.chain

@@ -48,7 +48,25 @@ def base_model(problem: Problem, builder: MilpBuilder | None = None) -> tuple[Mi
         cols = traj.u[: problem.fixed_inputs.shape[0]].reshape(-1)
         vals = problem.fixed_inputs.reshape(-1)
         builder.fix_columns(cols, vals)
+    if problem.uses_inputs:
+        traj = _with_input_signal(problem, traj)
     return builder, traj
+
+
+def _with_input_signal(problem: Problem, traj: TrajectoryVars) -> TrajectoryVars:
+    """``traj`` whose ``y`` columns are the formula's signal :math:`(y_k, u_k)` (:meth:`Problem.signal`).
+
+    The input columns are the ``u_k`` columns themselves (``u_{N-1}`` again at step ``N``, the held
+    input), bounded by the input bounds, so every encoder reads an input atom like an output atom.
+    """
+    from dataclasses import replace
+
+    m = problem.system.n_inputs
+    held = np.vstack([traj.u, traj.u[-1:]])[:, :m]
+    lo = np.broadcast_to(np.asarray(problem.system.input_lower, float)[:m], held.shape)
+    hi = np.broadcast_to(np.asarray(problem.system.input_upper, float)[:m], held.shape)
+    return replace(traj, y=np.hstack([traj.y, held]), y_lower=np.hstack([traj.y_lower, lo]),
+                   y_upper=np.hstack([traj.y_upper, hi]))
 
 
 def build_full_model(problem: Problem, encoding: str | None = "boolean") -> tuple[MilpModel, TrajectoryVars]:
@@ -59,11 +77,11 @@ def build_full_model(problem: Problem, encoding: str | None = "boolean") -> tupl
     builder, traj = base_model(problem)
     y_lo, y_hi = traj.y_lower, traj.y_upper
     if encoding == "boolean":
-        atoms = AtomEncoder(builder, traj.y, y_lo, y_hi, problem.region_schedule, problem.output_names, problem.rho_d)
+        atoms = AtomEncoder(builder, traj.y, y_lo, y_hi, problem.region_schedule, problem.signal_names, problem.rho_d)
         BooleanEncoder(builder, atoms, problem.dt, problem.horizon_steps).encode(problem.normal_form)
         atoms.sink.flush(builder, "formula")
     else:
-        enc = RobustnessEncoder(builder, traj.y, y_lo, y_hi, problem.region_schedule, problem.output_names,
+        enc = RobustnessEncoder(builder, traj.y, y_lo, y_hi, problem.region_schedule, problem.signal_names,
                                 problem.dt, problem.horizon_steps)
         enc.require(problem.normal_form, problem.rho_d)
         enc.sink.flush(builder, "formula")

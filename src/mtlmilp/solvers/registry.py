@@ -70,11 +70,17 @@ def _problem_system_kind(request: Request):
     return None if request.problem is None else system_kind(request.problem.system)
 
 
+def _problem_atoms(request: Request):
+    """``"inputs"`` when the formula has a predicate on an input (``u0 <= 0.5``); else no constraint."""
+    return "inputs" if request.problem is not None and request.problem.uses_inputs else None
+
+
 #: The capability dimensions every method declares (see the module docstring to add one).
 DIMENSIONS: tuple[Dimension, ...] = (
     Dimension("solver", "solver", lambda r: r.solver, SolverOptionsError, "highs"),
     Dimension("encoding", "encoding", lambda r: r.encoding, SpecError, "boolean"),
     Dimension("system", "system", _problem_system_kind, SpecError, "linear"),
+    Dimension("atoms", "atoms over", _problem_atoms, SpecError, "outputs"),
 )
 
 
@@ -184,13 +190,15 @@ REGISTRY: tuple[MethodInfo, ...] = (
     MethodInfo(
         "full", "mtlmilp.solvers.full:solve_full", "full",
         "one MILP of the whole formula (Boolean or BluSTL's robustness encoding)", "exact",
-        supports={"solver": ("highs", "gurobi"), "encoding": ("boolean", "robustness"), "system": ("linear", "mld")},
+        supports={"solver": ("highs", "gurobi"), "encoding": ("boolean", "robustness"), "system": ("linear", "mld"),
+                  "atoms": ("outputs", "inputs")},
     ),
     MethodInfo(
         "critical", "mtlmilp.solvers.critical:solve_critical", "critical (Algorithm 1)",
         "the paper's Algorithm 1: lazy MILPs over critical (atom, step) pairs",
         "exact for G/& formulas only (elsewhere a found plan is feasible, and no plan proves nothing)",
-        supports={"solver": ("highs", "gurobi"), "encoding": ("boolean",), "system": ("linear", "mld")},
+        supports={"solver": ("highs", "gurobi"), "encoding": ("boolean",), "system": ("linear", "mld"),
+                  "atoms": ("outputs", "inputs")},
         reasons={"encoding": "Algorithm 1 has one encoding of its critical constraints"},
     ),
     MethodInfo(
@@ -199,7 +207,9 @@ REGISTRY: tuple[MethodInfo, ...] = (
         supports={"solver": ("highs",), "encoding": ("boolean",), "system": ("linear",)},
         reasons={"solver": "its node LPs are warm-started HiGHS LPs",
                  "encoding": "it branches on the formula's Boolean structure with its own big-M-free rows",
-                 "system": "an MLD system has integer auxiliaries: use method 'full'"},
+                 "system": "an MLD system has integer auxiliaries: use method 'full'",
+                 "atoms": "its row bank and output boxes cover the outputs only, not predicates on inputs "
+                          "such as 'u0 <= 0.5': use method 'full'"},
         reports_encoding=False,
     ),
 )

@@ -323,8 +323,9 @@ def verified_result(
         mld_residual = sysm.check_trajectory(x, u, delta, z).max
     else:
         y = problem.outputs(x, u)
-    rob = problem.monitor().evaluate(y)
-    rob_e = problem.monitor(semantics="euclidean").evaluate(y, witness=False).value
+    signal = problem.signal(y, u)  # the outputs, and the inputs when the formula reads them
+    rob = problem.monitor().evaluate(signal)
+    rob_e = problem.monitor(semantics="euclidean").evaluate(signal, witness=False).value
     cost = problem_cost(problem, x, u)
     residual = max(dynamics_residual(problem, x, u), extra_residual, mld_residual)
     scale = 1.0 + float(np.abs(x).max())
