@@ -16,7 +16,7 @@ from .solvers.api import solve
 from .solvers.result import SynthesisResult
 from .status import Status
 from .systems import LinearSystem, MLDSystem, double_integrator
-from .control import RecedingHorizonController, RecedingHorizonResult, run_receding_horizon
+from .control import RecedingHorizonController, run_receding_horizon
 
 __version__ = "0.1.0"
 
@@ -24,6 +24,6 @@ __all__ = [
     "ControllerError", "EncodingError", "Monitor", "Problem", "SynthesisResult", "solve", "MtlMilpError", "ParseError", "Polytope", "RegionError", "RobustnessResult",
     "ScenarioError", "SolverError", "SpecError", "Status", "SystemModelError", "TrajectoryError",
     "UnknownRegionError", "horizon", "nnf", "parse", "polarity", "robustness", "__version__",
-    "LinearSystem", "MLDSystem", "double_integrator", "RecedingHorizonController", "RecedingHorizonResult",
+    "LinearSystem", "MLDSystem", "double_integrator", "RecedingHorizonController",
     "run_receding_horizon",
 ]

@@ -216,6 +216,10 @@ class Monitor:
         Names of the trajectory's columns for linear atoms; default
         :func:`default_output_names`.
     semantics : {"margin", "euclidean"}
+    n_outputs : int, optional
+        The regions live in the first ``n_outputs`` columns of a trajectory; the columns after
+        them (the inputs, for predicates such as ``u0 <= 0.5``) are read by linear atoms only.
+        Default: every column is an output.
 
     Attributes
     ----------
