@@ -11,7 +11,7 @@ from scipy.optimize import linprog
 
 from mtlmilp.encoding.dynamics import encode_dynamics
 from mtlmilp.encoding.model import MilpBuilder, MilpModel
-from mtlmilp.errors import SolverError, SolverLicenseError, SolverOptionsError
+from mtlmilp.errors import BackendIndexError, MtlMilpError, SolverError, SolverLicenseError, SolverOptionsError
 from mtlmilp.solvers.backends import BACKENDS, SolverOptions, make_backend
 from mtlmilp.status import Status
 from mtlmilp.systems import double_integrator, thruster_double_integrator
@@ -279,6 +279,77 @@ def test_gurobi_time_limit():
     assert res.status in (Status.FEASIBLE, Status.OPTIMAL)
     if res.status is Status.FEASIBLE:
         assert res.raw_status == "TIME_LIMIT"
+
+
+@backends
+def test_set_time_limit_applies_to_the_next_solve(name):
+    m = market_split(slack=True)
+    be = backend_or_skip(name, m)  # built without a limit
+    be.set_time_limit(0.3)
+    assert be.options.time_limit == 0.3
+    t0 = time.perf_counter()
+    res = solve_or_skip(be)
+    assert time.perf_counter() - t0 < 0.3 + 1.5
+    assert res.status in (Status.FEASIBLE, Status.TIME_LIMIT, Status.OPTIMAL)
+    be.set_time_limit(None)
+    assert be.options.time_limit is None
+
+
+@backends
+def test_presolve_switch_keeps_the_optimum(name):
+    for on in (False, True):
+        be = backend_or_skip(name, tiny_milp())
+        be.set_presolve(on)
+        res = be.solve()
+        assert res.status is Status.OPTIMAL and res.objective == pytest.approx(-11.0)
+
+
+def test_highs_presolve_off_is_what_the_solver_runs():
+    _, _, m = reach_model(N=10)
+    be = make_backend("highs", m)
+    be.set_presolve(False)
+    be.solve()
+    assert be.highs.getModelPresolveStatus().name == "kNotPresolved"
+
+
+@backends
+def test_close_frees_the_model_and_later_use_is_a_typed_error(name):
+    be = backend_or_skip(name, tiny_milp())
+    assert be.solve().status is Status.OPTIMAL
+    be.close()
+    be.close()  # idempotent
+    with pytest.raises(SolverError, match="closed"):
+        be.solve()
+    with backend_or_skip(name, tiny_milp()) as ctx:  # a context manager closes on exit
+        assert ctx.solve().status is Status.OPTIMAL
+    with pytest.raises(SolverError, match="closed"):
+        ctx.change_col_bounds([0], 0.0, 1.0)
+
+
+@backends
+@pytest.mark.parametrize("edit", ["row_bounds", "col_bounds", "integrality", "add_rows"])
+def test_indices_outside_the_model_are_typed_errors(name, edit):
+    be = backend_or_skip(name, tiny_milp())
+    call = {
+        "row_bounds": lambda: be.change_row_bounds([be.n_rows], 0.0, 1.0),
+        "col_bounds": lambda: be.change_col_bounds([-1], 0.0, 1.0),
+        "integrality": lambda: be.set_integrality([be.n_cols], True),
+        "add_rows": lambda: be.add_rows([0], [be.n_cols + 3], [1.0], 0.0, 1.0),
+    }[edit]
+    with pytest.raises(BackendIndexError, match=r"indices must lie in \[0, \d+\)") as info:
+        call()
+    assert isinstance(info.value, MtlMilpError) and isinstance(info.value, IndexError)
+
+
+def test_unrecognised_highs_status_is_an_error_that_says_so(monkeypatch):
+    from mtlmilp.solvers.backends import highs
+
+    trimmed = {k: v for k, v in highs.HIGHS_STATUS_MAP.items() if k != "kOptimal"}
+    monkeypatch.setattr(highs, "HIGHS_STATUS_MAP", trimmed)
+    res = make_backend("highs", tiny_milp()).solve()
+    assert res.status is Status.ERROR and res.raw_status == "kOptimal"
+    assert "`kOptimal` is not recognised" in res.message
+    assert make_backend("highs", tiny_milp(), relax=True).solve().message.startswith("HiGHS model status")
 
 
 def test_highs_status_map_is_exhaustive():

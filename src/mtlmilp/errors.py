@@ -66,6 +66,10 @@ class SolverError(MtlMilpError, RuntimeError):
     """The MILP/LP solver failed or is not available."""
 
 
+class BackendIndexError(SolverError, IndexError):
+    """A row or column index outside a backend's live model (a caller's mistake, not bad input)."""
+
+
 class SolverLicenseError(SolverError):
     """The solver's licence does not cover the model (e.g. Gurobi's pip licence:
     at most 2000 variables and 2000 linear constraints)."""

@@ -180,14 +180,6 @@ def _switch_on(backend, pair: _Pair) -> None:
     pair.active = True
 
 
-def _set_time_limit(backend, seconds: float | None) -> None:
-    """Give the next solve what is left of the loop's time budget."""
-    backend.options = replace(backend.options, time_limit=seconds)
-    gm = getattr(backend, "gurobi_model", None)
-    if gm is not None and seconds is not None:
-        gm.Params.TimeLimit = float(seconds)
-
-
 # --- the loop -----------------------------------------------------------------------
 
 
@@ -294,7 +286,7 @@ def solve_critical(
             status, message = Status.TIME_LIMIT, (
                 f"the time limit ({options.time_limit:g} s) was reached after {lps} MILP solves")
             break
-        _set_time_limit(backend, None if math.isinf(remaining) else remaining)
+        backend.set_time_limit(None if math.isinf(remaining) else remaining)  # what is left of the budget
         res = backend.solve()
         lps += 1
         solve_s += res.solve_s
@@ -316,7 +308,8 @@ def solve_critical(
             elif res.status is Status.TIME_LIMIT:
                 status, message = Status.TIME_LIMIT, f"the time limit was reached in MILP solve {lps} without a solution"
             else:
-                status, message = Status.ERROR, f"MILP solve {lps} failed ({res.raw_status})"
+                why = f"; {res.message}" if res.message else ""
+                status, message = Status.ERROR, f"MILP solve {lps} failed ({res.raw_status}{why})"
             break
         x, u, y = traj.extract(res.x)
         last_iterate = (x, u)

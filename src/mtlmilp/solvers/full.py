@@ -134,7 +134,7 @@ def solve_full(problem: Problem, *, encoding: str | None = None, solver: str = "
     return verified_result(
         problem, res.status, x, u, method="full", solver=solver, encoding=encoding, aux=aux,
         timings=timings, counts=counts, bound=res.bound, gap=res.gap, raw_status=res.raw_status,
-        message="" if res.status.has_solution else _message(res.status),
+        message="" if res.status.has_solution else (_message(res.status) or res.message),
     )
 
 

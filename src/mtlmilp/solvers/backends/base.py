@@ -12,21 +12,28 @@ A backend owns one live solver model built from a
 columns and rows, a start) are applied to the live model so the next
 :meth:`Backend.solve` can reuse the solver's state: the previous solution as a
 MIP start, the previous basis for an LP re-solve.
+
+The interface is closed: the synthesis algorithms use only the methods of
+:class:`Backend` (solve, edits, :meth:`~Backend.set_time_limit`,
+:meth:`~Backend.set_presolve`, :meth:`~Backend.close`), never the solver
+library's own objects.  Every error a backend raises is an
+:class:`~mtlmilp.errors.MtlMilpError` (an index outside the model is a
+:class:`~mtlmilp.errors.BackendIndexError`, also an ``IndexError``).
 """
 
 from __future__ import annotations
 
 import abc
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from numbers import Real
 
 import numpy as np
 
 from mtlmilp.encoding.model import MilpModel
-from mtlmilp.errors import SolverError, SolverOptionsError
+from mtlmilp.errors import BackendIndexError, SolverError, SolverOptionsError
 from mtlmilp.status import Status
 
-__all__ = ["Backend", "BackendResult", "SolverOptions", "csr_pieces", "model_names"]
+__all__ = ["Backend", "BackendResult", "ClosedModel", "SolverOptions", "csr_pieces", "model_names"]
 
 
 #: Most solver threads accepted (far above any machine here; HiGHS kills the process near 100000).
@@ -102,6 +109,9 @@ class BackendResult:
         Branch-and-bound nodes (0 for LPs).
     solve_s : float
         Wall-clock seconds spent in the solver call.
+    message : str
+        Why, when the solver's status was one the backend does not know
+        (then ``status`` is ``ERROR``); empty otherwise.
     """
 
     status: Status
@@ -113,6 +123,7 @@ class BackendResult:
     iterations: int
     nodes: int
     solve_s: float
+    message: str = ""
 
 
 def csr_pieces(rows, cols, vals, n_rows: int):
@@ -128,18 +139,36 @@ def csr_pieces(rows, cols, vals, n_rows: int):
     return starts, cols[order].astype(np.int32), vals[order]
 
 
+def check_indices(idx: np.ndarray, n_total: int, what: str) -> None:
+    """Raise :class:`~mtlmilp.errors.BackendIndexError` unless every index lies in ``[0, n_total)``."""
+    if idx.size and (idx.min() < 0 or idx.max() >= n_total):
+        raise BackendIndexError(f"{what} indices must lie in [0, {n_total}), got [{idx.min()}, {idx.max()}]")
+
+
 def bounds_pair(idx, lo, hi, n_total: int, what: str):
     """Validate indices and broadcast a pair of bounds to them."""
     idx = np.asarray(idx, dtype=np.int64).reshape(-1)
-    if idx.size and (idx.min() < 0 or idx.max() >= n_total):
-        raise IndexError(f"{what} indices must lie in [0, {n_total}), got [{idx.min()}, {idx.max()}]")
+    check_indices(idx, n_total, what)
     lo = np.broadcast_to(np.asarray(lo, dtype=float), idx.shape).astype(float)
     hi = np.broadcast_to(np.asarray(hi, dtype=float), idx.shape).astype(float)
     return idx, lo, hi
 
 
+class ClosedModel:
+    """Stands in for a solver library's object after :meth:`Backend.close`: any use raises ``SolverError``."""
+
+    def __init__(self, solver: str):
+        self._solver = solver
+
+    def __getattr__(self, name: str):
+        raise SolverError(f"the {self._solver} backend was closed; build a new one to solve again")
+
+
 class Backend(abc.ABC):
-    """Interface of a live solver model (see the module docstring)."""
+    """Interface of a live solver model (see the module docstring).
+
+    A backend is also a context manager that closes itself on exit.
+    """
 
     model: MilpModel
     options: SolverOptions
@@ -186,6 +215,32 @@ class Backend(abc.ABC):
     def write_model(self, path: str) -> None:
         """Write the current model to ``path`` (``.mps`` or ``.lp``), for any other MILP solver."""
         raise SolverError(f"the {type(self).__name__} backend cannot write models")
+
+    def set_time_limit(self, seconds: float | None) -> None:
+        """Wall-clock limit of each following :meth:`solve`, in seconds (``None``: none).
+
+        Updates :attr:`options`; a backend whose library keeps the limit as its own
+        parameter overrides this to set it too.
+        """
+        self.options = replace(self.options, time_limit=seconds)
+
+    @abc.abstractmethod
+    def set_presolve(self, on: bool) -> None:
+        """Switch the solver's presolve on (the default) or off.
+
+        Off suits an LP that is re-solved warm after small edits: presolve would
+        discard the basis the next solve starts from.
+        """
+
+    @abc.abstractmethod
+    def close(self) -> None:
+        """Free the solver's model now (idempotent); any later use raises ``SolverError``."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
 def model_names(model: MilpModel) -> tuple[list[str], list[str]]:

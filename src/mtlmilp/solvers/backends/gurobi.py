@@ -19,7 +19,8 @@ import scipy.sparse as sp
 
 from mtlmilp.encoding.model import MilpModel
 from mtlmilp.errors import SolverError, SolverLicenseError
-from mtlmilp.solvers.backends.base import Backend, BackendResult, SolverOptions, bounds_pair
+from mtlmilp.solvers.backends.base import (Backend, BackendResult, ClosedModel, SolverOptions, bounds_pair,
+                                          check_indices)
 from mtlmilp.status import Status
 
 __all__ = ["GurobiBackend", "GUROBI_STATUS_MAP", "PIP_LICENSE_LIMIT"]
@@ -163,8 +164,15 @@ class GurobiBackend(Backend):
 
     @property
     def gurobi_model(self):
-        """The underlying ``gurobipy.Model``."""
+        """The underlying ``gurobipy.Model`` (for tests and advanced use; no algorithm of mtlmilp uses it)."""
         return self._m
+
+    def set_time_limit(self, seconds: float | None) -> None:
+        super().set_time_limit(seconds)
+        self._m.Params.TimeLimit = self._gp.GRB.INFINITY if seconds is None else float(seconds)
+
+    def set_presolve(self, on: bool) -> None:
+        self._m.Params.Presolve = -1 if on else 0  # -1: Gurobi's automatic default
 
     # -- solving ----------------------------------------------------------
     def write_model(self, path: str) -> None:
@@ -212,7 +220,12 @@ class GurobiBackend(Backend):
             raise SolverError(f"Gurobi failed: {exc}") from exc
         solve_s = time.perf_counter() - t0
         code = int(m.Status)
-        raw, with_sol, without_sol = GUROBI_STATUS_MAP.get(code, (f"STATUS_{code}", Status.ERROR, Status.ERROR))
+        message = ""
+        if code in GUROBI_STATUS_MAP:
+            raw, with_sol, without_sol = GUROBI_STATUS_MAP[code]
+        else:  # a status a newer gurobipy added: say so instead of a silent error
+            raw, with_sol, without_sol = f"STATUS_{code}", Status.ERROR, Status.ERROR
+            message = f"Gurobi status code {code} is not recognised by mtlmilp (treated as an error)"
         has_sol = int(m.SolCount) > 0
         status = with_sol if has_sol else without_sol
         x = objective = bound = gap = None
@@ -233,7 +246,8 @@ class GurobiBackend(Backend):
         elif status is Status.OPTIMAL:
             bound, gap = objective, 0.0
         return BackendResult(status=status, raw_status=raw, x=x, objective=objective, bound=bound,
-                             gap=gap, iterations=int(m.IterCount), nodes=nodes, solve_s=solve_s)
+                             gap=gap, iterations=int(m.IterCount), nodes=nodes, solve_s=solve_s,
+                             message=message)
 
     # -- live edits -------------------------------------------------------
     def change_row_bounds(self, idx, lo, hi) -> None:
@@ -271,8 +285,7 @@ class GurobiBackend(Backend):
     def set_integrality(self, idx, integer) -> None:
         idx = np.asarray(idx, dtype=np.int64).reshape(-1)
         flags = np.broadcast_to(np.asarray(integer, dtype=bool), idx.shape)
-        if idx.size and (idx.min() < 0 or idx.max() >= self.n_cols):
-            raise IndexError(f"column indices must lie in [0, {self.n_cols})")
+        check_indices(idx, self.n_cols, "column")
         GRB = self._gp.GRB
         vs = [self._vars[i] for i in idx]
         self._m.setAttr("VType", vs, [GRB.INTEGER if f else GRB.CONTINUOUS for f in flags])
@@ -301,8 +314,7 @@ class GurobiBackend(Backend):
         hi_arr = np.atleast_1d(np.asarray(hi, dtype=float))
         r = max(lo_arr.size, hi_arr.size, int(rows.max()) + 1 if rows.size else 0)
         cols = np.asarray(cols, dtype=np.int64).reshape(-1)
-        if cols.size and (cols.min() < 0 or cols.max() >= self.n_cols):
-            raise IndexError(f"column indices must lie in [0, {self.n_cols})")
+        check_indices(cols, self.n_cols, "column")
         A = sp.csr_matrix((np.asarray(vals, dtype=float).reshape(-1), (rows, cols)), shape=(r, self.n_cols))
         idx = np.arange(self.n_rows, self.n_rows + r, dtype=np.int64)
         self._add_matrix_rows(A, np.broadcast_to(lo_arr, (r,)).astype(float),
@@ -318,6 +330,8 @@ class GurobiBackend(Backend):
         self._m.update()
 
     def close(self) -> None:
-        """Free the Gurobi model and environment (also done on garbage collection)."""
-        self._m.dispose()
-        self._env.dispose()
+        """Free the Gurobi model and environment now (idempotent; also done on garbage collection)."""
+        if not isinstance(self._m, ClosedModel):
+            self._m.dispose()
+            self._env.dispose()
+            self._m = self._env = ClosedModel("Gurobi")

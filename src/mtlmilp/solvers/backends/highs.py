@@ -25,8 +25,10 @@ from mtlmilp.errors import SolverError
 from mtlmilp.solvers.backends.base import (
     Backend,
     BackendResult,
+    ClosedModel,
     SolverOptions,
     bounds_pair,
+    check_indices,
     csr_pieces,
     model_names,
 )
@@ -185,8 +187,17 @@ class HighsBackend(Backend):
 
     @property
     def highs(self):
-        """The underlying ``highspy`` object (for advanced use)."""
+        """The underlying ``highspy`` object (for tests and advanced use; no algorithm of mtlmilp uses it)."""
         return self._h
+
+    def set_presolve(self, on: bool) -> None:
+        _check(self._h.setOptionValue("presolve", "on" if on else "off"), "setOptionValue(presolve)")
+
+    def close(self) -> None:
+        """Free the HiGHS model now (idempotent)."""
+        if not isinstance(self._h, ClosedModel):
+            self._h.clearModel()
+            self._h = ClosedModel("HiGHS")
 
     # -- solving ----------------------------------------------------------
     def _apply_threads(self) -> None:
@@ -245,7 +256,12 @@ class HighsBackend(Backend):
         has_primal = int(info.primal_solution_status) == int(highspy.SolutionStatus.kSolutionStatusFeasible)
         if raw == "kModelEmpty":
             has_primal = True
-        with_sol, without_sol = HIGHS_STATUS_MAP.get(raw, (Status.ERROR, Status.ERROR))
+        message = ""
+        if raw in HIGHS_STATUS_MAP:
+            with_sol, without_sol = HIGHS_STATUS_MAP[raw]
+        else:  # a status a newer highspy added: say so instead of a silent error
+            with_sol = without_sol = Status.ERROR
+            message = f"HiGHS model status `{raw}` is not recognised by mtlmilp (treated as an error)"
         status = with_sol if has_primal else without_sol
         if run_status == highspy.HighsStatus.kError and status is not Status.INFEASIBLE:
             status = Status.ERROR
@@ -275,6 +291,7 @@ class HighsBackend(Backend):
             iterations=max(int(info.simplex_iteration_count), 0),
             nodes=nodes,
             solve_s=solve_s,
+            message=message,
         )
 
     # -- live edits -------------------------------------------------------
@@ -296,8 +313,7 @@ class HighsBackend(Backend):
         """
         idx = np.asarray(idx, dtype=np.int64).reshape(-1)
         flags = np.broadcast_to(np.asarray(integer, dtype=bool), idx.shape)
-        if idx.size and (idx.min() < 0 or idx.max() >= self._n_cols):
-            raise IndexError(f"column indices must lie in [0, {self._n_cols})")
+        check_indices(idx, self._n_cols, "column")
         if idx.size:
             _check(
                 self._h.changeColsIntegrality(idx.size, idx.astype(np.int32), flags.astype(np.uint8)),
@@ -332,8 +348,7 @@ class HighsBackend(Backend):
         lo_arr = np.broadcast_to(lo_arr, (r,)).astype(float)
         hi_arr = np.broadcast_to(hi_arr, (r,)).astype(float)
         cols = np.asarray(cols, dtype=np.int64).reshape(-1)
-        if cols.size and (cols.min() < 0 or cols.max() >= self._n_cols):
-            raise IndexError(f"column indices must lie in [0, {self._n_cols})")
+        check_indices(cols, self._n_cols, "column")
         starts, index, value = csr_pieces(rows, cols, vals, r)
         _check(self._h.addRows(r, lo_arr, hi_arr, index.size, starts, index, value), "addRows")
         idx = np.arange(self._n_rows, self._n_rows + r, dtype=np.int64)

@@ -230,6 +230,7 @@ def solve_bnb(
     lp = search.lp
     counts = Counts(binaries=0, rows=lp.n_rows, columns=lp.n_cols, iterations=lp.iterations,
                     nodes=search.nodes, lps=lp.lps)
+    lp.close()  # the search is over: free the HiGHS model now
     timings = Timings(encode_s=search.encode_s, solve_s=t_end - t_start - search.encode_s, total_s=t_end - t_start)
     if failure:
         message = f"the search stopped early: {failure}"

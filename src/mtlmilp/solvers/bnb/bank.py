@@ -41,8 +41,7 @@ from ...errors import SolverError
 from ...logic import Constant, Not, Region
 from ...problem import Problem
 from ...status import Status
-from ..backends import SolverOptions
-from ..backends.highs import HighsBackend
+from ..backends import SolverOptions, make_backend
 
 __all__ = ["LiveLP", "RowBank", "build_bank", "hi_side", "lo_side", "side_row"]
 
@@ -191,9 +190,8 @@ class LiveLP:
         self.live[: bank.first_row] = np.arange(bank.first_row)
         lp_options = SolverOptions(time_limit=None, threads=options.threads, seed=options.seed,
                                    mip_gap=options.mip_gap, verbose=options.verbose)
-        self.lp = HighsBackend(model, lp_options, relax=True)
-        h = self.lp.highs
-        h.setOptionValue("presolve", "off")
+        self.lp = make_backend("highs", model, lp_options, relax=True)
+        self.lp.set_presolve(False)  # presolve would drop the basis each warm re-solve starts from
         if implied_steps:
             # the output box the formula implies at these steps (see bounds.implied_output_box)
             ks = np.asarray(implied_steps, dtype=np.int64)
@@ -207,6 +205,10 @@ class LiveLP:
         self.iterations = 0
         self.lp_s = 0.0
         self.monitor_s = 0.0
+
+    def close(self) -> None:
+        """Free the HiGHS model (the counters stay readable)."""
+        self.lp.close()
 
     @property
     def n_rows(self) -> int:
@@ -257,7 +259,8 @@ class LiveLP:
         elif res.status is Status.INFEASIBLE:
             out = (None, None, None)
         else:
-            raise SolverError(f"a node LP ended with status {res.status} ({res.raw_status})")
+            why = f"; {res.message}" if res.message else ""
+            raise SolverError(f"a node LP ended with status {res.status} ({res.raw_status}{why})")
         if len(self.cache) >= _LP_CACHE_SIZE:
             self.cache.clear()
         self.cache[rows] = out
