@@ -16,7 +16,8 @@ import numpy as np
 
 from ...encoding.instances import window
 from ...encoding.predicates import atom_halfspaces
-from ...logic import Always, And, Constant, Eventually, LinearPredicate, Or, Region
+from ...errors import EncodingError
+from ...logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
 from ...logic.transform import interval_steps
 from ...problem import Problem
 from ...systems.kind import is_linear
@@ -139,8 +140,10 @@ def implied_output_box(f, problem: Problem, N: int, y_lo: np.ndarray, y_hi: np.n
                 out = meet([imp(g.operand, j) for j in W])
             else:
                 out = join([imp(g.operand, j) for j in W]) if len(W) else {}
-        else:  # !p, U, R: no bound
-            out = {}
+        elif isinstance(g, (Not, Until, Release)):
+            out = {}  # no box: an outer bound may leave them out
+        else:
+            raise EncodingError(f"bnb's implied output box has no case for formula node {type(g).__name__}")
         memo[key] = out
         return out
 

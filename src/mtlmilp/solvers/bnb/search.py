@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...encoding.instances import window
-from ...errors import SolverError, SpecError
+from ...errors import EncodingError, SolverError
 from ...logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
 from ...logic.transform import interval_steps
 from ...problem import Problem
@@ -126,7 +126,7 @@ class Walk:
                 lo, hi = interval_steps(g.interval, dt)
                 self.win[i] = [(W.start, W.stop) for W in (window(k, lo, hi, N) for k in range(T))]
             else:
-                raise SpecError(f"bnb has no case for formula node {type(g).__name__}")
+                raise EncodingError(f"bnb has no case for formula node {type(g).__name__}")
 
     def possible(self, g: int, k: int) -> bool:
         """Whether node number ``g`` can hold at step ``k`` within the implied output box (static)."""
