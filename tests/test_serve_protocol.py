@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import signal
 import subprocess
 import sys
 import time
@@ -266,7 +267,7 @@ def test_parse_client_message_checks_before_decoding_and_the_schema_agrees_with_
 
 
 def test_token_and_origin_guard_the_socket_and_the_page():
-    with serve("phi2", "--no-simulate", "--token", "s3cret-token") as (address, _):
+    with serve("phi2", "--no-simulate", "--token", "s3cret-token") as (address, proc):
         with pytest.raises(InvalidStatus):
             connect(f"ws://{address}/ws", open_timeout=10)
         with pytest.raises(InvalidStatus):
@@ -281,6 +282,9 @@ def test_token_and_origin_guard_the_socket_and_the_page():
         with connect(f"ws://{address}/ws?token=s3cret-token", open_timeout=10,
                      origin=f"http://{address}") as ws:
             assert checked(ws.recv(timeout=10))["type"] == "world"
+        proc.send_signal(signal.SIGINT)  # Ctrl-C: a clean stop, one line, exit 130 as everywhere in the CLI
+        assert proc.wait(timeout=30) == 130
+        assert proc.stderr.read().strip() == "mtlmilp serve: stopped"
 
 
 def test_any_other_host_warns_and_needs_a_token(capsys):

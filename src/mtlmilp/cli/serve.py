@@ -9,6 +9,9 @@ import sys
 
 from . import EXIT_BAD_INPUT, EXIT_OK, error
 
+#: Ctrl-C, as everywhere in the CLI.
+EXIT_INTERRUPTED = 130
+
 LOOPBACK_NAMES = ("localhost",)
 
 
@@ -110,6 +113,9 @@ def run(args: argparse.Namespace) -> int:
     server = uvicorn.Server(config)
     try:
         server.run(sockets=[sock])
+    except KeyboardInterrupt:  # uvicorn shuts down cleanly on Ctrl-C, then re-raises it
+        print("mtlmilp serve: stopped", file=sys.stderr)
+        return EXIT_INTERRUPTED
     finally:
         sock.close()
     return EXIT_OK
