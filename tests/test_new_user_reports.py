@@ -465,3 +465,20 @@ def test_unicycle_warns_before_a_run_that_will_saturate(monkeypatch, capsys):
     assert main(["rhc", "phi1", "--plant", "unicycle"]) == 130
     err = capsys.readouterr().err.splitlines()
     assert err[0].startswith("mtlmilp: warning: the model allows speeds up to 2 m/s") and len(err) == 2
+
+
+def test_otherwise_the_part_of_the_formula_that_cannot_be_met_is_named(tmp_path, capsys):
+    """No cheap cause: the CLI solves parts of the formula (exact method) and names the pair that conflicts."""
+    from mtlmilp.solvers.diagnose import conflicting_parts
+
+    path = _write(tmp_path, WAREHOUSE, formula='formula = "G !shelf & G[9,10] pickup & G[0,10] (x >= 0)"')
+    sc = load_scenario(path)
+    assert explain_infeasible(sc.problem) is None  # nothing cheap proves it
+    assert main(["solve", path]) == 3
+    out = capsys.readouterr().out
+    assert "'G !shelf' and 'G[9,10] pickup' cannot both be met (each can on its own)" in out
+    # each part alone is feasible, as the message says (checked independently of the search)
+    for part in ("G !shelf", "G[9,10] pickup"):
+        alone = Problem.create(sc.problem.system, sc.problem.x0, part, sc.problem.regions, rho_d=0.1, horizon=10)
+        assert solve(alone, "full").ok
+    assert conflicting_parts(load_scenario("phi1").problem) is None  # feasible: no conflict to name

@@ -99,6 +99,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         printer.close()
 
+    if result.status is Status.INFEASIBLE and "cannot be met" not in result.message:
+        result = _with_conflict(result, scenario.problem)
     out = sys.stderr if args.json == "-" else sys.stdout
     print(summary(result, scenario, verbose=args.verbose), file=out)
     if args.json is not None:
@@ -106,6 +108,29 @@ def run(args: argparse.Namespace) -> int:
     if args.plot is not None:
         save_plot(result, scenario, args.plot)
     return STATUS_EXIT[result.status]
+
+
+#: Seconds the CLI spends, at most, looking for the part of an infeasible formula that cannot be met.
+CONFLICT_SEARCH_S = 20.0
+
+
+def _with_conflict(result, problem):
+    """An infeasible ``result`` whose message also says which part of the formula cannot be met.
+
+    Only for a proof of infeasibility (an exact method) without a cheap cause: solves parts of the
+    formula (:func:`~mtlmilp.solvers.diagnose.conflicting_parts`), for at most about twice the time
+    of the solve itself (between 2 and :data:`CONFLICT_SEARCH_S` seconds).
+    """
+    from dataclasses import replace
+
+    from ..solvers.diagnose import conflicting_parts
+    from ..solvers.registry import method_info
+
+    if not method_info(result.method).exact:
+        return result
+    limit = min(CONFLICT_SEARCH_S, max(2.0, 2.0 * result.timings.total_s))
+    found = conflicting_parts(problem, time_limit=limit)
+    return result if found is None else replace(result, message=f"{result.message}; {found}")
 
 
 def summary(result, scenario, verbose: bool = False) -> str:
