@@ -67,11 +67,25 @@ def test_unknown_method_names_the_choices():
 
 def test_a_new_dimension_is_one_record(monkeypatch):
     """A capability dimension added to DIMENSIONS is checked for every method without other changes."""
-    dim = registry.Dimension("objective", "objective", lambda r: r.options.get("objective"), SpecError, "l1")
+    # a made-up dimension (the objective kind is a real one now)
+    dim = registry.Dimension("input_rates", "input rate limits", lambda r: r.options.get("input_rates"), SpecError,
+                             "none")
     monkeypatch.setattr(registry, "DIMENSIONS", (*registry.DIMENSIONS, dim))
-    assert registry.method_info("full").accepts(objective="l1") is None
-    assert "objective l1 only, not 'quadratic'" in registry.method_info("bnb").accepts(objective="quadratic")
+    assert registry.method_info("full").accepts(input_rates="none") is None
+    assert "input rate limits none only, not 'bounded'" in registry.method_info("bnb").accepts(input_rates="bounded")
     assert registry.method_info("full").accepts() is None  # a request that does not say: accepted
+
+
+def test_the_objective_dimension_says_which_method_takes_which_kind():
+    problem = _linear_problem()
+    for kind, takes in {"l1": {"bnb", "full", "critical"}, "max_robustness": {"bnb", "full"},
+                        "quadratic": {"bnb"}}.items():
+        p = problem.with_objective(kind)
+        assert {m.name for m in registry.REGISTRY if m.accepts(p, solver="highs") is None} == takes, kind
+    quadratic = problem.with_objective("quadratic")
+    assert registry.method_info("full").accepts(quadratic, solver="gurobi") is None
+    assert "mixed-integer QP" in registry.method_info("full").accepts(quadratic, solver="highs")
+    assert registry.select(quadratic).name == "bnb"
 
 
 def test_bench_labels_have_one_spelling_and_come_from_the_registry():

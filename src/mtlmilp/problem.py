@@ -10,6 +10,8 @@ space, a required robustness ``rho_d`` and the cost
            \\; (+ \\sum_{k=1}^{N} \\| \\mathrm{diag}(Q) (x_k - x^{ref}_k) \\|_1),
 
 find :math:`\\arg\\min_u J(u)` subject to :math:`\\rho_\\phi(y(u)) \\ge \\rho_d`.
+That is the default objective kind ``l1``; ``objective="quadratic"`` and
+``objective="max_robustness"`` are the others (:mod:`mtlmilp.objective`).
 
 With the margin semantics this constraint is exactly "``phi`` holds when
 every region that occurs positively (safe) is shrunk by ``rho_d`` and every
@@ -34,6 +36,7 @@ from .logic import Formula, Monitor, check_bounds, check_regions, nnf, parse, po
 from .logic import horizon as formula_horizon
 from .systems.linear import DiscreteSystem
 from .logic.transform import minimum_horizon, output_names as formula_output_names, seconds_to_steps
+from .objective import Objective
 
 # A solution passes when its recomputed robustness is at least rho_d minus this.
 ROBUSTNESS_TOLERANCE = 1e-6
@@ -267,6 +270,8 @@ class Problem:
         :class:`~mtlmilp.geometry.RegionSchedule`.  ``regions`` are then the regions from
         their last change on, and the formula's atoms at earlier steps use the polytopes
         they had then.  Set it with :meth:`with_region_history`.
+    objective : Objective
+        What is optimised (:mod:`mtlmilp.objective`); default ``l1``.
     """
 
     system: DiscreteSystem
@@ -281,11 +286,17 @@ class Problem:
     name: str = ""
     fixed_inputs: np.ndarray | None = None
     region_history: Mapping[str, tuple[tuple[int, Polytope], ...]] | None = None
+    objective: Objective = field(default_factory=Objective)
     normal_form: Formula = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         _problem_iv(self)
         object.__setattr__(self, "normal_form", nnf(self.formula))
+        if not isinstance(self.objective, Objective):
+            raise SpecError(f"`objective` must be an Objective (or a kind name through Problem.create), "
+                            f"got {type(self.objective).__name__}")
+        if self.objective.maximises_robustness:
+            self.robustness_cap()  # an unbounded robustness is an error now, not at solve time
 
     @classmethod
     def create(
@@ -301,6 +312,9 @@ class Problem:
         state_weights=None,
         x_ref=None,
         name: str = "",
+        objective: "Objective | str | None" = None,
+        penalty: str | None = None,
+        rho_max: float | None = None,
     ) -> "Problem":
         """Validate and build a problem.
 
@@ -329,6 +343,15 @@ class Problem:
             The tracking reference (default zero).
         name : str
             Shown in reports.
+        objective : {"l1", "quadratic", "max_robustness"} or Objective, optional
+            What to optimise (default ``"l1"``, the paper's cost); see
+            :mod:`mtlmilp.objective`.
+        penalty : {"l1", "quadratic"}, optional
+            With ``objective="max_robustness"``: subtract this cost of the
+            inputs (weights ``input_weights``, default ones).
+        rho_max : float, optional
+            With ``objective="max_robustness"``: cap the maximised robustness.
+            Needed when the formula's robustness has no finite bound.
 
         Returns
         -------
@@ -338,7 +361,8 @@ class Problem:
         Raises
         ------
         SpecError, SystemModelError
-            The message names the argument and the rule.
+            The message names the argument and the rule (``max_robustness`` with an
+            unbounded robustness and no ``rho_max``: the message names the formula).
         """
         if not isinstance(system, DiscreteSystem):
             raise _argument_error(SystemModelError, "system", f"must be a LinearSystem or MLDSystem (the "
@@ -368,8 +392,16 @@ class Problem:
             need = own if not math.isinf(own) else minimum_horizon(formula)
             if steps < seconds_to_steps(need, dt, "horizon"):
                 raise SpecError(f"the horizon {float(horizon):g} s is shorter than the formula's horizon {need:g} s")
+        goal = Objective.of(objective)
+        if penalty is not None or rho_max is not None:
+            if goal.kind != "max_robustness":
+                what = "penalty" if penalty is not None else "rho_max"
+                raise SpecError(f"`{what}` applies to objective 'max_robustness' only, not {goal.kind!r}")
+            goal = Objective(goal.kind, penalty if penalty is not None else goal.penalty,
+                             rho_max if rho_max is not None else goal.rho_max)
         return cls(system=system, x0=x0, formula=formula, regions=regions, horizon_steps=steps, rho_d=rho_d,
-                   input_weights=input_weights, state_weights=state_weights, x_ref=x_ref, name=name)
+                   input_weights=input_weights, state_weights=state_weights, x_ref=x_ref, name=name,
+                   objective=goal)
 
     # --- derived ----------------------------------------------------------
     @property
@@ -428,6 +460,19 @@ class Problem:
             u = np.zeros((1, self.system.n_inputs))
         held = np.vstack([u, np.repeat(u[-1:], max(len(y) - len(u), 0), axis=0)])[: len(y)]
         return np.hstack([y, held])
+
+    def robustness_cap(self) -> float:
+        """``max_robustness``: the upper end of the maximised robustness (see :mod:`mtlmilp.encoding.bounds`)."""
+        from .encoding.bounds import robustness_cap
+
+        return robustness_cap(self)
+
+    def with_objective(self, objective: "Objective | str", **options) -> "Problem":
+        """The same problem with another objective (``options``: ``penalty``, ``rho_max``)."""
+        goal = Objective.of(objective)
+        if options:
+            goal = Objective(goal.kind, **{"penalty": goal.penalty, "rho_max": goal.rho_max, **options})
+        return replace(self, objective=goal)  # checked in __post_init__
 
     def monitor(self, regions: Mapping[str, Polytope] | None = None, semantics: str = "margin") -> Monitor:
         """The robustness monitor of this problem (with its region history, if any), over :meth:`signal`

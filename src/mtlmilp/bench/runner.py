@@ -59,6 +59,7 @@ class BenchOptions:
     time_limit: float | None = None
     quick: bool = False
     horizon: int | None = None
+    peer: bool = False
 
     def specs(self, suite: str) -> tuple[list[MethodSpec], list[str]]:
         return available(method_specs(self.methods or DEFAULT_METHODS[suite], self.solvers))
@@ -204,13 +205,17 @@ def render_markdown(result: SuiteResult, machine: str) -> str:
 
 def _suites() -> dict[str, Callable[[BenchOptions, Callable[[int, str], Progress]], SuiteResult]]:
     from .scaling import run_scaling_suite
+    from .stlpy_peer import run_stlpy_peer_suite
     from .stlpy_suite import run_stlpy_suite
     from .table1 import run_table1_suite
 
-    return {"table1": run_table1_suite, "scaling": run_scaling_suite, "stlpy": run_stlpy_suite}
+    return {"table1": run_table1_suite, "scaling": run_scaling_suite, "stlpy": run_stlpy_suite,
+            "stlpy_peer": run_stlpy_peer_suite}
 
 
 SUITES = ("table1", "scaling", "stlpy")
+#: Suites that run other tools too (``mtlmilp bench stlpy --peer``); not part of ``all``.
+PEER_SUITES = ("stlpy_peer",)
 
 
 def run_suite(name: str, options: BenchOptions, stream=None, progress_stream=None) -> tuple[SuiteResult, list[Path]]:
@@ -220,7 +225,7 @@ def run_suite(name: str, options: BenchOptions, stream=None, progress_stream=Non
     ``stream`` (default stdout); the progress bar goes to ``progress_stream``
     (default stderr) when that is a terminal.
     """
-    if name not in SUITES:
+    if name not in SUITES + PEER_SUITES:
         raise ValueError(f"unknown suite {name!r}; choose one of {', '.join(SUITES)}, all")
     stream = sys.stdout if stream is None else stream
     out = Path(options.out)

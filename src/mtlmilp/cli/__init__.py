@@ -82,6 +82,27 @@ def write_record(record: dict, scenario, destination: str) -> None:
             fh.write(text + "\n")
 
 
+def with_objective(scenario, kind: str | None):
+    """``scenario`` with its problem's objective kind replaced by ``--objective KIND`` (``None``: unchanged).
+
+    The scenario's ``penalty`` / ``rho_max`` stay when the kind is the scenario's own.
+    """
+    from dataclasses import replace
+
+    if kind is None or kind == scenario.problem.objective.kind:
+        return scenario
+    return replace(scenario, problem=scenario.problem.with_objective(kind))
+
+
+def add_objective_option(parser) -> None:
+    """The ``--objective`` option of ``solve`` and ``rhc``."""
+    from ..objective import OBJECTIVE_KINDS
+
+    parser.add_argument("--objective", choices=OBJECTIVE_KINDS, default=None,
+                        help="what to optimise (default: the scenario's [objective] kind, else l1): "
+                             "l1 or quadratic input cost subject to robustness >= rho_d, or max_robustness")
+
+
 #: Image formats PIL's GIF/animation writer takes (``--animate``).
 ANIMATION_SUFFIXES = (".gif", ".webp", ".png")
 

@@ -17,7 +17,9 @@ suites:
   table1   the paper's Table 1: phi1, phi2; encode, open-loop and RHC time (mean ± std), costs, J*
   scaling  seeded obstacle fields: horizon N 20..160 and 1..16 obstacles (--quick: a subset);
            log-log plots of time vs N and vs obstacles
-  stlpy    stlpy's six benchmark scenarios (bundled stlpy_*.toml), bnb vs full to the same cost
+  stlpy    stlpy's six benchmark scenarios (bundled stlpy_*.toml), bnb vs full to the same cost;
+           with --peer: stlpy itself (its Gurobi MICP solver) vs bnb and full on stlpy's own
+           objectives (max robustness, quadratic cost), values and robustness checked both ways
   all      table1, scaling, stlpy
 
 methods (--methods, comma separated): bnb, full (Boolean), full-rob (BluSTL's robustness
@@ -56,6 +58,10 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--horizon", type=int, default=None, metavar="N",
                    help="stlpy only: horizon in steps (= seconds, dt = 1) for every scenario "
                         "(default: each scenario's own)")
+    p.add_argument("--peer", action="store_true",
+                   help="stlpy only: also build and solve every benchmark with stlpy itself (its Gurobi MICP "
+                        "solver) on stlpy's objectives (max robustness; quadratic cost), side by side with bnb and "
+                        "full; needs pip install -e \".[peers]\" and gurobipy; writes stlpy_peer.md/.csv")
     p.set_defaults(func=run)
     return p
 
@@ -77,8 +83,11 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         error(exc)
         return EXIT_BAD_INPUT
+    if args.peer and args.suite != "stlpy":
+        error(f"--peer applies to suite stlpy only, not {args.suite!r}")
+        return EXIT_BAD_INPUT
     options = BenchOptions(out=args.out, repeats=args.repeats, methods=args.methods, solvers=args.solvers,
-                           time_limit=args.time_limit, quick=args.quick, horizon=args.horizon)
-    names = SUITES if args.suite == "all" else (args.suite,)
+                           time_limit=args.time_limit, quick=args.quick, horizon=args.horizon, peer=args.peer)
+    names = SUITES if args.suite == "all" else (("stlpy_peer",) if args.peer else (args.suite,))
     run_suites(names, options)
     return EXIT_OK

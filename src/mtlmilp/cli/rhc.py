@@ -6,8 +6,8 @@ import argparse
 import sys
 
 from . import (
-    ANIMATION_SUFFIXES, EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_OK, check_output, error,
-    plot_suffixes, write_record,
+    ANIMATION_SUFFIXES, EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_OK, add_objective_option,
+    check_output, error, plot_suffixes, with_objective, write_record,
 )
 
 RHC_EXIT_HELP = EXIT_CODES_HELP + """
@@ -30,6 +30,7 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--method", choices=method_names(auto=True), default=None,
                    help=f"synthesis method (default auto: the first of {', '.join(AUTO_ORDER)} that accepts the "
                         "scenario and --solver; a method that cannot is refused before the run, exit 2)")
+    add_objective_option(p)
     p.add_argument("--budget", type=float, default=None, metavar="S", help="compute seconds per step (default dt)")
     p.add_argument("--plant", choices=(*PLANTS, *PLANT_ALIASES), default="model",
                    help="the plant driven: the planning model itself (default; 'double_integrator' is an old name "
@@ -59,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     from ..control import controller_for_scenario
     from ..scenarios import load_scenario
 
-    scenario = load_scenario(args.scenario)
+    scenario = with_objective(load_scenario(args.scenario), args.objective)
     if args.budget is not None and not args.budget > 0:
         error(f"--budget must be positive seconds, got {args.budget:g}")
         return EXIT_BAD_INPUT

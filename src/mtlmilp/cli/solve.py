@@ -7,8 +7,7 @@ import sys
 
 from . import (
     EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_NOT_FOUND, EXIT_OK, EXIT_SOLVER_ERROR, EXIT_TIME_LIMIT,
-    check_output,
-    error, plot_suffixes, write_record,
+    add_objective_option, check_output, error, plot_suffixes, with_objective, write_record,
 )
 from ..status import Status
 
@@ -44,6 +43,7 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="MILP encoding (default: the scenario's, else the method's own: boolean)")
     p.add_argument("--solver", choices=BACKENDS, default=None,
                    help="MILP backend (default: the scenario's, else highs)")
+    add_objective_option(p)
     p.add_argument("--time-limit", type=float, default=None, metavar="S", help="seconds for the whole method")
     p.add_argument("--threads", type=int, default=1, help="solver threads (default 1)")
     p.add_argument("--mip-gap", type=float, default=1e-6, help="relative MIP gap (default 1e-6)")
@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     from ..solvers.full import MODEL_FORMATS, write_full_model
     from ..solvers.progress import ProgressPrinter
 
-    scenario = load_scenario(args.scenario)
+    scenario = with_objective(load_scenario(args.scenario), args.objective)
     if args.time_limit is not None and not args.time_limit > 0:
         error(f"--time-limit must be positive, got {args.time_limit:g}")
         return EXIT_BAD_INPUT
@@ -139,6 +139,8 @@ def summary(result, scenario, verbose: bool = False) -> str:
     encoding = "" if r.encoding is None else f", encoding {r.encoding}"  # bnb has no MILP encoding
     lines = [f"{scenario.name}: {r.status}  (method {r.method}{encoding}, solver {r.solver}, "
              f"N = {r.horizon_steps}, dt = {r.dt:g} s)"]
+    if r.objective != "l1":
+        lines[0] += f"  objective {r.objective}"
     if r.message:
         lines.append(f"  {r.message}")
     if r.cost is not None:

@@ -22,7 +22,12 @@ with :math:`x_0` fixed, box bounds on :math:`x_k` (:math:`k \\ge 1`),
 ``system.output_bounds()`` (these column bounds are what per-row big-M
 constants are computed from).  For a :class:`~mtlmilp.systems.LinearSystem`
 :math:`B_1 = B` and the auxiliaries are absent.  The L1 norms are linearised
-with slack columns :math:`s \\ge R u`, :math:`s \\ge -R u`.
+with slack columns :math:`s \\ge R u`, :math:`s \\ge -R u`.  With
+``cost="quadratic"`` the objective is instead
+:math:`\\sum_k u_k^\\top \\mathrm{diag}(R) u_k + \\sum_{k \\ge 1} (x_k - x^{ref}_k)^\\top
+\\mathrm{diag}(Q) (x_k - x^{ref}_k)` (a diagonal quadratic term on the ``u`` and
+``x`` columns, the constant :math:`x^{ref\\top} Q x^{ref}` left out); with
+``cost=None`` there is no input or state cost (``max_robustness`` without penalty).
 """
 
 from __future__ import annotations
@@ -126,6 +131,7 @@ def encode_dynamics(
     input_weights=None,
     state_weights=None,
     x_ref=None,
+    cost: str | None = "l1",
 ) -> TrajectoryVars:
     """Add the trajectory of ``system`` over ``horizon_steps`` steps to ``builder``.
 
@@ -146,6 +152,8 @@ def encode_dynamics(
         :math:`Q` of the optional tracking term; omitted means no term.
     x_ref : array_like, shape (n,) or (N + 1, n), optional
         Reference for the tracking term (default zero).
+    cost : {"l1", "quadratic"} or None
+        The form of the cost (see the module docstring).
 
     Returns
     -------
@@ -237,21 +245,35 @@ def encode_dynamics(
         ]
         builder.add_rows(*_stack(*parts), -np.inf, np.tile(system.E5, N), name="mld", n_rows=N * q)
 
-    # -- L1 input cost ----------------------------------------------------
     R = check_weights(1.0 if input_weights is None else input_weights, m, "input_weights")
-    active = np.flatnonzero(R > 0)
-    input_slack = _l1_slack(builder, u[:, active], R[active], np.zeros((N, active.size)),
-                            "input_slack", "input_cost")
-
-    # -- optional L1 state tracking (k = 1..N; x_0 is fixed) --------------
-    state_slack = _EMPTY
+    ref = None
     if state_weights is not None:
         Q = check_weights(state_weights, n, "state_weights")
         ref = np.zeros((N + 1, n)) if x_ref is None else check_x_ref(x_ref, n, N)
         ref = np.broadcast_to(ref, (N + 1, n))
-        active = np.flatnonzero(Q > 0)
-        state_slack = _l1_slack(builder, x[1:, active], Q[active], ref[1:, active],
-                                "state_slack", "state_cost")
+    input_slack = np.zeros((N, 0), dtype=np.int64)
+    state_slack = _EMPTY
+    if cost == "l1":
+        # -- L1 input cost ------------------------------------------------
+        active = np.flatnonzero(R > 0)
+        input_slack = _l1_slack(builder, u[:, active], R[active], np.zeros((N, active.size)),
+                                "input_slack", "input_cost")
+        # -- optional L1 state tracking (k = 1..N; x_0 is fixed) ----------
+        if ref is not None:
+            active = np.flatnonzero(Q > 0)
+            state_slack = _l1_slack(builder, x[1:, active], Q[active], ref[1:, active],
+                                    "state_slack", "state_cost")
+    elif cost == "quadratic":
+        # w (v - r)^2 = w v^2 - 2 w r v + const: diagonal terms and a linear part on the x columns
+        active = np.flatnonzero(R > 0)
+        builder.add_quadratic(u[:, active].reshape(-1), np.tile(R[active], N))
+        if ref is not None:
+            active = np.flatnonzero(Q > 0)
+            cols = x[1:, active]
+            builder.add_quadratic(cols.reshape(-1), np.tile(Q[active], N))
+            builder.set_cost(cols.reshape(-1), (-2.0 * Q[active][None, :] * ref[1:, active]).reshape(-1))
+    elif cost is not None:
+        raise SystemModelError(f"`cost` must be 'l1', 'quadratic' or None, got {cost!r}")
 
     return TrajectoryVars(x=x, u=u, y=y, delta=delta, z=z, input_slack=input_slack,
                           y_lower=y_lower, y_upper=y_upper,

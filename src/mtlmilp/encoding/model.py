@@ -4,11 +4,12 @@ Every model the encoders produce has the form
 
 .. math::
 
-    \\min_x \\; c^\\top x \\quad \\text{s.t.} \\quad
+    \\min_x \\; c^\\top x \\,(+ \\textstyle\\sum_j q_j x_j^2) \\quad \\text{s.t.} \\quad
     r^{lo} \\le A x \\le r^{hi}, \\qquad
     l \\le x \\le u, \\qquad x_j \\in \\mathbb{Z} \\;\\; (j \\in \\mathcal{I}),
 
-with ``±inf`` allowed in every bound.  Encoders add whole blocks of columns
+with ``±inf`` allowed in every bound and an optional diagonal quadratic
+term :math:`q \\ge 0` (the ``quadratic`` objective; absent, the model is a MILP).  Encoders add whole blocks of columns
 and rows at once as COO triplets; :meth:`MilpBuilder.build` concatenates them
 into one CSC matrix.  Named blocks (``"dynamics"``, ``"x"``, ...) let a
 solver find the rows or columns it wants to change later.
@@ -60,6 +61,8 @@ class MilpModel:
         ``True`` for integer columns.
     row_blocks, col_blocks : dict of str to numpy.ndarray
         Name -> row (column) indices, in the order they were added.
+    q : numpy.ndarray, shape (n_cols,), or None
+        Diagonal quadratic objective weights (``None``: a linear objective).
     """
 
     c: np.ndarray
@@ -71,6 +74,17 @@ class MilpModel:
     integrality: np.ndarray
     row_blocks: Mapping[str, np.ndarray] = field(default_factory=dict)
     col_blocks: Mapping[str, np.ndarray] = field(default_factory=dict)
+    q: np.ndarray | None = None
+
+    @property
+    def is_quadratic(self) -> bool:
+        """The objective has quadratic terms."""
+        return self.q is not None and bool(np.any(self.q != 0))
+
+    @property
+    def n_quadratic(self) -> int:
+        """Number of columns with a quadratic objective term."""
+        return 0 if self.q is None else int(np.count_nonzero(self.q))
 
     @property
     def n_rows(self) -> int:
@@ -94,8 +108,10 @@ class MilpModel:
         return int(np.count_nonzero(mask))
 
     def objective(self, x) -> float:
-        """:math:`c^\\top x`."""
-        return float(self.c @ np.asarray(x, dtype=float))
+        """:math:`c^\\top x + \\sum_j q_j x_j^2`."""
+        x = np.asarray(x, dtype=float)
+        value = float(self.c @ x)
+        return value + float(self.q @ (x * x)) if self.q is not None else value
 
     def max_violation(self, x) -> float:
         """Largest violation of a row bound, column bound or integrality at ``x``."""
@@ -141,6 +157,7 @@ class MilpBuilder:
         self._coo_vals: list[np.ndarray] = []
         self._cost_updates: list[tuple[np.ndarray, np.ndarray]] = []
         self._fixes: list[tuple[np.ndarray, np.ndarray]] = []
+        self._quadratic: list[tuple[np.ndarray, np.ndarray]] = []
         self._row_blocks: dict[str, list[np.ndarray]] = {}
         self._col_blocks: dict[str, list[np.ndarray]] = {}
 
@@ -267,6 +284,16 @@ class MilpBuilder:
             raise EncodingError(f"column indices must lie in [0, {self._n_cols})")
         self._cost_updates.append((cols, vals))
 
+    def add_quadratic(self, cols, weights) -> None:
+        """Add :math:`\\sum_j w_j x_j^2` to the objective (``w >= 0``; repeated columns add up)."""
+        cols = np.asarray(cols, dtype=np.int64).reshape(-1)
+        w = _broadcast(weights, cols.size, "weights")
+        if cols.size and (cols.min() < 0 or cols.max() >= self._n_cols):
+            raise EncodingError(f"column indices must lie in [0, {self._n_cols})")
+        if np.any(w < 0) or not np.all(np.isfinite(w)):
+            raise EncodingError("quadratic weights must be finite and non-negative (a convex objective)")
+        self._quadratic.append((cols, w))
+
     def fix_columns(self, cols, vals) -> None:
         """Fix ``cols`` to ``vals`` (both column bounds), e.g. inputs that were already applied."""
         cols = np.asarray(cols, dtype=np.int64).reshape(-1)
@@ -304,6 +331,12 @@ class MilpBuilder:
             shape=(self._n_rows, self._n_cols),
         )
         A.sum_duplicates()
+        q = None
+        if self._quadratic:
+            q = np.zeros(self._n_cols)
+            for cols, w in self._quadratic:
+                np.add.at(q, cols, w)
+            q = _freeze(q)
         return MilpModel(
             c=_freeze(c),
             A=A,
@@ -314,4 +347,5 @@ class MilpBuilder:
             integrality=_freeze(cat(self._integer, bool).copy()),
             row_blocks={k: _freeze(np.concatenate(v)) for k, v in self._row_blocks.items()},
             col_blocks={k: _freeze(np.concatenate(v)) for k, v in self._col_blocks.items()},
+            q=q,
         )

@@ -124,9 +124,16 @@ class AtomEncoder:
         Output bounds (for the big-M values).
     rho_d : float
         Tightening of every atom (shrink safe, bloat unsafe).
+    rho_col : int, optional
+        A robustness column ``r`` in ``[rho_d, rho_hi]`` (``max_robustness``):
+        the tightening is then ``r`` itself, ``a.y + r <= b`` (safe) and
+        ``a.y - r >= b`` (a separating face), with big-M values over ``r``'s range.
+    rho_hi : float, optional
+        The upper bound of ``rho_col``.
     """
 
-    def __init__(self, builder: MilpBuilder, y: np.ndarray, y_lo, y_hi, regions, output_names, rho_d: float):
+    def __init__(self, builder: MilpBuilder, y: np.ndarray, y_lo, y_hi, regions, output_names, rho_d: float,
+                 rho_col: int | None = None, rho_hi: float | None = None):
         self.builder = builder
         self.y = y
         self.y_lo = np.broadcast_to(np.asarray(y_lo, dtype=float), y.shape)
@@ -134,6 +141,8 @@ class AtomEncoder:
         self.regions = regions
         self.output_names = tuple(output_names)
         self.rho = float(rho_d)
+        self.rho_col = None if rho_col is None else int(rho_col)
+        self.rho_hi = self.rho if rho_hi is None else float(rho_hi)
         self.sink = RowSink()
         self._cache: dict[object, HalfSpaces] = {}
         # Hot-path caches (same rows, fewer numpy calls): per atom, the nonzeros of each face; per face and
@@ -188,6 +197,9 @@ class AtomEncoder:
         """``a_i . y_k <= b_i - rho`` for every row, switched on by ``guard`` (None: always)."""
         hs = self.halfspaces(node, k)
         cols_k = self.y[k]
+        if self.rho_col is not None:
+            self._safe_with_column(node, hs, k, guard)
+            return
         for a, b, (nz, a_nz) in zip(hs.A, hs.b, self._face_nonzeros(node, hs, k)):
             thr = b - self.rho
             if guard is None:
@@ -199,10 +211,27 @@ class AtomEncoder:
                 continue  # the bounds already imply the row
             self.sink.add(np.append(cols_k[nz], guard), np.append(a_nz, M), -np.inf, thr + M)
 
+    def _safe_with_column(self, node, hs: HalfSpaces, k: int, guard: int | None) -> None:
+        """``a_i . y_k + r <= b_i`` for every row, switched on by ``guard``; ``M_i = max a_i.y + rho_hi - b_i``."""
+        cols_k = self.y[k]
+        r = self.rho_col
+        for a, b, (nz, a_nz) in zip(hs.A, hs.b, self._face_nonzeros(node, hs, k)):
+            cols, vals = np.append(cols_k[nz], r), np.append(a_nz, 1.0)
+            if guard is None:
+                self.sink.add(cols, vals, -np.inf, b)
+                continue
+            _, mx = self._bounds(a, k, hs.label, "max")
+            M = mx + self.rho_hi - b
+            if M <= _FEAS_TOL:
+                continue  # the bounds already imply the row
+            self.sink.add(np.append(cols, guard), np.append(vals, M), -np.inf, b + M)
+
     def unsafe(self, node, k: int, guard: int | None) -> np.ndarray | None:
         """Some face of the bloated region separates ``y_k`` (when ``guard`` = 1); returns the face binaries.
 
-        ``None`` means the bounds alone already keep ``y_k`` outside.
+        ``None`` means the bounds alone already keep ``y_k`` outside.  With a
+        robustness column ``r`` the rows are ``a_i.y_k - r >= b_i - M_i (1 - w_i)``
+        (``M_i = b_i + rho_hi - min a_i.y``).
         """
         hs = self.halfspaces(node, k)
         cols_k = self.y[k]
@@ -211,12 +240,12 @@ class AtomEncoder:
         for i, (a, b) in enumerate(zip(hs.A, hs.b)):
             thr = b + self.rho
             mn, mx = self._bounds(a, k, hs.label, "min")
-            if mn >= thr - _FEAS_TOL:
+            if mn >= b + self.rho_hi - _FEAS_TOL:
                 return None  # this face always separates
             if mx < thr - _FEAS_TOL:
                 continue  # this face can never separate
             faces.append(i)
-            Ms.append(thr - mn)
+            Ms.append(b + self.rho_hi - mn)
         if not faces:  # y_k is inside the bloated region whatever the inputs
             self.false(guard)
             return np.zeros(0, dtype=np.int64)
@@ -228,7 +257,11 @@ class AtomEncoder:
         nonzeros = self._face_nonzeros(node, hs, k)
         for wi, i, M in zip(w, faces, Ms):
             nz, a_nz = nonzeros[i]
-            self.sink.add(np.append(cols_k[nz], wi), np.append(a_nz, -M), hs.b[i] + self.rho - M, np.inf)
+            if self.rho_col is None:
+                self.sink.add(np.append(cols_k[nz], wi), np.append(a_nz, -M), hs.b[i] + self.rho - M, np.inf)
+            else:
+                self.sink.add(np.concatenate([cols_k[nz], [self.rho_col, wi]]), np.concatenate([a_nz, [-1.0, -M]]),
+                              hs.b[i] - M, np.inf)
         return w
 
     def false(self, guard: int | None) -> None:

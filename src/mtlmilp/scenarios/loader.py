@@ -20,8 +20,11 @@ The layout (issue 3, part 6) is::
     robustness = 0.5                  # rho_d (margin semantics)
     horizon = 10.0                    # seconds; optional when every operator is bounded
     [objective]
-    input_weights = [1.0, 1.0]        # R of J = sum_k ||diag(R) u_k||_1
-    state_weights = [...]; x_ref = [...]   # optional L1 tracking term
+    kind = "l1"                       # or "quadratic" or "max_robustness" (mtlmilp.objective)
+    input_weights = [1.0, 1.0]        # R of J = sum_k ||diag(R) u_k||_1 (quadratic: u_k' R u_k)
+    state_weights = [...]; x_ref = [...]   # optional tracking term
+    penalty = "l1"                    # max_robustness only, optional: subtract this cost
+    rho_max = 2.0                     # max_robustness only, optional: cap the robustness
     [solver]                          # defaults for `mtlmilp solve`
     method = "auto"; encoding = "boolean"; solver = "highs"; time_limit = 60.0
     [workspace]
@@ -111,7 +114,7 @@ _SYSTEM_KEYS = {
 }
 _REGION_KEYS = ("box", "A", "b")
 _SPEC_KEYS = ("formula", "robustness", "horizon")
-_OBJECTIVE_KEYS = ("input_weights", "state_weights", "x_ref")
+_OBJECTIVE_KEYS = ("kind", "input_weights", "state_weights", "x_ref", "penalty", "rho_max")
 #: Problem argument -> the TOML key it comes from (for errors of Problem's validator).
 _PROBLEM_KEYS = {"x0": "system.x0", "input_weights": "objective.input_weights",
                  "state_weights": "objective.state_weights", "x_ref": "objective.x_ref"}
@@ -479,6 +482,7 @@ class _Parser:
             weights["state_weights"] = self.weights(objective["state_weights"], "objective.state_weights", n, "states")
         if "x_ref" in objective:
             weights["x_ref"] = self.vector(objective["x_ref"], "objective.x_ref", n, f"the system has {n} states")
+        weights.update(self.objective(objective))
 
         solver = self.solver(data.get("solver", {}))
 
@@ -491,7 +495,8 @@ class _Parser:
             if key is not None:  # one of Problem's rules, under the TOML key of its argument
                 raise self.fail(key if exc.index is None else f"{key}[{exc.index}]", exc.detail) from None
             msg = str(exc)
-            path = ("spec.horizon" if "horizon" in msg else
+            path = ("objective" if "objective" in msg or "rho_max" in msg or "penalty" in msg else
+                    "spec.horizon" if "horizon" in msg else
                     "spec.formula" if "bound of" in msg or "unknown output" in msg else "spec")
             raise self.fail(path, msg) from None
         last = max((ev.step for ev in events), default=0)
@@ -503,6 +508,22 @@ class _Parser:
                                       f"decision is at {(problem.horizon_steps - 1) * dt:g} s")
         return Scenario(name=name, problem=problem, events=events, workspace=workspace, solver=solver,
                         placeholders=placeholders, source=self.source, raw=self.data, description=description)
+
+    def objective(self, table) -> dict:
+        """``kind``, ``penalty``, ``rho_max`` of the ``[objective]`` table as Problem.create arguments."""
+        from ..objective import OBJECTIVE_KINDS, PENALTIES
+
+        out = {}
+        kind = self.string(table.get("kind", "l1"), "objective.kind", OBJECTIVE_KINDS)
+        out["objective"] = kind
+        for key in ("penalty", "rho_max"):
+            if key in table and kind != "max_robustness":
+                raise self.fail(f"objective.{key}", f"applies to kind = \"max_robustness\" only, not {kind!r}")
+        if "penalty" in table:
+            out["penalty"] = self.string(table["penalty"], "objective.penalty", PENALTIES)
+        if "rho_max" in table:
+            out["rho_max"] = self.number(table["rho_max"], "objective.rho_max")
+        return out
 
     def weights(self, value, path, size, what):
         w = self.vector(value, path, size, f"the system has {size} {what}")

@@ -46,6 +46,10 @@ optimal and "infeasible" a proof; this module reports ``OPTIMAL`` only there,
 and only when the final MILP-cur was solved to optimality, otherwise
 ``FEASIBLE`` ("Algorithm 1 is optimal only for G/& formulas").
 
+**Objectives.** ``quadratic`` works as ``l1`` (the same loop; MILP-cur is a
+mixed-integer QP, so Gurobi only); ``max_robustness`` is refused: the loop
+stops at the first trajectory with robustness :math:`\\ge \\rho_d`.
+
 **Termination, made safe.**  A re-solve without solution: infeasible ->
 ``INFEASIBLE`` ("No feasible trajectory exists") inside the G/& fragment (or
 when the dynamics and bounds alone are infeasible), ``NOT_FOUND`` ("No

@@ -12,6 +12,17 @@ With ``encoding="boolean"`` (default) the model is
 with ``encoding="robustness"`` the rows of :mod:`mtlmilp.encoding.robust`
 (BluSTL's, the paper's Table 1 baseline) instead.  Both are exact: their
 optima agree (tested).
+
+Objective kinds (:mod:`mtlmilp.objective`): ``quadratic`` replaces the L1
+slacks by :math:`\\sum_k u_k^\\top R u_k + (x_k - x^{ref})^\\top Q (x_k - x^{ref})`,
+a mixed-integer QP, so it runs on Gurobi only (HiGHS has no MIQP solver: a
+one-line error suggests ``bnb``).  ``max_robustness`` adds a robustness
+column :math:`r \\in [\\rho_d, \\bar\\rho]` with cost :math:`-1`: in the
+Boolean encoding every atom is tightened by :math:`r` instead of
+:math:`\\rho_d` (:class:`~mtlmilp.encoding.predicates.AtomEncoder`), so the
+rows hold iff :math:`\\rho_\\varphi \\ge r`; in the robustness encoding
+:math:`r \\le r_{\\varphi,0}`.  Either way the optimum of :math:`r` is
+:math:`\\min(\\rho^*, \\bar\\rho)`.
 """
 
 from __future__ import annotations
@@ -21,6 +32,7 @@ import time
 import numpy as np
 
 from ..encoding.boolean import BooleanEncoder
+from ..encoding.bounds import robustness_cap
 from ..encoding.dynamics import TrajectoryVars, encode_dynamics
 from ..encoding.model import MilpBuilder, MilpModel
 from ..encoding.predicates import AtomEncoder
@@ -36,12 +48,17 @@ from .result import Counts, SynthesisResult, Timings, WarmStart, verified_result
 ENCODINGS = ("boolean", "robustness")
 
 
-def base_model(problem: Problem, builder: MilpBuilder | None = None) -> tuple[MilpBuilder, TrajectoryVars]:
-    """Dynamics, bounds and cost only: the paper's MILP-cur of Algorithm 1, step 1."""
+def base_model(problem: Problem, builder: MilpBuilder | None = None,
+               cost: str | None = "objective") -> tuple[MilpBuilder, TrajectoryVars]:
+    """Dynamics, bounds and cost only: the paper's MILP-cur of Algorithm 1, step 1.
+
+    ``cost`` is the form of the input/state cost (``"objective"``: the problem's own).
+    """
     builder = builder or MilpBuilder()
     traj = encode_dynamics(
         builder, problem.system, problem.x0, problem.horizon_steps,
         input_weights=problem.input_weights, state_weights=problem.state_weights, x_ref=problem.x_ref,
+        cost=problem.objective.cost_kind if cost == "objective" else cost,
     )
     if problem.fixed_inputs is not None:
         # Algorithm 2: the applied inputs are history; fixing them fixes the past states.
@@ -76,16 +93,35 @@ def build_full_model(problem: Problem, encoding: str | None = "boolean") -> tupl
         raise SpecError(f"encoding must be one of {', '.join(ENCODINGS)}, got {encoding!r}")
     builder, traj = base_model(problem)
     y_lo, y_hi = traj.y_lower, traj.y_upper
+    rho_col = rho_hi = None
+    if problem.objective.maximises_robustness:
+        rho_col, rho_hi = robustness_column(builder, problem, traj)
     if encoding == "boolean":
-        atoms = AtomEncoder(builder, traj.y, y_lo, y_hi, problem.region_schedule, problem.signal_names, problem.rho_d)
+        atoms = AtomEncoder(builder, traj.y, y_lo, y_hi, problem.region_schedule, problem.signal_names, problem.rho_d,
+                            rho_col=rho_col, rho_hi=rho_hi)
         BooleanEncoder(builder, atoms, problem.dt, problem.horizon_steps).encode(problem.normal_form)
         atoms.sink.flush(builder, "formula")
     else:
         enc = RobustnessEncoder(builder, traj.y, y_lo, y_hi, problem.region_schedule, problem.signal_names,
                                 problem.dt, problem.horizon_steps)
-        enc.require(problem.normal_form, problem.rho_d)
+        root = enc.require(problem.normal_form, problem.rho_d)
+        if rho_col is not None:  # r <= r_{phi,0}
+            enc.sink.add([rho_col, *root.cols], [1.0, *(-v for v in root.vals)], -np.inf, root.const)
         enc.sink.flush(builder, "formula")
     return builder.build(), traj
+
+
+def robustness_column(builder: MilpBuilder, problem: Problem, traj: TrajectoryVars,
+                      y_lower=None, y_upper=None) -> tuple[int, float]:
+    """The ``max_robustness`` column ``r`` in ``[rho_d, cap]`` with cost ``-1``; returns ``(column, cap)``.
+
+    The cap comes from the output bounds ``y_lower``/``y_upper`` (default the trajectory's columns').
+    """
+    if y_lower is None or y_upper is None:
+        y_lower, y_upper = traj.y_lower, traj.y_upper
+    cap = robustness_cap(problem, y_lower, y_upper)
+    col = int(builder.add_vars(1, problem.rho_d, cap, cost=-1.0, name="robustness")[0])
+    return col, cap
 
 
 def solve_full(problem: Problem, *, encoding: str | None = None, solver: str = "highs",

@@ -75,13 +75,30 @@ def _problem_atoms(request: Request):
     return "inputs" if request.problem is not None and request.problem.uses_inputs else None
 
 
+def _problem_objective(request: Request):
+    """The objective kind; a quadratic one names the solver too (a MILP method needs a mixed-integer QP solver)."""
+    if request.problem is None:
+        return None
+    goal = request.problem.objective
+    if goal.is_quadratic:
+        return f"{goal.kind} on {request.solver}" if goal.kind == "quadratic" else \
+            f"{goal.kind} with quadratic penalty on {request.solver}"
+    return goal.kind
+
+
 #: The capability dimensions every method declares (see the module docstring to add one).
 DIMENSIONS: tuple[Dimension, ...] = (
     Dimension("solver", "solver", lambda r: r.solver, SolverOptionsError, "highs"),
     Dimension("encoding", "encoding", lambda r: r.encoding, SpecError, "boolean"),
     Dimension("system", "system", _problem_system_kind, SpecError, "linear"),
     Dimension("atoms", "atoms over", _problem_atoms, SpecError, "outputs"),
+    Dimension("objective", "objective", _problem_objective, SolverOptionsError, "l1"),
 )
+
+#: A MILP method's objectives: l1, max_robustness with an L1 or no penalty, and quadratic costs on Gurobi only.
+_MILP_OBJECTIVES = ("l1", "max_robustness", "quadratic on gurobi", "max_robustness with quadratic penalty on gurobi")
+_NO_MIQP = ("HiGHS has no mixed-integer QP solver: use method 'bnb' (linear systems; its node problems are "
+            "QPs HiGHS solves) or solver 'gurobi'")
 
 
 @dataclass(frozen=True)
@@ -191,20 +208,27 @@ REGISTRY: tuple[MethodInfo, ...] = (
         "full", "mtlmilp.solvers.full:solve_full", "full",
         "one MILP of the whole formula (Boolean or BluSTL's robustness encoding)", "exact",
         supports={"solver": ("highs", "gurobi"), "encoding": ("boolean", "robustness"), "system": ("linear", "mld"),
-                  "atoms": ("outputs", "inputs")},
+                  "atoms": ("outputs", "inputs"),
+                  "objective": _MILP_OBJECTIVES},
+        reasons={"objective": _NO_MIQP},
     ),
     MethodInfo(
         "critical", "mtlmilp.solvers.critical:solve_critical", "critical (Algorithm 1)",
         "the paper's Algorithm 1: lazy MILPs over critical (atom, step) pairs",
         "exact for G/& formulas only (elsewhere a found plan is feasible, and no plan proves nothing)",
         supports={"solver": ("highs", "gurobi"), "encoding": ("boolean",), "system": ("linear", "mld"),
-                  "atoms": ("outputs", "inputs")},
-        reasons={"encoding": "Algorithm 1 has one encoding of its critical constraints"},
+                  "atoms": ("outputs", "inputs"),
+                  "objective": ("l1", "quadratic on gurobi")},
+        reasons={"encoding": "Algorithm 1 has one encoding of its critical constraints",
+                 "objective": "Algorithm 1 stops at the first trajectory with robustness >= rho_d, so it cannot "
+                              "maximise robustness; " + _NO_MIQP},
     ),
     MethodInfo(
         "bnb", "mtlmilp.solvers.bnb:solve_bnb", "bnb",
         "critical-point branch-and-bound over LPs (no big-M)", "exact",
-        supports={"solver": ("highs",), "encoding": ("boolean",), "system": ("linear",)},
+        supports={"solver": ("highs",), "encoding": ("boolean",), "system": ("linear",),
+                  "objective": ("l1", "quadratic on highs", "max_robustness",
+                                "max_robustness with quadratic penalty on highs")},
         reasons={"solver": "its node LPs are warm-started HiGHS LPs",
                  "encoding": "it branches on the formula's Boolean structure with its own big-M-free rows",
                  "system": "an MLD system has integer auxiliaries: use method 'full'",

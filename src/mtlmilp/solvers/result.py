@@ -136,7 +136,8 @@ class SynthesisResult:
     y : numpy.ndarray, shape (N + 1, p), optional
         Outputs.
     cost : float, optional
-        The objective J, evaluated directly from ``x`` and ``u``.
+        The objective's value J (minimised; for ``max_robustness`` :math:`-\\min(\\rho, \\rho_{max}) + P`),
+        evaluated directly from ``x``, ``u`` and the monitor's robustness.
     robustness : float, optional
         Recomputed by the monitor (margin semantics).
     robustness_euclidean : float, optional
@@ -161,6 +162,8 @@ class SynthesisResult:
         The problem's name.
     extra_stats : mapping of str to float
         Method-specific measurements (``bnb``: ``lp_s``, ``monitor_s`` seconds).
+    objective : str
+        The objective kind (``l1``, ``quadratic``, ``max_robustness``).
     warm_start : WarmStart, optional
         What this solve learnt for the next one (``critical``: active pairs and last iterate;
         ``bnb``: commitments and decisions); pass it as ``warm_start=``.
@@ -191,6 +194,7 @@ class SynthesisResult:
     name: str = ""
     extra_stats: Mapping[str, float] = field(default_factory=dict)
     warm_start: WarmStart | None = field(default=None, compare=False)
+    objective: str = "l1"
 
     @property
     def ok(self) -> bool:
@@ -227,6 +231,7 @@ class SynthesisResult:
             "horizon_steps": self.horizon_steps,
             "dt": self.dt,
             "rho_d": self.rho_d,
+            "objective": self.objective,
             "cost": num(self.cost),
             "robustness": num(self.robustness),
             "robustness_euclidean": num(self.robustness_euclidean),
@@ -241,13 +246,33 @@ class SynthesisResult:
         }
 
 
-def problem_cost(problem: Problem, x: np.ndarray, u: np.ndarray) -> float:
-    """The objective J of the paper's eq. (objfunc) evaluated directly, not read from the solver."""
+def problem_cost(problem: Problem, x: np.ndarray, u: np.ndarray, robustness: float | None = None) -> float:
+    """The objective ``J`` of ``problem`` (:mod:`mtlmilp.objective`) evaluated directly, not read from the solver.
+
+    ``l1``: the paper's eq. (objfunc); ``quadratic``: the sum of squares;
+    ``max_robustness``: ``-min(robustness, rho_max) + penalty`` (``robustness``,
+    the monitor's value, is then required).
+    """
+    goal = problem.objective
+    kind = goal.cost_kind
     R = np.ones(problem.system.n_inputs) if problem.input_weights is None else problem.input_weights
-    cost = float(np.abs(u * R[None, :]).sum())
+    cost = 0.0
+    ref = None
     if problem.state_weights is not None:
         ref = np.zeros_like(x) if problem.x_ref is None else np.broadcast_to(problem.x_ref, x.shape)
-        cost += float(np.abs((x[1:] - ref[1:]) * problem.state_weights[None, :]).sum())
+    if kind == "l1":
+        cost = float(np.abs(u * R[None, :]).sum())
+        if ref is not None:
+            cost += float(np.abs((x[1:] - ref[1:]) * problem.state_weights[None, :]).sum())
+    elif kind == "quadratic":
+        cost = float((u * u * R[None, :]).sum())
+        if ref is not None:
+            cost += float(((x[1:] - ref[1:]) ** 2 * problem.state_weights[None, :]).sum())
+    if goal.maximises_robustness:
+        if robustness is None:
+            raise ValueError("the max_robustness objective needs the trajectory's robustness")
+        rho = robustness if goal.rho_max is None else min(robustness, goal.rho_max)
+        cost -= float(rho)
     return cost
 
 
@@ -307,7 +332,7 @@ def verified_result(
     inequality, bound and integrality come from the system itself.
     """
     base = dict(method=method, solver=solver, encoding=encoding, horizon_steps=problem.horizon_steps,
-                dt=problem.dt, rho_d=problem.rho_d, name=problem.name)
+                dt=problem.dt, rho_d=problem.rho_d, name=problem.name, objective=problem.objective.kind)
     if not status.has_solution or x is None or u is None:
         if status in (Status.INFEASIBLE, Status.NOT_FOUND):
             message, proven = _with_cause(problem, message)
@@ -326,7 +351,7 @@ def verified_result(
     signal = problem.signal(y, u)  # the outputs, and the inputs when the formula reads them
     rob = problem.monitor().evaluate(signal)
     rob_e = problem.monitor(semantics="euclidean").evaluate(signal, witness=False).value
-    cost = problem_cost(problem, x, u)
+    cost = problem_cost(problem, x, u, rob.value)
     residual = max(dynamics_residual(problem, x, u), extra_residual, mld_residual)
     scale = 1.0 + float(np.abs(x).max())
     if residual > DYNAMICS_TOLERANCE * scale:

@@ -209,6 +209,10 @@ class Backend(abc.ABC):
         """Append rows given as local COO triplets; returns their indices."""
 
     @abc.abstractmethod
+    def change_costs(self, idx, costs) -> None:
+        """Set the objective coefficients :math:`c_j` of columns ``idx`` (scalars broadcast)."""
+
+    @abc.abstractmethod
     def set_start(self, x) -> None:
         """Offer a full primal vector as a MIP start."""
 

@@ -23,10 +23,12 @@ from mtlmilp.solvers.backends.base import (Backend, BackendResult, ClosedModel, 
                                           check_indices)
 from mtlmilp.status import Status
 
-__all__ = ["GurobiBackend", "GUROBI_STATUS_MAP", "PIP_LICENSE_LIMIT"]
+__all__ = ["GurobiBackend", "GUROBI_STATUS_MAP", "PIP_LICENSE_LIMIT", "PIP_QUADRATIC_LIMIT"]
 
 #: Largest number of variables / linear constraints of the pip licence.
 PIP_LICENSE_LIMIT = 2000
+#: Largest number of variables of the pip licence once the objective has a quadratic term.
+PIP_QUADRATIC_LIMIT = 200
 _SIZE_LIMIT_ERRNO = 10010
 _INF = 1e100  # GRB.INFINITY
 
@@ -127,6 +129,10 @@ class GurobiBackend(Backend):
         xv = m.addMVar(n, lb=_clip(model.col_lo), ub=_clip(model.col_hi), obj=np.asarray(model.c, float),
                        vtype=vtype)
         self._vars: list = xv.tolist()
+        if model.is_quadratic:
+            # c'x + x' diag(q) x (a convex MIQP / QP)
+            m.setMObjective(sp.diags(np.asarray(model.q, float)).tocsr(), np.asarray(model.c, float), 0.0,
+                            xQ_L=xv, xQ_R=xv, xc=xv, sense=gp.GRB.MINIMIZE)
         self._constrs: list = []
         self._range_vars: list = []
         self._add_matrix_rows(model.A.tocsr(), np.asarray(model.row_lo, float), np.asarray(model.row_hi, float))
@@ -212,6 +218,13 @@ class GurobiBackend(Backend):
             m.optimize(callback) if callback is not None else m.optimize()
         except gp.GurobiError as exc:
             if getattr(exc, "errno", None) == _SIZE_LIMIT_ERRNO:
+                if self.model.is_quadratic:
+                    raise SolverLicenseError(
+                        f"the model has {m.NumVars} variables ({self.model.n_quadratic} with quadratic terms) "
+                        f"and {m.NumConstrs} constraints; the Gurobi licence allows fewer (pip licence: "
+                        f"{PIP_QUADRATIC_LIMIT} variables once the objective is quadratic). Use method 'bnb' "
+                        f"(HiGHS) or a full licence"
+                    ) from exc
                 raise SolverLicenseError(
                     f"the model has {m.NumVars} variables and {m.NumConstrs} constraints; the Gurobi "
                     f"licence allows fewer (pip licence: {PIP_LICENSE_LIMIT} each). Use backend 'highs' "
@@ -280,6 +293,12 @@ class GurobiBackend(Backend):
             vs = [self._vars[i] for i in idx]
             self._m.setAttr("LB", vs, _clip(lo).tolist())
             self._m.setAttr("UB", vs, _clip(hi).tolist())
+            self._m.update()
+
+    def change_costs(self, idx, costs) -> None:
+        idx, costs, _ = bounds_pair(idx, costs, costs, self.n_cols, "column")
+        if idx.size:
+            self._m.setAttr("Obj", [self._vars[i] for i in idx], costs.tolist())
             self._m.update()
 
     def set_integrality(self, idx, integer) -> None:

@@ -113,7 +113,10 @@ class HighsBackend(Backend):
         \\min_x c^\\top x \\;\\text{s.t.}\\; r^{lo} \\le A x \\le r^{hi},\\;
         l \\le x \\le u,\\; x_j \\in \\mathbb{Z}\\ (j \\in \\mathcal{I}),
 
-    or its LP relaxation (``relax=True``: :math:`\\mathcal{I} = \\emptyset`).
+    or its LP relaxation (``relax=True``: :math:`\\mathcal{I} = \\emptyset`).  A model
+    with a quadratic term (:attr:`MilpModel.q`) goes in with its Hessian;
+    HiGHS solves it as a convex QP when no column is integer (it has no
+    mixed-integer QP solver: callers refuse that combination first).
 
     Parameters
     ----------
@@ -169,6 +172,12 @@ class HighsBackend(Backend):
         lp.a_matrix_.index_ = A.indices.astype(np.int32)
         lp.a_matrix_.value_ = A.data.astype(float)
         _check(self._h.passModel(lp), "passModel")
+        if model.is_quadratic:
+            # HiGHS minimises c'x + 1/2 x'Hx: H = 2 diag(q), lower triangle by columns
+            cols = np.flatnonzero(model.q).astype(np.int32)
+            start = np.searchsorted(cols, np.arange(model.n_cols + 1)).astype(np.int32)
+            _check(self._h.passHessian(model.n_cols, cols.size, int(highspy.HessianFormat.kTriangular), start,
+                                       cols, 2.0 * np.asarray(model.q, float)[cols]), "passHessian")
         integer = np.flatnonzero(self._integrality).astype(np.int32)
         if integer.size:
             # one vectorised call instead of a Python list of HighsVarType
@@ -288,7 +297,7 @@ class HighsBackend(Backend):
             objective=objective,
             bound=bound,
             gap=gap,
-            iterations=max(int(info.simplex_iteration_count), 0),
+            iterations=max(int(info.simplex_iteration_count), 0) + max(int(getattr(info, "qp_iteration_count", 0)), 0),
             nodes=nodes,
             solve_s=solve_s,
             message=message,
@@ -304,6 +313,11 @@ class HighsBackend(Backend):
         idx, lo, hi = bounds_pair(idx, lo, hi, self._n_cols, "column")
         if idx.size:
             _check(self._h.changeColsBounds(idx.size, idx.astype(np.int32), lo, hi), "changeColsBounds")
+
+    def change_costs(self, idx, costs) -> None:
+        idx, costs, _ = bounds_pair(idx, costs, costs, self._n_cols, "column")
+        if idx.size:
+            _check(self._h.changeColsCost(idx.size, idx.astype(np.int32), costs), "changeColsCost")
 
     def set_integrality(self, idx, integer) -> None:
         """Mark columns integer or continuous.

@@ -67,6 +67,21 @@ decisions on its path, and the alternatives of a disjunction cover it, so
 the search is exact for the whole language; a search that ends without an
 incumbent is a proof of infeasibility.
 
+**Objectives** (:mod:`mtlmilp.objective`).  ``quadratic``: the node
+problems are convex QPs (the base model's diagonal Hessian; HiGHS's QP
+solver), everything else as above -- exact quadratic-cost synthesis with no
+mixed-integer QP solver.  ``max_robustness``: the margin becomes an LP column
+:math:`r \\in [\\rho_d, \\bar\\rho]` with cost :math:`-1` (plus the penalty), every
+committed side carries it (:math:`a_i^\\top y_k + r \\le b_i`, resp.
+:math:`a_i^\\top y_k - r \\ge b_i`), and a node's *target* is its own LP value
+:math:`r^*`: instances with robustness below :math:`r^*` count as violated.
+A solution in the subtree with robustness :math:`\\rho \\ge \\rho_d` whose
+choices agree with the node's satisfies every committed row with
+:math:`r = \\min(\\rho, \\bar\\rho)`, so :math:`-r^* + P` still bounds the subtree;
+a node whose LP trajectory reaches its target is closed, and any LP
+trajectory with robustness :math:`\\ge \\rho_d` is offered as an incumbent at its
+true objective :math:`-\\min(\\rho(y), \\bar\\rho) + P`.
+
 **Node selection.** ``"hybrid"`` (default): depth-first dives until the
 first incumbent, then best-bound (a heap keyed by the parent's LP bound,
 deeper first on ties) with *plunging*: after a node branches its best child

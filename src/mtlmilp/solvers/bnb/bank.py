@@ -13,6 +13,12 @@ number (``-1`` if step ``k`` is never read).
   separating face of an unsafe region ``!p``;
 * *hi* (side 1): :math:`a_i^\\top y_k \\le b_i - \\rho_d` -- a face of a safe atom.
 
+**A robustness column** (objective ``max_robustness``): the tightening is
+then the LP column :math:`r \\in [\\rho_d, \\bar\\rho]` instead of the constant
+:math:`\\rho_d`, so the two sides differ in their coefficients --
+:math:`a_i^\\top y_k - r \\ge b_i` (lo) and :math:`a_i^\\top y_k + r \\le b_i`
+(hi) -- and each side that some node commits becomes a live row of its own.
+
 The search keeps sets of row sides as plain integers packed as
 ``2 * row + side`` (see :func:`lo_side`, :func:`hi_side`, :func:`side_row`):
 ``s >> 1`` is the row and ``s & 1`` the side, so a node's commitments are a
@@ -116,15 +122,18 @@ def atom_faces(atom, problem: Problem, N: int) -> tuple[np.ndarray, np.ndarray]:
     return A, b
 
 
-def build_bank(problem: Problem, f, y_y, first_row: int, y_lo: np.ndarray, y_hi: np.ndarray) -> RowBank:
+def build_bank(problem: Problem, f, y_y, first_row: int, y_lo: np.ndarray, y_hi: np.ndarray,
+               margin_column: bool = False) -> RowBank:
     """The bank rows of NNF formula ``f`` (columns ``y_y[k]`` hold ``y_k``), numbered from ``first_row``.
 
     ``can_separate[atom][k, i]`` says whether face ``i`` can separate (``>= b_i + rho_d``)
     anywhere inside the output box ``[y_lo[k], y_hi[k]]``; the search offers only those
-    faces as alternatives of ``!p``.
+    faces as alternatives of ``!p``.  With ``margin_column`` the side values are ``b_i``
+    itself (the robustness column carries the margin).
     """
     N = problem.horizon_steps
     rho = problem.rho_d
+    side_margin = 0.0 if margin_column else rho
     bank = RowBank(first_row=first_row)
     reached = _reached_atoms(f, N, problem.dt)
     coo_r, coo_c, coo_v, lo_thr, hi_thr = [], [], [], [], []
@@ -150,8 +159,8 @@ def build_bank(problem: Problem, f, y_y, first_row: int, y_lo: np.ndarray, y_hi:
                 coo_r.append(np.repeat(block[sel, i], nz.size))
                 coo_c.append(y_y[ks[sel]][:, nz].reshape(-1))
                 coo_v.append(np.tile(Av[i, nz], sel.size))
-        lo_thr.append((b[ks] + rho).reshape(-1))
-        hi_thr.append((b[ks] - rho).reshape(-1))
+        lo_thr.append((b[ks] + side_margin).reshape(-1))
+        hi_thr.append((b[ks] - side_margin).reshape(-1))
         n += ks.size * nf
         # max of a_i . y_k over the output box at step k, for all (k, i) at once
         with np.errstate(invalid="ignore"):
@@ -182,8 +191,15 @@ class LiveLP:
     """
 
     def __init__(self, model, bank: RowBank, y_cols, monitor, options: SolverOptions,
-                 implied_steps, y_lo: np.ndarray, y_hi: np.ndarray):
+                 implied_steps, y_lo: np.ndarray, y_hi: np.ndarray, rho_col: int | None = None,
+                 lazy_cols=None):
         self.bank = bank
+        self.rho_col = rho_col
+        # max_robustness without a penalty: the LP's optimal face is wide (only r is priced), so each node's
+        # point is moved, at the same r, to the least input effort (second LP over the L1 slacks lazy_cols)
+        self.lazy_cols = None if lazy_cols is None or not len(lazy_cols) else np.asarray(lazy_cols, np.int64)
+        self._rho_bounds = None if rho_col is None else (float(model.col_lo[rho_col]), float(model.col_hi[rho_col]))
+        self.live_side: dict[int, int] = {}  # with a robustness column: packed side -> live LP row
         self.y_cols = y_cols
         self.monitor = monitor
         self.live = np.full(bank.first_row + bank.n, -1, dtype=np.int64)  # virtual bank row -> live LP row
@@ -218,21 +234,13 @@ class LiveLP:
     def n_cols(self) -> int:
         return self.lp.n_cols
 
-    def solve(self, rows: frozenset):
-        """The LP with exactly the row sides ``rows`` switched on (cached)."""
-        hit = self.cache.get(rows)
-        if hit is not None:
-            return hit
+    def _switch_rows(self, rows: frozenset) -> None:
+        """Bring the live rows to the sides ``rows`` (one live row per bank row, both sides on its bounds)."""
         bank = self.bank
         changed = np.fromiter({s >> 1 for s in (rows ^ self.active)}, dtype=np.int64)
         new = changed[self.live[changed] < 0]
         if new.size:
-            local = new - bank.first_row
-            starts, stops = bank.ptr[local], bank.ptr[local + 1]
-            sel = np.concatenate([np.arange(a, b) for a, b in zip(starts.tolist(), stops.tolist())])
-            lrows = np.repeat(np.arange(new.size), stops - starts)
-            self.live[new] = self.lp.add_rows(lrows, bank.cols[sel], bank.vals[sel],
-                                              np.full(new.size, -np.inf), np.inf)
+            self.live[new] = self._add_bank_rows(new)
         if changed.size:
             lo = np.full(changed.size, -np.inf)
             hi = np.full(changed.size, np.inf)
@@ -242,6 +250,77 @@ class LiveLP:
                 if 2 * r + 1 in rows:      # hi_side(r)
                     hi[j] = bank.thr_hi[r]
             self.lp.change_row_bounds(self.live[changed], lo, hi)
+
+    def _add_bank_rows(self, new: np.ndarray, rho_coeffs: np.ndarray | None = None) -> np.ndarray:
+        """Append bank rows ``new`` to the live LP, free (plus ``rho_coeffs * r``); returns their live rows."""
+        bank = self.bank
+        local = new - bank.first_row
+        starts, stops = bank.ptr[local], bank.ptr[local + 1]
+        sel = np.concatenate([np.arange(a, b) for a, b in zip(starts.tolist(), stops.tolist())])
+        lrows = np.repeat(np.arange(new.size), stops - starts)
+        cols, vals = bank.cols[sel], bank.vals[sel]
+        if rho_coeffs is not None:
+            lrows = np.concatenate([lrows, np.arange(new.size)])
+            cols = np.concatenate([cols, np.full(new.size, self.rho_col)])
+            vals = np.concatenate([vals, rho_coeffs])
+        return self.lp.add_rows(lrows, cols, vals, np.full(new.size, -np.inf), np.inf)
+
+    def _least_effort(self, x: np.ndarray) -> np.ndarray:
+        """The point of least L1 input among the LP optima (r held at its optimum ``r*``); ``x`` if that fails.
+
+        The bound stays the first LP's; only the trajectory the search looks at changes.
+        """
+        lp, r = self.lp, self.rho_col
+        r_star = float(x[r])
+        lp.change_costs([r], 0.0)
+        lp.change_costs(self.lazy_cols, 1.0)
+        lp.change_col_bounds([r], max(self._rho_bounds[0], r_star), self._rho_bounds[1])
+        t0 = time.perf_counter()
+        try:
+            res = lp.solve()
+        finally:
+            lp.change_costs([r], -1.0)
+            lp.change_costs(self.lazy_cols, 0.0)
+            lp.change_col_bounds([r], *self._rho_bounds)
+        self.lp_s += time.perf_counter() - t0
+        self.lps += 1
+        self.iterations += res.iterations
+        if res.status is not Status.OPTIMAL or res.x is None:
+            return x
+        out = res.x.copy()
+        out[r] = r_star
+        return out
+
+    def _switch_sides(self, rows: frozenset) -> None:
+        """With a robustness column: one live row per side, ``a.y - r >= b`` (lo) or ``a.y + r <= b`` (hi)."""
+        bank, live = self.bank, self.live_side
+        changed = sorted(rows ^ self.active)
+        new = [s for s in changed if s not in live]
+        if new:
+            sides = np.asarray(new, dtype=np.int64)
+            rho_coeffs = np.where(sides & 1 == HI, 1.0, -1.0)
+            for s, r in zip(new, self._add_bank_rows(sides >> 1, rho_coeffs).tolist()):
+                live[s] = r
+        if changed:
+            lo = np.full(len(changed), -np.inf)
+            hi = np.full(len(changed), np.inf)
+            for j, s in enumerate(changed):
+                if s in rows:
+                    if s & 1 == HI:
+                        hi[j] = bank.thr_hi[s >> 1]
+                    else:
+                        lo[j] = bank.thr_lo[s >> 1]
+            self.lp.change_row_bounds(np.array([live[s] for s in changed], dtype=np.int64), lo, hi)
+
+    def solve(self, rows: frozenset):
+        """The LP with exactly the row sides ``rows`` switched on (cached)."""
+        hit = self.cache.get(rows)
+        if hit is not None:
+            return hit
+        if self.rho_col is not None:
+            self._switch_sides(rows)
+        else:
+            self._switch_rows(rows)
         self.active = rows
         t0 = time.perf_counter()
         res = self.lp.solve()
@@ -250,6 +329,8 @@ class LiveLP:
         self.iterations += res.iterations
         if res.status is Status.OPTIMAL and res.x is not None:
             x = res.x
+            if self.lazy_cols is not None:
+                x = self._least_effort(x)
             t1 = time.perf_counter()
             Y = x[self.y_cols]
             # the signals in node-id order (Monitor.nodes), as lists of floats (fast scalar reads)

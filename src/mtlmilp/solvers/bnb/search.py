@@ -32,7 +32,7 @@ from ...logic.transform import interval_steps
 from ...problem import Problem
 from ..backends import SolverOptions
 from ..progress import Ticker
-from ..full import base_model
+from ..full import base_model, robustness_column
 from .bank import LiveLP, build_bank
 from .bounds import implied_output_box, output_box
 
@@ -320,16 +320,28 @@ class Search:
         self.thr = problem.rho_d - _VIOLATION_TOL
         f = problem.normal_form
         t0 = time.perf_counter()
-        builder, traj = base_model(problem)
+        goal = problem.objective
+        lazy = goal.maximises_robustness and goal.penalty is None
+        # pure max_robustness: L1 input slacks at zero cost, priced only by LiveLP's least-effort re-solve
+        builder, traj = base_model(problem, cost="l1" if lazy else "objective")
+        if lazy:
+            builder.set_cost(traj.input_slack.reshape(-1), 0.0)
+            builder.set_cost(traj.state_slack.reshape(-1), 0.0)
         self.traj = traj
         y_lo, y_hi = output_box(problem, reachability)
         implied_steps, possible_fn = [], None
         if implied_bounds:
             y_lo, y_hi, implied_steps, possible_fn = implied_output_box(f, problem, self.N, y_lo, y_hi)
-        self.bank = build_bank(problem, f, traj.y, builder.n_rows, y_lo, y_hi)
+        # max_robustness: the margin is the LP column r (cost -1), see the package docstring; its cap
+        # comes from the per-step boxes (y_0 is a point: atoms read at step 0 count exactly)
+        self.rho_col = self.rho_cap = None
+        if problem.objective.maximises_robustness:
+            self.rho_col, self.rho_cap = robustness_column(builder, problem, traj, y_lo, y_hi)
+        self.bank = build_bank(problem, f, traj.y, builder.n_rows, y_lo, y_hi, margin_column=self.rho_col is not None)
         model = builder.build()
         self.monitor = problem.monitor()
-        self.lp = LiveLP(model, self.bank, traj.y, self.monitor, options, implied_steps, y_lo, y_hi)
+        self.lp = LiveLP(model, self.bank, traj.y, self.monitor, options, implied_steps, y_lo, y_hi, self.rho_col,
+                         lazy_cols=traj.input_slack.reshape(-1) if lazy else None)
         self.walk = Walk(problem, f, self.monitor, self.bank, possible_fn)
         self.encode_s = time.perf_counter() - t0
         self.tol_rel = 0.1 * options.mip_gap
@@ -375,8 +387,19 @@ class Search:
             if obj is None or obj >= self.prune_level():
                 return [], obj
             root = sig[walk.root][0]
+            if self.rho_col is not None:
+                r_lp = float(x[self.rho_col])
+                if root >= r_lp - _VIOLATION_TOL:  # the LP's own best: the node is solved
+                    self._close(obj, x, (rows, D), root)
+                    return [], obj
+                if root >= self.problem.rho_d - _VIOLATION_TOL:  # feasible, below the node's bound
+                    self._offer(obj + r_lp - min(root, self.rho_cap), x, (rows, D))
+                # below the node's target an instance counts as violated (see the package docstring)
+                walk.thr = self.thr = self._target(r_lp) - _VIOLATION_TOL
+                if root >= self.thr:
+                    continue  # a new incumbent raised the target: walk the same LP again (cached)
             if root >= self.thr:
-                self._incumbent(obj, x, (rows, D))
+                self._close(obj, x, (rows, D), root)
                 return [], obj
             commits, cand, dead = walk.collect(sig, rows, D)
             if dead:
@@ -386,8 +409,9 @@ class Search:
                 continue
             if cand is None:
                 # violated only within LP tolerance on committed rows
-                if root >= self.problem.rho_d - 1e-6:
-                    self._incumbent(obj, x, (rows, D))
+                target = self.problem.rho_d if self.rho_col is None else float(x[self.rho_col])
+                if root >= target - 1e-6:
+                    self._close(obj, x, (rows, D), root)
                 return [], obj
             _, g, k = cand
             kids = []
@@ -399,6 +423,31 @@ class Search:
                 r2 = rows | {extra} if extra is not None else rows
                 kids.append(Node((obj, -(node.depth + 1), next(counter)), r2, D2, obj, node.depth + 1))
             return kids, obj
+
+    def _target(self, r_lp: float) -> float:
+        """``max_robustness``: the robustness a trajectory of this node must reach to matter.
+
+        Without a penalty, anything not above the incumbent's robustness is pruned anyway, so the
+        target is just above it (at least ``rho_d``, at most the node's bound ``r_lp``): far fewer
+        instances count as violated than against ``r_lp``.  With a penalty a less robust
+        trajectory can still be cheaper, so the target is ``r_lp`` itself.
+        """
+        if self.problem.objective.penalty is not None or not math.isfinite(self.best_cost):
+            return r_lp if self.problem.objective.penalty is not None else min(r_lp, self.problem.rho_d)
+        return min(r_lp, max(self.problem.rho_d, -self.best_cost + 2 * _VIOLATION_TOL))
+
+    def _close(self, obj: float, x, state, root: float) -> None:
+        """The node's LP point satisfies its target: it is the node's optimum, a new incumbent."""
+        if self.rho_col is None:
+            self._incumbent(obj, x, state)
+            return
+        # the LP's cost counts r; the trajectory's own robustness (capped) may be higher
+        self._offer(obj + float(x[self.rho_col]) - min(root, self.rho_cap), x, state)
+
+    def _offer(self, cost: float, x, state) -> None:
+        """A feasible trajectory of objective ``cost``: the incumbent if it is the best so far."""
+        if cost < self.best_cost:
+            self._incumbent(cost, x, state)
 
     def _incumbent(self, cost: float, x, state) -> None:
         self.best_cost, self.best_x, self.best_state = cost, x, state

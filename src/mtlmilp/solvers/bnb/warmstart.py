@@ -36,7 +36,7 @@ def external_incumbent(search: Search, problem: Problem, incumbent):
         rob = -math.inf
     if rob >= problem.rho_d:
         if dynamics_residual(problem, xi, ui) <= 1e-7 * (1 + np.abs(xi).max()):
-            search.set_external_incumbent(problem_cost(problem, xi, ui))
+            search.set_external_incumbent(problem_cost(problem, xi, ui, rob))
             return xi, ui
     return None
 
