@@ -292,7 +292,9 @@ def test_auto_picks_a_method_that_works_for_every_kind():
 def test_bnb_warm_start_incumbent_counts_the_objective():
     problem = _problem("reach_or", "max_robustness")
     first = solve(problem, "bnb")
-    again = solve(problem, "bnb", incumbent=(first.x, first.u))
+    from mtlmilp.solvers.result import WarmStart
+
+    again = solve(problem, "bnb", warm_start=WarmStart(incumbent=(first.x, first.u)))
     assert again.status is Status.OPTIMAL and again.cost == pytest.approx(first.cost, abs=1e-9)
 
 
