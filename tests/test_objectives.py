@@ -444,3 +444,13 @@ def test_peer_flag_only_for_the_stlpy_suite(capsys):
 
     assert main(["bench", "table1", "--peer"]) == 2
     assert "--peer applies to suite stlpy only" in capsys.readouterr().err
+
+
+def test_max_robustness_with_a_predicate_on_inputs():
+    """An input atom (u0 <= 0.5) is bounded by the input bounds; both full encodings agree."""
+    problem = Problem.create(_robot(), [1.0, 0.0], "F goal & G u0 <= 0.5", {"goal": _box1(5, 6)}, horizon=6.0,
+                             objective="max_robustness")
+    boolean, robust = solve(problem, "full"), solve(problem, "full", encoding="robustness")
+    assert boolean.status is Status.OPTIMAL and robust.status is Status.OPTIMAL
+    assert boolean.cost == pytest.approx(robust.cost, abs=1e-6)
+    assert boolean.robustness == pytest.approx(-boolean.cost, abs=1e-9)

@@ -46,7 +46,8 @@ def _safe_region_bound(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndar
         lower = np.full(A.shape[1], -np.inf)
         np.minimum.at(upper, j[s > 0], (b / s)[s > 0])
         np.maximum.at(lower, j[s < 0], (b / s)[s < 0])
-        centre = np.where(np.isfinite(upper) & np.isfinite(lower), (upper + lower) / 2,
+        both = np.isfinite(upper) & np.isfinite(lower)
+        centre = np.where(both, (np.where(both, upper, 0.0) + np.where(both, lower, 0.0)) / 2,
                           np.where(np.isfinite(upper), lo, hi))
         y = np.clip(centre, lo, hi)
         return float(np.min(b - A @ y))
@@ -67,10 +68,11 @@ def _safe_region_bound(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndar
 
 
 def robustness_upper_bound(formula, regions, output_names, y_lower: np.ndarray, y_upper: np.ndarray,
-                           dt: float, horizon_steps: int) -> float:
+                           dt: float, horizon_steps: int, n_outputs: int | None = None) -> float:
     """An upper bound of the margin robustness of NNF ``formula`` at step 0 (see the module docstring).
 
-    ``y_lower``/``y_upper`` are the output bounds, shape ``(p,)`` or ``(N + 1, p)`` (per step).
+    ``y_lower``/``y_upper`` are the bounds of the signal's columns (named ``output_names``), shape
+    ``(p,)`` or ``(N + 1, p)`` (per step); ``n_outputs``: the regions live in the first that many.
     """
     from ..logic import Monitor
 
@@ -80,7 +82,7 @@ def robustness_upper_bound(formula, regions, output_names, y_lower: np.ndarray, 
     hi = np.broadcast_to(np.asarray(y_upper, float), (T, p))
     changing = getattr(regions, "changing", frozenset())  # a RegionSchedule: regions that change over time
     box_keys = [lo[k].tobytes() + hi[k].tobytes() for k in range(T)]
-    monitor = Monitor(formula, regions, dt, output_names)
+    monitor = Monitor(formula, regions, dt, output_names, n_outputs=n_outputs)
     signals = {}
     for node in monitor.nodes:
         if not isinstance(node, (Region, Not, LinearPredicate)):
@@ -127,16 +129,19 @@ def robustness_cap(problem, y_lower=None, y_upper=None) -> float:
     if y_lower is None or y_upper is None:
         y_lower, y_upper = problem.system.output_bounds()
     names = problem.output_names
-    if problem.uses_inputs:  # predicates on inputs read u_k: their box is the input bounds
+    width = np.shape(y_lower)[-1]
+    if problem.uses_inputs and width == problem.system.n_outputs:  # input columns read u_k: the input bounds
         T, p = problem.horizon_steps + 1, problem.system.n_outputs
         sysm = problem.system
         y_lower = np.hstack([np.broadcast_to(np.asarray(y_lower, float), (T, p)),
                              np.broadcast_to(np.asarray(sysm.input_lower, float), (T, sysm.n_inputs))])
         y_upper = np.hstack([np.broadcast_to(np.asarray(y_upper, float), (T, p)),
                              np.broadcast_to(np.asarray(sysm.input_upper, float), (T, sysm.n_inputs))])
+    if problem.uses_inputs:
         names = problem.signal_names
-    bound = robustness_upper_bound(problem.normal_form, problem.region_schedule, names, y_lower,
-                                   y_upper, problem.dt, problem.horizon_steps)
+    bound = robustness_upper_bound(problem.normal_form, problem.region_schedule, names, y_lower, y_upper,
+                                   problem.dt, problem.horizon_steps,
+                                   n_outputs=problem.system.n_outputs if problem.uses_inputs else None)
     rho_max = problem.objective.rho_max
     if rho_max is not None:
         cap = min(rho_max, bound)
