@@ -385,6 +385,7 @@ def solve_critical(
         aux = traj.extract_aux(res.x)
     counts = Counts(binaries=n_bin, rows=backend.n_rows, columns=backend.n_cols, iterations=simplex,
                     nodes=nodes, lps=lps)
+    backend.close()  # free the solver's model now (Gurobi: its licence and environment)
     timings = Timings(encode_s=encode_s, solve_s=solve_s, total_s=time.perf_counter() - t_start)
     return verified_result(
         problem, status, x, u, method="critical", solver=solver, encoding=encoding, aux=aux,

@@ -159,6 +159,7 @@ def solve_full(problem: Problem, *, encoding: str | None = None, solver: str = "
     if res.status.has_solution and res.x is not None and model.n_integers:
         res = _polish(backend, model, res)
     t2 = time.perf_counter()
+    backend.close()  # free the solver's model now (Gurobi: its licence and environment)
     x = u = aux = None
     if res.status.has_solution and res.x is not None:
         x, u, _ = traj.extract(res.x)
@@ -205,7 +206,8 @@ def write_full_model(problem: Problem, path, *, encoding: str | None = None, sol
     encoding = encoding or method_info("full").encodings[0]
     check("full", problem, solver, encoding)
     model, _ = build_full_model(problem, encoding)
-    make_backend(solver, model, SolverOptions()).write_model(str(path))
+    with make_backend(solver, model, SolverOptions()) as backend:
+        backend.write_model(str(path))
     return str(path)
 
 
