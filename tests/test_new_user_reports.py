@@ -482,3 +482,37 @@ def test_otherwise_the_part_of_the_formula_that_cannot_be_met_is_named(tmp_path,
         alone = Problem.create(sc.problem.system, sc.problem.x0, part, sc.problem.regions, rho_d=0.1, horizon=10)
         assert solve(alone, "full").ok
     assert conflicting_parts(load_scenario("phi1").problem) is None  # feasible: no conflict to name
+
+
+def test_outputs_that_are_not_positions_get_one_time_panel_each(tmp_path):
+    from mtlmilp.plotting import plot_scenario
+
+    zone = """
+name = "zone2"
+dt = 0.5
+[system]
+kind = "linear"
+A = [[0.9, 0.05], [0.05, 0.9]]
+B = [[0.5, 0.0], [0.0, 0.5]]
+x0 = [16.0, 40.0]
+state_lower = [0.0, 0.0]
+state_upper = [40.0, 100.0]
+input_lower = [0.0, -5.0]
+input_upper = [5.0, 5.0]
+output_names = ["T", "H"]
+[spec]
+formula = "G[3,5] (T >= 20 & T <= 24) & F[0,5] (H <= 30)"
+robustness = 0.1
+horizon = 5.0
+"""
+    sc = load_scenario(_write(tmp_path, zone))
+    res = solve(sc.problem)
+    fig, ax = plt.subplots()
+    try:
+        drawn = plot_scenario(res, sc.problem, ax=ax)
+        assert drawn.layout == "time" and drawn.specs == (("t", 0), ("t", 1))  # not a T-H phase plot
+        assert [a.get_ylabel() for a in drawn.axes] == ["T", "H"]
+        stars = [sum(1 for line in a.lines if line.get_marker() == "*") for a in drawn.axes]
+        assert res.critical.atom == "T >= 20" and stars == [1, 0]  # marked where its output is
+    finally:
+        plt.close(fig)

@@ -341,7 +341,7 @@ def _critical_point(result):
 
 
 def plot_trajectory(ax, result, *, label_every: int = 4, label: str | None = "trajectory",
-                    color: str = TRAJECTORY_COLOR, spec=None) -> list:
+                    color: str = TRAJECTORY_COLOR, spec=None, output_names: Sequence[str] | None = None) -> list:
     """Draw the output trajectory with a marker per step, step labels, and the critical point.
 
     Parameters
@@ -354,6 +354,9 @@ def plot_trajectory(ax, result, *, label_every: int = 4, label: str | None = "tr
     spec : tuple, optional
         What the panel shows: ``(i, j)`` outputs ``i`` and ``j``, or ``("t", j)`` output ``j`` over
         time (see :func:`axis_specs`).  Default: ``("t", 0)`` for one output, else ``(0, 1)``.
+    output_names : sequence of str, optional
+        With them, the critical point of a linear atom is marked only on the panels of the
+        outputs it reads (``T >= 20`` not on the panel of ``H``).
 
     Returns
     -------
@@ -379,6 +382,10 @@ def plot_trajectory(ax, result, *, label_every: int = 4, label: str | None = "tr
             artists.append(ax.annotate(str(k), (px[k], py[k]), xytext=(3, 3), textcoords="offset points",
                                        fontsize=7, color=color))
     cp = _critical_point(result)
+    if cp is not None and output_names is not None and spec[0] == "t":
+        reads = getattr(cp[0].node, "names", None)  # a linear atom: the outputs it reads
+        if reads is not None and output_names[spec[1]] not in reads:
+            cp = None
     if cp is not None:
         crit, y = cp
         a, b = spec
@@ -464,7 +471,7 @@ def plot_scenario(result_or_none, problem, ax=None, workspace=None, *, title: st
         artists += _region_artists(axk, spec, shown, problem.rho_d, safe, unsafe, clip, labels=True)
         if spec[0] == "t":
             artists += _threshold_artists(axk, spec[1], problem)
-        artists += plot_trajectory(axk, result_or_none, label_every=label_every, spec=spec)
+        artists += plot_trajectory(axk, result_or_none, label_every=label_every, spec=spec, output_names=names)
         _label_axes(axk, spec, names)
         a, b = spec
         if a == "t":
