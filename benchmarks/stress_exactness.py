@@ -14,9 +14,17 @@ formula over G, F, U, R, &, |, !, ->, linear atoms, nesting depth <= 3, rho_d in
 5. every returned trajectory has robustness >= rho_d - 1e-6 by this script's own robustness
    recursion (also compared with the package monitor), and a consistent status.
 
+With ``--continuous-time`` every problem asks for ``rho_d`` over dense time (``mtlmilp.continuous``):
+(1)-(3) then compare the methods on the strengthened formula; (4) the brute force of the *sampled*
+problem must not be dearer than the continuous optimum (the strengthening only removes plans);
+(5) every returned plan is re-sampled independently, with the double integrator's closed form
+``p(t) = p_k + v_k tau + u_k tau^2 / 2`` at ``FINE`` points per step, and this script's own
+robustness recursion on that fine grid (windows scaled to it) must be ``>= rho_d - 1e-6``.
+
 Run::
 
     python benchmarks/stress_exactness.py --count 400 --seed 0 --time-limit 10
+    python benchmarks/stress_exactness.py --count 150 --continuous-time --budget 300
 """
 
 from __future__ import annotations
@@ -42,6 +50,7 @@ REL, ABS = 1e-6, 1e-7
 ROB_TOL = 1e-6
 ABS_GAP = 1e-6  # HiGHS's default mip_abs_gap: a MILP optimum may be this much above the true one
 EXACT = ("full_boolean", "full_robustness", "bnb")
+FINE = 16  # points per sample interval of the independent dense re-sampling (--continuous-time)
 
 
 # --- formulas: own tree ----------------------------------------------------------------------
@@ -339,6 +348,7 @@ class Instance:
     boxes: dict
     tree: tuple
     rho_d: float
+    continuous: bool = False
 
     @property
     def text(self):
@@ -348,12 +358,39 @@ class Instance:
         sysm = double_integrator(self.dim, self.dt, position_bounds=(0, 10), velocity_bounds=(-2, 2),
                                  input_bounds=(-1, 1))
         regions = {k: Polytope.box(lo, hi) for k, (lo, hi) in self.boxes.items()}
-        return Problem.create(sysm, self.x0, self.text, regions, rho_d=self.rho_d, horizon=self.N * self.dt)
+        return Problem.create(sysm, self.x0, self.text, regions, rho_d=self.rho_d, horizon=self.N * self.dt,
+                              continuous_time=self.continuous)
 
     def describe(self):
         return {"seed": self.seed, "dim": self.dim, "dt": self.dt, "N": self.N, "x0": self.x0.tolist(),
                 "boxes": {k: [lo.tolist(), hi.tolist()] for k, (lo, hi) in self.boxes.items()},
-                "formula": self.text, "rho_d": self.rho_d}
+                "formula": self.text, "rho_d": self.rho_d, "continuous_time": self.continuous}
+
+
+def scale_tree(f, M):
+    """The same formula with every window in steps of dt / M."""
+    kind = f[0]
+    if kind in ("G", "F"):
+        return (kind, f[1] * M, None if f[2] is None else f[2] * M, scale_tree(f[3], M))
+    if kind in ("U", "R"):
+        return (kind, f[1] * M, None if f[2] is None else f[2] * M, scale_tree(f[3], M), scale_tree(f[4], M))
+    if kind in ("not",):
+        return (kind, scale_tree(f[1], M))
+    if kind in ("and", "or", "imp"):
+        return (kind, scale_tree(f[1], M), scale_tree(f[2], M))
+    return f
+
+
+def fine_positions(x, u, dim, dt, M=FINE):
+    """The double integrator's true positions at M points per step, by its closed form (not expm)."""
+    out = []
+    for k in range(u.shape[0]):
+        p, v = x[k, :dim], x[k, dim:2 * dim]
+        for i in range(M):
+            tau = i * dt / M
+            out.append(p + v * tau + 0.5 * u[k] * tau * tau)
+    out.append(x[-1, :dim])
+    return np.array(out)
 
 
 def random_tree(rng, names, dim, budget, depth, leaf=0.25):
@@ -468,6 +505,12 @@ def check_instance(inst, time_limit=10.0, brute=None, brute_cap=1500):
         if r.status is Status.ERROR:
             problems.append(f"{key}: status error: {r.message}")
             continue
+        if r.status.has_solution and inst.continuous:
+            dense = Rob(inst.boxes, fine_positions(r.x, r.u, inst.dim, inst.dt))(scale_tree(inst.tree, FINE), 0)
+            if dense < inst.rho_d - ROB_TOL:
+                problems.append(f"{key}: own fine-grid robustness {dense:.9g} < rho_d {inst.rho_d}")
+            if r.robustness_continuous > dense + 1e-9:
+                problems.append(f"{key}: robustness_continuous {r.robustness_continuous!r} above the fine grid's {dense!r}")
         if r.status.has_solution:
             mine = Rob(inst.boxes, r.y)(inst.tree, 0)
             if mine < inst.rho_d - ROB_TOL:
@@ -504,8 +547,8 @@ def check_instance(inst, time_limit=10.0, brute=None, brute_cap=1500):
         dearest = exact["bnb"] if exact["bnb"].status is Status.OPTIMAL else ref
         opt = dearest.cost
     crit = res["critical"][0]
-    g_and = is_g_and(inst.tree)
-    if g_and != in_theorem1_fragment(problem.normal_form):
+    g_and = in_theorem1_fragment(problem.normal_form) if inst.continuous else is_g_and(inst.tree)
+    if not inst.continuous and g_and != in_theorem1_fragment(problem.normal_form):
         problems.append(f"in_theorem1_fragment {not g_and} but own check {g_and}")
     crit_note = None
     if crit.status is not Status.ERROR:
@@ -547,7 +590,11 @@ def check_instance(inst, time_limit=10.0, brute=None, brute_cap=1500):
         try:
             bf, nterms = brute_force(inst, cap=brute_cap)
             info["brute_terms"] = nterms
-            if (bf is None) != (opt is None):
+            if inst.continuous:  # the sampled optimum: never dearer than the continuous one
+                if opt is not None and (bf is None or bf > opt + max(REL * abs(opt), ABS_GAP)):
+                    problems.append(f"sampled brute force {bf} above the continuous optimum {opt!r}")
+                info["brute"] = bf
+            elif (bf is None) != (opt is None):
                 problems.append(f"brute force {'infeasible' if bf is None else bf} vs full_boolean {ref.status} {opt}")
             elif bf is not None and not close(bf, opt) and abs(bf - opt) <= ABS_GAP and dearest.method == "full":
                 tolerance_notes.append(f"brute force {bf!r} vs {opt!r}: within HiGHS's mip_abs_gap")
@@ -569,6 +616,7 @@ def main(argv=None):
     ap.add_argument("--hard", action="store_true", help="depth 3, fewer early leaves, 2-4 regions")
     ap.add_argument("--brute-all", action="store_true", help="brute force every instance (capped DNF)")
     ap.add_argument("--json", default=None, help="write discrepancies here")
+    ap.add_argument("--continuous-time", action="store_true", help="require rho_d over dense time (see above)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     cats = Counter()
@@ -580,6 +628,7 @@ def main(argv=None):
         seed = args.seed + n
         tiny = (n % 100) < args.tiny_fraction * 100
         inst = random_instance(seed, tiny=tiny, hard=args.hard)
+        inst.continuous = args.continuous_time
         cat, probs, info = check_instance(inst, args.time_limit, brute=True if args.brute_all else None)
         cats[cat] += 1
         if cat in ("ok", "discrepancy"):

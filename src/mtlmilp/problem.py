@@ -19,6 +19,12 @@ region that occurs negated (unsafe) is bloated by ``rho_d``" (the paper's
 eq. predRobust), and every linear atom ``a.y <= c`` is tightened to
 ``a.y <= c - rho_d``.  Every encoding and solver of this package works on
 that form; every solution is re-checked with :class:`~mtlmilp.logic.Monitor`.
+
+With ``continuous_time=True`` the requirement is over dense time, on the
+system's path between samples: :attr:`Problem.normal_form` is then the
+strengthened sampled formula of :mod:`mtlmilp.continuous`, which every method
+solves unchanged, and every solution is also re-checked with the dense
+monitor (:mod:`mtlmilp.logic.dense`).
 """
 
 from __future__ import annotations
@@ -272,6 +278,13 @@ class Problem:
         they had then.  Set it with :meth:`with_region_history`.
     objective : Objective
         What is optimised (:mod:`mtlmilp.objective`); default ``l1``.
+    continuous_time : bool
+        Require ``rho_d`` over dense time (between samples too); then
+        :attr:`normal_form` is the strengthened formula of :mod:`mtlmilp.continuous`.
+    path_system : LinearSystem, optional
+        The system whose continuous-time path runs between the samples when
+        it is not ``system`` itself (the receding-horizon controller's model
+        with disturbance inputs); default ``system``.
     """
 
     system: DiscreteSystem
@@ -287,15 +300,30 @@ class Problem:
     fixed_inputs: np.ndarray | None = None
     region_history: Mapping[str, tuple[tuple[int, Polytope], ...]] | None = None
     objective: Objective = field(default_factory=Objective)
+    continuous_time: bool = False
+    path_system: DiscreteSystem | None = field(default=None, repr=False, compare=False)
     normal_form: Formula = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         _problem_iv(self)
-        object.__setattr__(self, "normal_form", nnf(self.formula))
+        form = nnf(self.formula)
+        if not isinstance(self.continuous_time, (bool, np.bool_)):
+            raise SpecError(f"`continuous_time` must be true or false, got {self.continuous_time!r}")
+        if self.continuous_time:
+            from .continuous import strengthen
+
+            if self.uses_inputs:
+                raise SpecError("continuous_time: predicates on inputs are not supported (the input is held "
+                                "between samples); use output predicates")
+            form = strengthen(form, self.regions, self.continuous_system, self.output_names)
+        object.__setattr__(self, "normal_form", form)
         if not isinstance(self.objective, Objective):
             raise SpecError(f"`objective` must be an Objective (or a kind name through Problem.create), "
                             f"got {type(self.objective).__name__}")
         if self.objective.maximises_robustness:
+            if self.continuous_time:
+                raise SpecError("continuous_time: objective max_robustness is not supported (it would maximise "
+                                "the strengthened sampled formula); use l1 or quadratic")
             self.robustness_cap()  # an unbounded robustness is an error now, not at solve time
 
     @classmethod
@@ -315,6 +343,7 @@ class Problem:
         objective: "Objective | str | None" = None,
         penalty: str | None = None,
         rho_max: float | None = None,
+        continuous_time: bool = False,
     ) -> "Problem":
         """Validate and build a problem.
 
@@ -352,6 +381,10 @@ class Problem:
         rho_max : float, optional
             With ``objective="max_robustness"``: cap the maximised robustness.
             Needed when the formula's robustness has no finite bound.
+        continuous_time : bool
+            Require ``rho_d`` between samples too, on the system's true path
+            (exact ZOH for a continuous-time model, straight chords for a
+            system known only in discrete time); see :mod:`mtlmilp.continuous`.
 
         Returns
         -------
@@ -401,7 +434,7 @@ class Problem:
                              rho_max if rho_max is not None else goal.rho_max)
         return cls(system=system, x0=x0, formula=formula, regions=regions, horizon_steps=steps, rho_d=rho_d,
                    input_weights=input_weights, state_weights=state_weights, x_ref=x_ref, name=name,
-                   objective=goal)
+                   objective=goal, continuous_time=continuous_time)
 
     # --- derived ----------------------------------------------------------
     @property
@@ -474,11 +507,42 @@ class Problem:
             goal = Objective(goal.kind, **{"penalty": goal.penalty, "rho_max": goal.rho_max, **options})
         return replace(self, objective=goal)  # checked in __post_init__
 
+    @property
+    def continuous_system(self):
+        """The system whose path between samples the dense check follows (:attr:`path_system` or :attr:`system`)."""
+        return self.path_system if self.path_system is not None else self.system
+
     def monitor(self, regions: Mapping[str, Polytope] | None = None, semantics: str = "margin") -> Monitor:
-        """The robustness monitor of this problem (with its region history, if any), over :meth:`signal`
-        (regions on the outputs)."""
-        return Monitor(self.normal_form, regions or self.region_schedule, self.dt, self.signal_names, semantics,
+        """The robustness monitor of the formula the methods solve (:attr:`normal_form`, with the region
+        history, if any), over :meth:`signal` (regions on the outputs)."""
+        mon = Monitor(self.normal_form, regions or self.region_schedule, self.dt, self.signal_names, semantics,
+                      n_outputs=len(self.output_names) if self.uses_inputs else None)
+        if self.continuous_time and mon.horizon_steps is not None:
+            # The strengthened formula's syntactic horizon can exceed N by one step (a left operand's
+            # chord G[0,dt] counted after the release sample); it never reads past y_N (mtlmilp.continuous).
+            mon.horizon_steps = min(mon.horizon_steps, self.horizon_steps)
+        return mon
+
+    def sampled_monitor(self, semantics: str = "margin") -> Monitor:
+        """The sampled monitor of the formula as given (what ``robustness`` of a result reports; in
+        sample mode the same as :meth:`monitor`)."""
+        if not self.continuous_time:
+            return self.monitor(semantics=semantics)
+        return Monitor(nnf(self.formula), self.region_schedule, self.dt, self.signal_names, semantics,
                        n_outputs=len(self.output_names) if self.uses_inputs else None)
+
+    def dense_robustness(self, x: np.ndarray, u: np.ndarray, y: np.ndarray | None = None):
+        """The dense-time robustness bound of a trajectory (:func:`mtlmilp.logic.dense.dense_robustness`).
+
+        It judges every step against the current :attr:`regions` (a region's history is not used
+        between samples).  ``None`` for a formula with predicates on inputs (not supported between samples).
+        """
+        from .continuous import dense_robustness_of
+
+        if self.uses_inputs:
+            return None
+        return dense_robustness_of(nnf(self.formula), self.regions, self.continuous_system, x, u, y,
+                                   self.output_names)
 
     def with_regions(self, regions: Mapping[str, Polytope]) -> "Problem":
         """The same problem with some regions replaced at every step (their history, if any, is dropped)."""

@@ -36,6 +36,8 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="the plant driven: the planning model itself (default; 'double_integrator' is an old name "
                         "for it) or the m3pi unicycle, which needs the 2-D double integrator")
     p.add_argument("--solver", choices=BACKENDS, default="highs", help="MILP/LP backend (default highs)")
+    p.add_argument("--continuous-time", action="store_true",
+                   help="plan every step with rho_d between samples too (default: the scenario's [spec] continuous_time)")
     p.add_argument("--json", metavar="PATH|-", default=None, help="write the run as JSON (to stdout with '-')")
     p.add_argument("--animate", metavar="PATH.gif", default=None, help="write a GIF of the run")
     p.add_argument("--plot", metavar="PATH.png", default=None, help="save a summary figure")
@@ -76,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
     with warnings.catch_warnings():  # said once, as one line, below
         warnings.simplefilter("ignore", UserWarning)
         controller = controller_for_scenario(scenario, method=args.method, budget=args.budget, plant=args.plant,
-                                             solver=args.solver, progress=progress)
+                                             solver=args.solver, progress=progress,
+                                             continuous_time=args.continuous_time)
     for why in controller.warnings:  # before the run: it may take a while and then end "violated"
         print(f"mtlmilp: warning: {why}", file=sys.stderr)
     result = controller.run()
@@ -114,6 +117,9 @@ def summary(result, scenario, verbose: bool = False) -> str:
     lines = [f"{scenario.name}: {r.status}  (receding horizon, method {r.method}, plant {r.plant}, "
              f"{len(r.steps)} steps of {r.dt:g} s, budget {r.budget_s:g} s)",
              f"  robustness of the executed trajectory = {r.robustness:.6g} (required rho_d = {r.rho_d:g})",
+             f"  continuous-time robustness of the executed path >= "
+             f"{r.robustness_continuous if r.robustness_continuous is not None else float('nan'):.6g} "
+             f"({'required' if r.continuous_time else 'not required'})",
              "  steps: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())),
              f"  per-step time: median {lat['median_s'] * 1e3:.2f} ms, p95 {lat['p95_s'] * 1e3:.2f} ms, "
              f"max {lat['max_s'] * 1e3:.2f} ms, total {lat['total_s']:.3f} s"]

@@ -44,6 +44,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--solver", choices=BACKENDS, default=None,
                    help="MILP backend (default: the scenario's, else highs)")
     add_objective_option(p)
+    p.add_argument("--continuous-time", action="store_true",
+                   help="require rho_d between samples too, on the true path (default: the scenario's "
+                        "[spec] continuous_time)")
     p.add_argument("--time-limit", type=float, default=None, metavar="S", help="seconds for the whole method")
     p.add_argument("--threads", type=int, default=1, help="solver threads (default 1)")
     p.add_argument("--mip-gap", type=float, default=1e-6, help="relative MIP gap (default 1e-6)")
@@ -82,15 +85,18 @@ def run(args: argparse.Namespace) -> int:
     encoding = args.encoding or defaults.encoding
     backend = args.solver or defaults.solver
     time_limit = args.time_limit if args.time_limit is not None else defaults.time_limit
+    problem = scenario.problem
+    if args.continuous_time and not problem.continuous_time:
+        problem = with_continuous_time(problem)
     if args.write_model is not None:
-        write_full_model(scenario.problem, args.write_model, encoding=encoding,
+        write_full_model(problem, args.write_model, encoding=encoding,
                          solver=backend if backend in ("highs", "gurobi") else "highs")
         print(f"{scenario.name}: wrote the full MILP ({encoding or 'boolean'} encoding) to {args.write_model}",
               file=sys.stderr)
     live = sys.stderr.isatty()
     printer = ProgressPrinter(sys.stderr, live=live, log=args.verbose, label=scenario.name)
     try:
-        result = solve(scenario.problem, method, encoding=encoding, solver=backend, time_limit=time_limit,
+        result = solve(problem, method, encoding=encoding, solver=backend, time_limit=time_limit,
                        threads=args.threads, mip_gap=args.mip_gap, verbose=args.solver_log,
                        progress=printer if (live or args.verbose) else None)
     except ImportError as exc:  # a method or backend whose module is missing
@@ -103,6 +109,9 @@ def run(args: argparse.Namespace) -> int:
         result = _with_conflict(result, scenario.problem)
     out = sys.stderr if args.json == "-" else sys.stdout
     print(summary(result, scenario, verbose=args.verbose), file=out)
+    warning = continuous_warning(result)
+    if warning:
+        print(warning, file=sys.stderr)
     if args.json is not None:
         write_record(result.to_dict(), scenario, args.json)
     if args.plot is not None:
@@ -133,6 +142,37 @@ def _with_conflict(result, problem):
     return result if found is None else replace(result, message=f"{result.message}; {found}")
 
 
+def with_continuous_time(problem):
+    """``problem`` with the dense-time requirement (its strengthened formula is built here)."""
+    from dataclasses import replace
+
+    return replace(problem, continuous_time=True)
+
+
+def continuous_warning(result) -> str | None:
+    """One line when a sample-mode answer does not meet ``rho_d`` between samples, else ``None``."""
+    r = result
+    if r.continuous_time or r.robustness_continuous is None or not r.ok:
+        return None
+    if r.robustness_continuous >= r.rho_d - 1e-6:
+        return None
+    v, dip = r.robustness_continuous, r.continuous_dip
+    if dip is None:
+        return (f"warning: the continuous-time robustness is {v:.3g} < rho_d = {r.rho_d:g} between samples; "
+                "use --continuous-time")
+    name = f"'{dip.atom}'"
+    if dip.region is None:
+        how = f"violates {name} by {-v:.3g}" if v < 0 else f"meets {name} with only {v:.3g}"
+    elif dip.safe:
+        how = f"is {-v:.3g} outside {name}" if v < 0 else f"is only {v:.3g} inside {name}"
+    else:
+        how = f"comes {-v:.3g} inside {name}" if v < 0 else f"comes within {v:.3g} of {name}"
+    when = (f"between t={dip.t_start:g} s and {dip.t_end:g} s (steps {dip.step}-{dip.step + 1})" if dip.between
+            else f"at t={dip.t_start:g} s (step {dip.step})")
+    return (f"warning: {when} the path {how} (continuous-time robustness {v:.3g} < rho_d = {r.rho_d:g}); "
+            "use --continuous-time")
+
+
 def summary(result, scenario, verbose: bool = False) -> str:
     """A few human-readable lines about ``result``."""
     r = result
@@ -149,6 +189,9 @@ def summary(result, scenario, verbose: bool = False) -> str:
     if r.robustness is not None:
         eu = "" if r.robustness_euclidean is None else f"; euclidean {r.robustness_euclidean:.4g}"
         lines.append(f"  robustness = {r.robustness:.6g} (required rho_d = {r.rho_d:g}{eu})")
+    if r.robustness_continuous is not None:
+        mode = "required" if r.continuous_time else "not required"
+        lines.append(f"  continuous-time robustness >= {r.robustness_continuous:.6g} (between samples; {mode})")
     if r.critical is not None:
         c = r.critical
         face = "" if c.face is None else f", face {c.face}"

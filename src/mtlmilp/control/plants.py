@@ -42,7 +42,12 @@ Where the linearisation breaks, and what we do:
   the next sample (it re-plans from the measured state).
 
 Between samples the ODE is integrated with :func:`scipy.integrate.solve_ivp`
-(RK45, ``rtol=1e-8``).
+(RK45, ``rtol=1e-8``).  Its dense output is kept at ``PATH_POINTS + 1``
+times per sample (:meth:`UnicyclePlant.path`); since ``|v| <= L``, the
+position between two of them is within ``L h / 2`` of the nearer one, which
+is what the controller's dense check of the executed path uses
+(:func:`mtlmilp.systems.intersample.sampled_path`): proven up to the
+integrator's tolerance.
 """
 
 from __future__ import annotations
@@ -56,6 +61,9 @@ from ..errors import SystemModelError
 from ..systems.kind import is_linear
 
 __all__ = ["saturation_warning", "DoubleIntegratorPlant", "ModelPlant", "UnicyclePlant", "make_plant", "PLANTS"]
+
+#: Positions kept per sample interval from the integrator's dense output (UnicyclePlant.path).
+PATH_POINTS = 64
 
 #: Half the wheel base of the m3pi (its wheels are about 9.5 cm apart), metres.
 M3PI_HALF_WHEELBASE = 0.0475
@@ -153,6 +161,7 @@ class UnicyclePlant:
         self._s = np.array([x0[0], x0[1], theta, speed])
         self.saturated_s = 0.0
         self.wheel_log = []
+        self.path_log: list[np.ndarray] = []
         return self.measure()
 
     @property
@@ -204,9 +213,10 @@ class UnicyclePlant:
             return [z[3] * math.cos(z[2]), z[3] * math.sin(z[2]), omega, v_dot]
 
         sol = solve_ivp(rhs, (0.0, self.dt), s, method="RK45", rtol=self.rtol, atol=self.atol,
-                        max_step=self.dt / 10, dense_output=False)
+                        max_step=self.dt / 10, dense_output=True)
         if not sol.success:  # pragma: no cover - RK45 on a bounded smooth field
             raise SystemModelError(f"the unicycle integration failed: {sol.message}")
+        self.path_log.append(sol.sol(np.linspace(0.0, self.dt, PATH_POINTS + 1))[:2].T.copy())
         # time spent saturated, sampled on the integrator's own grid
         ts = sol.t
         sat = [self.controls(sol.y[:, j], u)[2] for j in range(len(ts))]
@@ -217,6 +227,14 @@ class UnicyclePlant:
 
     def sampled_outputs(self, x_measured: np.ndarray) -> np.ndarray:
         return np.asarray(x_measured)[:, :2]
+
+    def path(self):
+        """The executed position path between samples (:func:`~mtlmilp.systems.intersample.sampled_path`)."""
+        from ..systems.intersample import sampled_path
+
+        if not self.path_log:
+            return None
+        return sampled_path(np.array(self.path_log), self.dt, self.L)
 
 
 def saturation_warning(system, wheel_speed_limit: float = 0.5) -> str | None:

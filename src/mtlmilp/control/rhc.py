@@ -225,6 +225,10 @@ class RecedingHorizonResult:
     ``regions`` are the final ones, ``region_changes`` the ``(step, region, polytope)``
     changes in order); ``incomplete`` for a run judged before its last step.
     ``deviation`` summarises model-vs-plant differences.
+    In continuous-time mode the verdict also needs ``robustness_continuous >= rho_d``: the
+    dense-time bound of the executed path (the model's exact ZOH path for the model plant, the
+    integrator's dense output with the speed bound for the unicycle,
+    :meth:`~mtlmilp.control.plants.UnicyclePlant.path`), reported in every mode.
     """
 
     status: RunVerdict
@@ -245,6 +249,9 @@ class RecedingHorizonResult:
     name: str = ""
     region_changes: tuple[tuple[int, str, Polytope], ...] = ()
     region_schedule: RegionSchedule | None = None
+    robustness_continuous: float | None = None
+    continuous_time: bool = False
+    path: Any = field(default=None, repr=False, compare=False)  # the executed OutputPath, for plots
 
     @property
     def ok(self) -> bool:
@@ -268,6 +275,7 @@ class RecedingHorizonResult:
             "name": self.name, "status": str(self.status), "method": self.method, "plant": self.plant,
             "dt": self.dt, "rho_d": self.rho_d, "budget_s": self.budget_s,
             "robustness": _num(self.robustness),
+            "robustness_continuous": _num(self.robustness_continuous), "continuous_time": self.continuous_time,
             "trajectory": {"t": self.t.tolist(), "x": self.x.tolist(), "u": self.u.tolist(), "y": self.y.tolist()},
             "x_model": self.x_model.tolist(),
             "deviation": {k: _num(v) for k, v in self.deviation.items()},
@@ -638,7 +646,8 @@ class RecedingHorizonController:
             output_names=sysm.output_names,
         )
         R = np.ones(m) if P.input_weights is None else P.input_weights
-        P = replace(P, system=aug, input_weights=np.concatenate([R, np.zeros(n)]))
+        # the disturbance inputs are jumps at the samples; between them the model's own path runs
+        P = replace(P, system=aug, input_weights=np.concatenate([R, np.zeros(n)]), path_system=sysm)
         return P.with_fixed_inputs(np.hstack([u_app[:i], w_past[:i]]))
 
     @staticmethod
@@ -916,7 +925,7 @@ class RecedingHorizonController:
         sysm = P.system
         x_model = sysm.simulate(x_meas[0], u_app)
         y = final.outputs(x_meas)
-        mon = final.monitor()
+        mon = final.sampled_monitor()  # the formula as given (in continuous-time mode normal_form is strengthened)
         partial = taken < P.horizon_steps
         try:
             rob = float(mon.evaluate(final.signal(y, u_app), witness=False, allow_partial=partial).value)
@@ -939,16 +948,42 @@ class RecedingHorizonController:
         }
         if hasattr(self.plant, "saturated_s"):
             deviation["wheel_saturated_s"] = float(self.plant.saturated_s)
+        path = self._executed_path(final, x_meas, u_app)
+        dense = self._dense(final, path)
         if partial:
             status = RunVerdict.INCOMPLETE
         else:
             status = RunVerdict.SATISFIED if rob >= P.rho_d - ROBUSTNESS_TOLERANCE else RunVerdict.VIOLATED
+            if P.continuous_time and not dense >= P.rho_d - ROBUSTNESS_TOLERANCE:
+                status = RunVerdict.VIOLATED
         return RecedingHorizonResult(
             status=status, method=self.method, plant=self.plant_name, dt=P.dt, rho_d=P.rho_d,
             budget_s=self.budget, t=np.arange(taken + 1) * P.dt, x=x_meas, u=u_app, y=y, robustness=rob,
             steps=tuple(self.records), regions=dict(self._regions), x_model=x_model, deviation=deviation,
             name=P.name, region_changes=tuple(self._changes), region_schedule=schedule,
+            robustness_continuous=dense, continuous_time=P.continuous_time, path=path,
         )
+
+    def _executed_path(self, final: Problem, x_meas: np.ndarray, u_app: np.ndarray):
+        """The plant's own recorded path between samples, else the model's (exact ZOH or chords)."""
+        from ..systems.intersample import output_path
+
+        path = self.plant.path() if hasattr(self.plant, "path") else None
+        if path is None:
+            path = output_path(final.continuous_system, x_meas, u_app, final.outputs(x_meas))
+        return path
+
+    @staticmethod
+    def _dense(final: Problem, path) -> float:
+        """Dense-time robustness bound of the executed path."""
+        from ..logic import nnf
+        from ..logic.dense import dense_robustness
+
+        try:
+            return float(dense_robustness(nnf(final.formula), path, final.regions, final.dt,
+                                          final.output_names).value)
+        except MtlMilpError:
+            return -math.inf
 
 
 def run_receding_horizon(problem: Problem, events: Sequence = (), **options) -> RecedingHorizonResult:
@@ -977,7 +1012,11 @@ def controller_for_scenario(scenario, **options) -> RecedingHorizonController:
     scenario : Scenario
         A loaded scenario (its problem and ``[[events]]``).
     **options
-        The controller's keyword arguments (``initial_regions`` defaults to the scenario's).
+        The controller's keyword arguments (``initial_regions`` defaults to the scenario's);
+        ``continuous_time=True`` asks for ``rho_d`` between samples too (as ``--continuous-time``).
     """
     options.setdefault("initial_regions", scenario.problem.regions)
-    return RecedingHorizonController(scenario.problem, scenario.events, **options)
+    problem = scenario.problem
+    if options.pop("continuous_time", False) and not problem.continuous_time:
+        problem = replace(problem, continuous_time=True)
+    return RecedingHorizonController(problem, scenario.events, **options)

@@ -48,7 +48,14 @@ def _regions_at(result, scenario, step: int):
 
 
 def executed_path(result) -> tuple[np.ndarray, np.ndarray]:
-    """The executed output path to draw: times (s) and outputs; the samples of the run."""
+    """The executed output path to draw: times (s) and outputs.
+
+    The true path between samples when the run recorded it (``result.path``: the plant's integrated
+    path, or the model's zero-order-hold curve), else the samples of the run.
+    """
+    path = getattr(result, "path", None)
+    if path is not None and path.n_intervals:
+        return path.times(), path.points()
     return np.asarray(result.t, float), np.asarray(result.y, float)
 
 
@@ -98,10 +105,13 @@ def _frame(axes, specs, result, scenario, step: int):
     drawn = _draw_world(axes, specs, _regions_at(result, scenario, step), problem, ws)
     rec = result.steps[min(step, len(result.steps) - 1)]
     t_exec, y_exec = executed_path(result)
+    upto = t_exec <= step * result.dt + 1e-9  # the path (dense or sampled) up to this step's sample
+    samples_t, samples_y = np.asarray(result.t, float)[: step + 1], np.asarray(result.y, float)[: step + 1]
     plan = plan_path(problem, rec, result.dt)
     for ax, spec in zip(axes, specs):
-        drawn += ax.plot(*_coords(spec, t_exec[: step + 1], y_exec[: step + 1]), "o-", color=EXECUTED_COLOR, ms=3,
+        drawn += ax.plot(*_coords(spec, t_exec[upto], y_exec[upto]), "-", color=EXECUTED_COLOR, lw=1.2,
                          label="executed")
+        drawn += ax.plot(*_coords(spec, samples_t, samples_y), "o", color=EXECUTED_COLOR, ms=3)
         if plan is not None:
             drawn += ax.plot(*_coords(spec, *plan), ".--", color=PLAN_COLOR, ms=3, label=f"plan at step {rec.step}")
         _limits(ax, spec, ws, problem)
@@ -166,8 +176,12 @@ def plot_rhc(result, scenario, ax=None) -> ScenarioPlot:
             for k in _declutter(ax_k, starts):
                 drawn.append(ax_k.annotate(f"plan @{replans[k].time:g}s", starts[k], xytext=(3, -9),
                                            textcoords="offset points", fontsize=7, color=PLAN_COLOR))
-        drawn += ax_k.plot(*_coords(spec, t_exec, y_exec), "o-", color=EXECUTED_COLOR, ms=3,
-                           label=f"executed ({result.plant}), rho = {result.robustness:.3g}")
+        dense = getattr(result, "robustness_continuous", None)
+        between = "" if dense is None else f", between samples {dense:.3g}"
+        drawn += ax_k.plot(*_coords(spec, t_exec, y_exec), "-", color=EXECUTED_COLOR, lw=1.2,
+                           label=f"executed ({result.plant}), rho = {result.robustness:.3g}{between}")
+        drawn += ax_k.plot(*_coords(spec, np.asarray(result.t, float), np.asarray(result.y, float)), "o",
+                           color=EXECUTED_COLOR, ms=3)
     _legend_outside(axes[0], fontsize=8)
     axes[0].set_title(f"{scenario.name}: receding horizon, {result.method}, {result.status}", fontsize=10)
     return ScenarioPlot(axes[0].figure, tuple(axes), specs, "rhc", drawn)

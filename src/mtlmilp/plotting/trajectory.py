@@ -176,16 +176,28 @@ def axis_specs(problem) -> tuple:
     return tuple(("t", j) for j in range(problem.system.n_outputs))
 
 
-def output_path(result) -> tuple[np.ndarray, np.ndarray] | None:
+def output_path(result, problem=None) -> tuple[np.ndarray, np.ndarray] | None:
     """The output path to draw through the samples of ``result``: times (s) and outputs, one row per point.
 
-    The samples themselves (``result.t``, ``result.y``); the one place to change to draw a denser path
-    between them.  ``None`` without a trajectory.
+    With ``problem``, the system's true path between samples
+    (:func:`mtlmilp.systems.intersample.output_path`: the exact zero-order-hold curve, or straight
+    chords for a system known only in discrete time); else the samples themselves
+    (``result.t``, ``result.y``).  ``None`` without a trajectory.
     """
     if result is None or getattr(result, "y", None) is None:
         return None
     Y = np.asarray(result.y, dtype=float)
     t = np.asarray(result.t, dtype=float) if getattr(result, "t", None) is not None else np.arange(len(Y)) * result.dt
+    if problem is not None and getattr(result, "x", None) is not None and getattr(result, "u", None) is not None:
+        from ..errors import MtlMilpError
+        from ..systems.intersample import output_path as true_path
+
+        try:
+            path = true_path(problem.continuous_system, result.x, result.u, Y)
+        except MtlMilpError:
+            return t, Y
+        if path.n_intervals:
+            return t[0] + path.times(), path.points()
     return t, Y
 
 
@@ -341,7 +353,8 @@ def _critical_point(result):
 
 
 def plot_trajectory(ax, result, *, label_every: int = 4, label: str | None = "trajectory",
-                    color: str = TRAJECTORY_COLOR, spec=None, output_names: Sequence[str] | None = None) -> list:
+                    color: str = TRAJECTORY_COLOR, spec=None, output_names: Sequence[str] | None = None,
+                    problem=None) -> list:
     """Draw the output trajectory with a marker per step, step labels, and the critical point.
 
     Parameters
@@ -357,13 +370,15 @@ def plot_trajectory(ax, result, *, label_every: int = 4, label: str | None = "tr
     output_names : sequence of str, optional
         With them, the critical point of a linear atom is marked only on the panels of the
         outputs it reads (``T >= 20`` not on the panel of ``H``).
+    problem : Problem, optional
+        With it the line between the markers is the true path between samples (:func:`output_path`).
 
     Returns
     -------
     list of matplotlib artists
     """
     artists = []
-    path = output_path(result)
+    path = output_path(result, problem)
     if path is None:
         return artists
     t_path, Y_path = path
@@ -471,7 +486,8 @@ def plot_scenario(result_or_none, problem, ax=None, workspace=None, *, title: st
         artists += _region_artists(axk, spec, shown, problem.rho_d, safe, unsafe, clip, labels=True)
         if spec[0] == "t":
             artists += _threshold_artists(axk, spec[1], problem)
-        artists += plot_trajectory(axk, result_or_none, label_every=label_every, spec=spec, output_names=names)
+        artists += plot_trajectory(axk, result_or_none, label_every=label_every, spec=spec, output_names=names,
+                                   problem=problem)
         _label_axes(axk, spec, names)
         a, b = spec
         if a == "t":
@@ -494,6 +510,8 @@ def plot_scenario(result_or_none, problem, ax=None, workspace=None, *, title: st
             r = result_or_none
             cost = "" if r.cost is None else f", J = {r.cost:.4g}"
             rob = "" if r.robustness is None else f", rho = {r.robustness:.3g}"
+            if getattr(r, "robustness_continuous", None) is not None:
+                rob += f", between samples {r.robustness_continuous:.3g}"
             title = f"{title} ({r.status}{cost}{rob})".strip()
     axes[0].set_title(title, fontsize=10)
     return ScenarioPlot(axes[0].figure, tuple(axes), specs, layout, artists)

@@ -19,6 +19,7 @@ The layout (issue 3, part 6) is::
     formula = "G !unsafe & G[8.5,10] goal"
     robustness = 0.5                  # rho_d (margin semantics)
     horizon = 10.0                    # seconds; optional when every operator is bounded
+    continuous_time = false           # true: rho_d between samples too (mtlmilp.continuous)
     [objective]
     kind = "l1"                       # or "quadratic" or "max_robustness" (mtlmilp.objective)
     input_weights = [1.0, 1.0]        # R of J = sum_k ||diag(R) u_k||_1 (quadratic: u_k' R u_k)
@@ -113,7 +114,7 @@ _SYSTEM_KEYS = {
     "thruster": ("kind", "dim", "max_accel", "x0", "state_lower", "state_upper", "output_names"),
 }
 _REGION_KEYS = ("box", "A", "b")
-_SPEC_KEYS = ("formula", "robustness", "horizon")
+_SPEC_KEYS = ("formula", "robustness", "horizon", "continuous_time")
 _OBJECTIVE_KEYS = ("kind", "input_weights", "state_weights", "x_ref", "penalty", "rho_max")
 #: Problem argument -> the TOML key it comes from (for errors of Problem's validator).
 _PROBLEM_KEYS = {"x0": "system.x0", "input_weights": "objective.input_weights",
@@ -452,6 +453,9 @@ class _Parser:
         if rho_d < 0:
             raise self.fail("spec.robustness", negative_rho_d_message(rho_d))
         horizon = self.number(spec["horizon"], "spec.horizon", positive=True) if "horizon" in spec else None
+        continuous_time = spec.get("continuous_time", False)
+        if not isinstance(continuous_time, bool):
+            raise self.fail("spec.continuous_time", f"must be true or false, got {_type(continuous_time)}")
 
         events = self.events(data.get("events", []), dt, p)
         event_names = {ev.region for ev in events}
@@ -489,7 +493,7 @@ class _Parser:
         all_regions = {**regions, **{k: v for k, v in placeholders.items() if k in formula_regions(formula)}}
         try:
             problem = Problem.create(system, x0, formula, all_regions, rho_d=rho_d, horizon=horizon, name=name,
-                                     **weights)
+                                     continuous_time=continuous_time, **weights)
         except MtlMilpError as exc:
             key = _PROBLEM_KEYS.get(getattr(exc, "argument", None))
             if key is not None:  # one of Problem's rules, under the TOML key of its argument
@@ -710,7 +714,8 @@ def _with_outputs(system, C, names):
 
     if isinstance(system, LinearSystem):
         return LinearSystem(system.A, system.B, C, system.dt, system.state_lower, system.state_upper,
-                            system.input_lower, system.input_upper, output_names=names)
+                            system.input_lower, system.input_upper, output_names=names,
+                            Ac=system.Ac, Bc=system.Bc)
     return replace(system, C=C, output_names=names)
 
 

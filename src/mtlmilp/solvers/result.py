@@ -14,6 +14,7 @@ from typing import Any, Hashable, Mapping
 import numpy as np
 
 from ..logic import CriticalWitness
+from ..logic.dense import DenseDip
 from ..problem import ROBUSTNESS_TOLERANCE, Problem
 from ..status import Status
 from ..systems.kind import is_linear, is_mld
@@ -109,7 +110,8 @@ class SynthesisResult:
     """What a synthesis method returns (see :func:`mtlmilp.solve`).
 
     ``robustness`` is always recomputed by the monitor (margin semantics, the
-    one the encodings use); ``robustness_euclidean`` is S-TaLiRo's.
+    one the encodings use) for the formula as given, at the samples;
+    ``robustness_euclidean`` is S-TaLiRo's.
 
     Attributes
     ----------
@@ -142,6 +144,13 @@ class SynthesisResult:
         Recomputed by the monitor (margin semantics).
     robustness_euclidean : float, optional
         The same with S-TaLiRo's Euclidean distances.
+    robustness_continuous : float, optional
+        The certified dense-time bound on the path between samples (:mod:`mtlmilp.logic.dense`),
+        reported in every mode (``None`` for a formula with predicates on inputs).
+    continuous_dip : DenseDip, optional
+        Where the dense bound is decided (atom, sample interval, value).
+    continuous_time : bool
+        The plan was required to meet ``rho_d`` over dense time.
     critical : CriticalWitness, optional
         The atom and step that attain the robustness.
     timings : Timings
@@ -183,6 +192,9 @@ class SynthesisResult:
     cost: float | None = None
     robustness: float | None = None
     robustness_euclidean: float | None = None
+    robustness_continuous: float | None = None
+    continuous_dip: DenseDip | None = None
+    continuous_time: bool = False
     critical: CriticalWitness | None = None
     timings: Timings = field(default_factory=Timings)
     counts: Counts = field(default_factory=Counts)
@@ -235,6 +247,9 @@ class SynthesisResult:
             "cost": num(self.cost),
             "robustness": num(self.robustness),
             "robustness_euclidean": num(self.robustness_euclidean),
+            "robustness_continuous": num(self.robustness_continuous),
+            "continuous_time": self.continuous_time,
+            "continuous_dip": None if self.continuous_dip is None else asdict(self.continuous_dip),
             "bound": num(self.bound),
             "gap": num(self.gap),
             "critical": crit,
@@ -324,7 +339,8 @@ def verified_result(
 ) -> SynthesisResult:
     """Build the result, re-checking a claimed solution with the monitor and the dynamics.
 
-    A solution whose robustness is below ``rho_d - 1e-6`` or whose dynamics
+    A solution whose robustness is below ``rho_d - 1e-6`` (in continuous-time
+    mode: whose dense robustness bound is) or whose dynamics
     residual exceeds ``1e-7`` (scaled by the state's magnitude) becomes an
     ``ERROR`` result with the reason in ``message``; its trajectory is kept
     for inspection.  For an MLD system pass ``aux = (delta, z)``: the outputs
@@ -332,7 +348,8 @@ def verified_result(
     inequality, bound and integrality come from the system itself.
     """
     base = dict(method=method, solver=solver, encoding=encoding, horizon_steps=problem.horizon_steps,
-                dt=problem.dt, rho_d=problem.rho_d, name=problem.name, objective=problem.objective.kind)
+                dt=problem.dt, rho_d=problem.rho_d, name=problem.name, objective=problem.objective.kind,
+                continuous_time=problem.continuous_time)
     if not status.has_solution or x is None or u is None:
         if status in (Status.INFEASIBLE, Status.NOT_FOUND):
             message, proven = _with_cause(problem, message)
@@ -349,8 +366,9 @@ def verified_result(
     else:
         y = problem.outputs(x, u)
     signal = problem.signal(y, u)  # the outputs, and the inputs when the formula reads them
-    rob = problem.monitor().evaluate(signal)
-    rob_e = problem.monitor(semantics="euclidean").evaluate(signal, witness=False).value
+    rob = problem.sampled_monitor().evaluate(signal)
+    rob_e = problem.sampled_monitor(semantics="euclidean").evaluate(signal, witness=False).value
+    dense = problem.dense_robustness(x, u, y)
     cost = problem_cost(problem, x, u, rob.value)
     residual = max(dynamics_residual(problem, x, u), extra_residual, mld_residual)
     scale = 1.0 + float(np.abs(x).max())
@@ -361,7 +379,14 @@ def verified_result(
         message = (f"the solver's trajectory has robustness {rob.value:.6g} < rho_d = {problem.rho_d:g} "
                    f"(critical: {rob.critical.atom if rob.critical else '?'} at step "
                    f"{rob.critical.step if rob.critical else '?'})")
+    elif problem.continuous_time and dense.value < problem.rho_d - ROBUSTNESS_TOLERANCE:
+        status = Status.ERROR
+        dip = dense.dip
+        where = f"{dip.atom} between t={dip.t_start:g} s and {dip.t_end:g} s" if dip else "?"
+        message = (f"the solver's trajectory has continuous-time robustness {dense.value:.6g} < "
+                   f"rho_d = {problem.rho_d:g} (critical: {where})")
     return SynthesisResult(
         status=status, t=problem.times, x=x, u=u, y=y, cost=cost, robustness=rob.value,
-        robustness_euclidean=rob_e, critical=rob.critical, message=message, **base, **fields,
+        robustness_euclidean=rob_e, robustness_continuous=None if dense is None else dense.value,
+        continuous_dip=None if dense is None else dense.dip, critical=rob.critical, message=message, **base, **fields,
     )

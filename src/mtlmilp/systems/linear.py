@@ -224,6 +224,11 @@ class LinearSystem:
         Input bounds (scalars broadcast; default ``∓inf``).
     output_names : sequence of str, optional
         Default ``("x", "y", "z")[:p]`` for ``p <= 3`` else ``("y0", ...)``.
+    Ac, Bc : array_like, optional
+        The continuous-time model :math:`\\dot x = A_c x + B_c u` that ``A``, ``B``
+        are the zero-order hold of (set by :meth:`from_continuous`).  With them
+        the path between samples is known exactly
+        (:mod:`mtlmilp.systems.intersample`); they must discretise to ``A``, ``B``.
 
     Raises
     ------
@@ -240,6 +245,8 @@ class LinearSystem:
     input_lower: np.ndarray | None = None
     input_upper: np.ndarray | None = None
     output_names: tuple[str, ...] | None = field(default=None)
+    Ac: np.ndarray | None = field(default=None, repr=False)
+    Bc: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         A = as_matrix(self.A, "A", (None, None))
@@ -270,6 +277,18 @@ class LinearSystem:
         set_(self, "input_lower", ul)
         set_(self, "input_upper", uu)
         set_(self, "output_names", as_names(self.output_names, C.shape[0]))
+        if (self.Ac is None) != (self.Bc is None):
+            raise SystemModelError("`Ac` and `Bc` go together: give both or neither")
+        if self.Ac is not None:
+            Ac = as_matrix(self.Ac, "Ac", (n, n))
+            Bc = as_matrix(np.asarray(self.Bc, dtype=float).reshape(n, -1), "Bc", (n, B.shape[1]))
+            # The inter-sample path is derived from (Ac, Bc): they must be the model that was discretised.
+            Ad, Bd = zoh(Ac, Bc, self.dt)
+            scale = 1.0 + max(np.abs(A).max(), np.abs(B).max() if B.size else 0.0)
+            if max(np.abs(Ad - A).max(), np.abs(Bd - B).max() if B.size else 0.0) > 1e-9 * scale:
+                raise SystemModelError("`A`, `B` are not the zero-order hold of `Ac`, `Bc` over dt")
+            set_(self, "Ac", Ac)
+            set_(self, "Bc", Bc)
 
     # -- dimensions -------------------------------------------------------
     @property
@@ -328,7 +347,12 @@ class LinearSystem:
             raise SystemModelError(f"`Bc` has {Bc.shape[0]} rows, `Ac` has {Ac.shape[0]}")
         Bc = as_matrix(Bc, "Bc", (Ac.shape[0], None))
         A, B = zoh(Ac, Bc, check_dt(dt))
-        return cls(A, B, C, dt, **bounds)
+        return cls(A, B, C, dt, **bounds, Ac=Ac, Bc=Bc)
+
+    @property
+    def is_continuous(self) -> bool:
+        """``True`` when the continuous-time model (``Ac``, ``Bc``) is known."""
+        return self.Ac is not None
 
     # -- behaviour --------------------------------------------------------
     def simulate(self, x0, u) -> np.ndarray:
