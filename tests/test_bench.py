@@ -185,7 +185,7 @@ def test_demo_exit_code_follows_verification(tmp_path, monkeypatch, capsys):
         def run(name, method, out):
             steps = (SimpleNamespace(status="planned"),)
             return SimpleNamespace(ok=ok, status="satisfied" if ok else "violated", robustness=0.05, rho_d=0.05,
-                                   steps=steps), [out / f"{name}.png", out / f"{name}.gif"]
+                                   robustness_continuous=0.055, steps=steps), [out / f"{name}.png", out / f"{name}.gif"]
         return run
 
     monkeypatch.setattr(demo, "solve_open_loop", fake_open_loop)

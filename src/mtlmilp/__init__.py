@@ -10,8 +10,9 @@ from .errors import (
     SystemModelError, TrajectoryError, UnknownRegionError,
 )
 from .geometry import Polytope
-from .logic import Monitor, RobustnessResult, horizon, nnf, parse, polarity, robustness
+from .logic import Monitor, RobustnessResult, horizon, nnf, parse, polarity
 from .problem import Problem
+from .continuous import robustness
 from .solvers.api import solve
 from .solvers.result import SynthesisResult
 from .status import Status

@@ -80,7 +80,7 @@ from .logic import (
 from .logic.dense import separating_rows
 from .logic.transform import interval_steps
 
-__all__ = ["strengthen", "dense_robustness_of", "continuous_path"]
+__all__ = ["strengthen", "dense_robustness_of", "continuous_path", "robustness"]
 
 
 def _predicate(names: Sequence[str], a: np.ndarray, c: float) -> LinearPredicate:
@@ -90,6 +90,7 @@ def _predicate(names: Sequence[str], a: np.ndarray, c: float) -> LinearPredicate
 
 
 def _disjunction(parts: list[Formula]) -> Formula:
+    # A left-nested chain, faces first (a balanced tree was not faster for bnb on four_obstacles).
     out = parts[0]
     for p in parts[1:]:
         out = Or(out, p)
@@ -229,3 +230,49 @@ def dense_robustness_of(formula, regions, system, x, u, y=None, output_names=Non
     path = continuous_path(system, x, u, y)
     names = output_names if output_names is not None else getattr(system, "output_names", None)
     return dense_robustness(formula, path, regions, float(system.dt), names)
+
+
+def robustness(formula, trajectory, regions=None, dt: float = 1.0, semantics: str = "margin", output_names=None,
+               *, allow_partial: bool = False, continuous_time: bool = False, system=None, inputs=None):
+    """The monitor, at the samples or over dense time (``mtlmilp.robustness``).
+
+    Without ``continuous_time`` this is :func:`mtlmilp.logic.robustness` (``trajectory`` are the
+    output samples).  With ``continuous_time=True`` it returns the dense-time bound
+    (:class:`~mtlmilp.logic.dense.DenseRobustness`, margin semantics): with ``system`` and
+    ``inputs`` (shape (T-1, m)), ``trajectory`` are the **states** and the path between samples is
+    the system's (exact ZOH when it has a continuous-time model, chords otherwise); without a
+    system, ``trajectory`` are the outputs and the path is the straight chords between them.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mtlmilp import Polytope, robustness
+    >>> from mtlmilp.systems import double_integrator
+    >>> robot = double_integrator(1, dt=1.0, input_bounds=4.0)
+    >>> x = np.array([[0.0, 0.0], [2.0, 4.0]])      # p(t) = 2 t^2 on [0, 1]
+    >>> walls = {"wall": Polytope.box([0.2], [1.5])}
+    >>> robustness("G !wall", x[:, :1], walls).value   # both samples are outside
+    0.2
+    >>> bound = robustness("G !wall", x, walls, continuous_time=True, system=robot, inputs=[[4.0]])
+    >>> round(bound.value, 3), bound.dip.between  # the arc goes 0.65 deep; a certified lower bound
+    (-0.719, True)
+    """
+    from .logic import robustness as sampled
+
+    if not continuous_time:
+        return sampled(formula, trajectory, regions, dt, semantics, output_names, allow_partial=allow_partial)
+    from .errors import SpecError
+    from .logic.dense import dense_robustness
+    from .systems.intersample import output_path
+
+    if semantics != "margin":
+        raise SpecError("continuous_time robustness uses the margin semantics")
+    if system is None:
+        y = np.asarray(trajectory, dtype=float)
+        path = output_path(None, y=y)
+        object.__setattr__(path, "dt", float(dt))
+        return dense_robustness(formula, path, regions, float(dt), output_names)
+    if inputs is None:
+        raise SpecError("continuous_time robustness of a system's states needs its `inputs`")
+    names = output_names if output_names is not None else system.output_names
+    return dense_robustness(formula, output_path(system, trajectory, inputs), regions, float(system.dt), names)

@@ -13,13 +13,19 @@ from ..solvers.registry import method_names, select
 OPEN_LOOP = ("phi1", "phi2", "m3pi_static")
 RECEDING_HORIZON = "m3pi_dynamic"
 
+#: The receding-horizon run keeps rho_d between samples too (issue 10: ``--continuous-time``); its
+#: re-plan when the obstacle appears takes a few times longer than in sample mode, so each step gets
+#: this many sample times of compute (on a shared 2-core machine the default budget of one dt can run out).
+RHC_BUDGET_STEPS = 5
+
 
 def register(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "demo",
         help="solve the paper's scenarios and the dynamic one; write plots and an animation",
         description=("Solve the bundled paper scenarios (" + ", ".join(OPEN_LOOP) + ") once each and run the "
-                     f"receding-horizon controller on {RECEDING_HORIZON} (an obstacle appears at 7.5 s); write a "
+                     f"receding-horizon controller on {RECEDING_HORIZON} (an obstacle appears at 7.5 s) with the "
+                     "guarantee between samples (--continuous-time); write a "
                      "plot per scenario and a GIF of the reactive run into the output folder. Exit 0 only if "
                      "every result is verified (robustness >= rho_d by the monitor, dynamics satisfied)."),
     )
@@ -81,7 +87,8 @@ def run_receding_horizon(name: str, method: str, out: Path):
     from ..scenarios import load_scenario
 
     sc = load_scenario(name)
-    result = controller_for_scenario(sc, method=method).run()
+    result = controller_for_scenario(sc, method=method, continuous_time=True,
+                                     budget=RHC_BUDGET_STEPS * sc.problem.dt).run()
     fig, ax = plt.subplots(figsize=(7, 5.5))
     try:
         plot_rhc(result, sc, ax=ax)
@@ -110,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
     rhc, paths = run_receding_horizon(RECEDING_HORIZON, method, out)
     all_ok &= rhc.ok
     replans = sum(s.status == "planned" for s in rhc.steps)
-    what = (f"{rhc.status}, executed robustness {rhc.robustness:.3f} (rho_d {rhc.rho_d:g}), "
+    what = (f"{rhc.status}, executed robustness {rhc.robustness:.3f} at the samples and "
+            f"{rhc.robustness_continuous:.3f} between them (rho_d {rhc.rho_d:g}, --continuous-time), "
             f"{len(rhc.steps)} steps, {replans} planned")
     for p in paths:
         print(f"{p}  {RECEDING_HORIZON} (receding horizon, {method}): {what}  [{time.perf_counter() - t:.1f} s]",

@@ -110,8 +110,8 @@ def run(args: argparse.Namespace) -> int:
     out = sys.stderr if args.json == "-" else sys.stdout
     print(summary(result, scenario, verbose=args.verbose), file=out)
     warning = continuous_warning(result)
-    if warning:
-        print(warning, file=sys.stderr)
+    if warning:  # right under the summary, where the robustness is read
+        print(warning, file=out)
     if args.json is not None:
         write_record(result.to_dict(), scenario, args.json)
     if args.plot is not None:
