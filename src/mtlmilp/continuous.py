@@ -243,6 +243,31 @@ def robustness(formula, trajectory, regions=None, dt: float = 1.0, semantics: st
     the system's (exact ZOH when it has a continuous-time model, chords otherwise); without a
     system, ``trajectory`` are the outputs and the path is the straight chords between them.
 
+    Parameters
+    ----------
+    formula : Formula or str
+    trajectory : array_like, shape (T, p) or (T, n)
+        Output samples ``dt`` seconds apart; with ``continuous_time`` and ``system``, the states.
+    regions : mapping of name to Polytope
+    dt : float
+        Sample time in seconds (with ``system``: the system's).
+    semantics : {"margin", "euclidean"}
+        Only ``margin`` over dense time.
+    output_names : sequence of str, optional
+        Column names for linear atoms (default ``x, y, z`` / ``y0, ...``, or the system's).
+    allow_partial : bool
+        Sampled only: accept a trajectory shorter than the horizon.
+    continuous_time : bool
+        Return the dense-time bound instead of the sampled robustness.
+    system : LinearSystem or MLDSystem, optional
+        Whose path runs between the samples (with ``inputs``).
+    inputs : array_like, shape (T-1, m), optional
+        The inputs held over each sample interval.
+
+    Returns
+    -------
+    RobustnessResult or DenseRobustness
+
     Examples
     --------
     >>> import numpy as np
