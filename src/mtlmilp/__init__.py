@@ -17,7 +17,21 @@ from .solvers.api import solve
 from .solvers.result import SynthesisResult
 from .status import Status
 from .systems import LinearSystem, MLDSystem, double_integrator
-from .control import RecedingHorizonController, run_receding_horizon
+
+# The receding-horizon controller is imported on first use (PEP 562): a one-shot
+# `mtlmilp solve` does not need it, and it costs start-up time.
+_LAZY = {"RecedingHorizonController": ".control", "run_receding_horizon": ".control"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __version__ = "0.1.0"
 

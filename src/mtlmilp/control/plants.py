@@ -55,7 +55,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..errors import SystemModelError
 from ..systems.kind import is_linear
@@ -211,6 +210,8 @@ class UnicyclePlant:
         def rhs(_t, z):
             v_dot, omega, _ = self.controls(z, u)
             return [z[3] * math.cos(z[2]), z[3] * math.sin(z[2]), omega, v_dot]
+
+        from scipy.integrate import solve_ivp  # here: scipy.integrate is slow to import, only simulation needs it
 
         sol = solve_ivp(rhs, (0.0, self.dt), s, method="RK45", rtol=self.rtol, atol=self.atol,
                         max_step=self.dt / 10, dense_output=True)

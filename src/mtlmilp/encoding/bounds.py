@@ -51,7 +51,7 @@ def _safe_region_bound(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndar
                           np.where(np.isfinite(upper), lo, hi))
         y = np.clip(centre, lo, hi)
         return float(np.min(b - A @ y))
-    from scipy.optimize import linprog
+    from ..geometry.small_lp import solve_small_lp
 
     p = A.shape[1]
     c = np.zeros(p + 1)
@@ -59,10 +59,10 @@ def _safe_region_bound(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndar
     A_ub = np.hstack([A, np.ones((A.shape[0], 1))])
     bounds = [(None if not np.isfinite(lo[j]) else lo[j], None if not np.isfinite(hi[j]) else hi[j])
               for j in range(p)] + [(None, None)]
-    res = linprog(c, A_ub=A_ub, b_ub=b, bounds=bounds, method="highs")
-    if res.status == 3:
+    res = solve_small_lp(c, A_ub, b, bounds)
+    if res.status == "unbounded":
         return math.inf
-    if res.status != 0:
+    if res.status != "optimal":
         return -math.inf
     return float(-res.fun)
 

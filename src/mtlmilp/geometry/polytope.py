@@ -181,14 +181,14 @@ class Polytope:
     # --- checks -----------------------------------------------------------------
     def chebyshev(self) -> tuple[np.ndarray | None, float]:
         """Centre and radius of the largest inscribed ball (radius < 0: empty; capped at 1e9 when unbounded)."""
-        from scipy.optimize import linprog
+        from .small_lp import solve_small_lp
 
         d = self.dim
         c = np.zeros(d + 1)
         c[-1] = -1.0
         A_ub = np.hstack([self.A, np.ones((self.n_faces, 1))])
-        res = linprog(c, A_ub=A_ub, b_ub=self.b, bounds=[(None, None)] * d + [(None, 1e9)], method="highs")
-        if res.status != 0:
+        res = solve_small_lp(c, A_ub, self.b, [(None, None)] * d + [(None, 1e9)])
+        if res.status != "optimal":
             return None, -np.inf
         return res.x[:d], float(res.x[-1])
 
@@ -203,14 +203,14 @@ class Polytope:
 
     def is_bounded(self) -> bool:
         """True when ``{A y <= 0} = {0}``, i.e. no direction escapes every face."""
-        from scipy.optimize import linprog
+        from .small_lp import solve_small_lp
 
         for j in range(self.dim):
             for sign in (1.0, -1.0):
                 c = np.zeros(self.dim)
                 c[j] = -sign
-                res = linprog(c, A_ub=self.A, b_ub=np.zeros(self.n_faces), bounds=[(-1, 1)] * self.dim, method="highs")
-                if res.status == 0 and -res.fun > 1e-9:
+                res = solve_small_lp(c, self.A, np.zeros(self.n_faces), [(-1, 1)] * self.dim)
+                if res.status == "optimal" and -res.fun > 1e-9:
                     return False
         return True
 
@@ -224,7 +224,7 @@ class Polytope:
 
     def bounding_box(self) -> tuple[np.ndarray, np.ndarray]:
         """Per-dimension [lo, hi] by LP (may be infinite)."""
-        from scipy.optimize import linprog
+        from .small_lp import solve_small_lp
 
         lo = np.empty(self.dim)
         hi = np.empty(self.dim)
@@ -232,8 +232,8 @@ class Polytope:
             for sign, store in ((1.0, lo), (-1.0, hi)):
                 c = np.zeros(self.dim)
                 c[j] = sign
-                res = linprog(c, A_ub=self.A, b_ub=self.b, bounds=[(None, None)] * self.dim, method="highs")
-                store[j] = sign * res.fun if res.status == 0 else (-np.inf if sign > 0 else np.inf)
+                res = solve_small_lp(c, self.A, self.b, [(None, None)] * self.dim)
+                store[j] = sign * res.fun if res.status == "optimal" else (-np.inf if sign > 0 else np.inf)
         return lo, hi
 
     def vertices(self) -> np.ndarray:

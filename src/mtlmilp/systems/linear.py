@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
-import scipy.linalg
 
 from mtlmilp.errors import SystemModelError
 from mtlmilp.logic.monitor import default_output_names
@@ -186,12 +185,32 @@ def zoh(Ac: np.ndarray, Bc: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarr
     block[:n, :n] = Ac
     block[:n, n:] = Bc
     with np.errstate(over="ignore", invalid="ignore"):
-        E = scipy.linalg.expm(block * dt)
+        E = _nilpotent_expm(block * dt)
+        if E is None:
+            import scipy.linalg  # here, not at module level: it costs start-up time (chains of integrators skip it)
+
+            E = scipy.linalg.expm(block * dt)
     # e^{A_c dt} is too large to be a usable model long before it overflows (cf. the loader's 1e12 limit)
     if not np.all(np.isfinite(E)) or np.max(np.abs(E)) > ZOH_MAX_ENTRY:
         raise SystemModelError(f"the zero-order hold of `Ac` over dt = {dt:g} s has entries beyond "
                                f"{ZOH_MAX_ENTRY:g} (the largest eigenvalue of Ac * dt is too large)")
     return E[:n, :n].copy(), E[:n, n:].copy()
+
+
+def _nilpotent_expm(M: np.ndarray) -> np.ndarray | None:
+    """``e^M = sum_{i<k} M^i / i!`` when ``M^k = 0`` exactly for some ``k <= dim`` (else ``None``).
+
+    Integrator chains (the double integrator and its kin) have a nilpotent ZOH block, so the
+    series is finite and exact; this avoids importing ``scipy.linalg`` at start-up.
+    """
+    E = np.eye(M.shape[0])
+    term = np.eye(M.shape[0])
+    for i in range(1, M.shape[0] + 1):
+        term = term @ M / i
+        if not np.any(term):
+            return E
+        E = E + term
+    return None
 
 
 #: Largest entry of e^{A_c dt} accepted by :func:`zoh`.

@@ -22,6 +22,7 @@ import numpy as np
 
 from mtlmilp.encoding.model import MilpModel
 from mtlmilp.errors import SolverError
+from mtlmilp.geometry.small_lp import set_highs_threads
 from mtlmilp.solvers.backends.base import (
     Backend,
     BackendResult,
@@ -72,9 +73,6 @@ HIGHS_STATUS_MAP: dict[str, tuple[Status, Status]] = {
     "kHighsInterrupt": (Status.FEASIBLE, Status.TIME_LIMIT),
     "kMemoryLimit": (Status.FEASIBLE, Status.ERROR),
 }
-
-#: Thread count the process-wide HiGHS scheduler was last run with.
-_scheduler_threads: int | None = None
 
 _GUARD_SLACK_S = 0.25
 
@@ -210,13 +208,8 @@ class HighsBackend(Backend):
 
     # -- solving ----------------------------------------------------------
     def _apply_threads(self) -> None:
-        global _scheduler_threads
-        threads = int(self.options.threads)
-        if _scheduler_threads is not None and _scheduler_threads != threads:
-            # without this the changed option is silently ignored (and the solve does nothing)
-            _RawHighs.resetGlobalScheduler(True)
-        self._h.setOptionValue("threads", threads)
-        _scheduler_threads = threads
+        # one bookkeeping for the process-wide scheduler, shared with the geometry's small LPs
+        set_highs_threads(self._h, int(self.options.threads))
 
     def _arm_guard(self) -> None:
         limit = self.options.time_limit
