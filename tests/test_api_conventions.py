@@ -231,3 +231,19 @@ def test_docstring_examples_run(module_name):
     module = importlib.import_module(module_name)
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0 and result.attempted > 0
+
+
+# --- compact reprs ------------------------------------------------------------------------------------
+
+
+def test_reprs_are_compact():
+    """Problem, the systems, results and warm starts print one short line, not their matrices."""
+    from mtlmilp.systems import MLDSystem
+
+    problem = _tiny_problem()
+    result = mtlmilp.solve(problem)
+    mld = MLDSystem(A=[[1.0]], B1=[[1.0]], C=[[1.0]], dt=1.0, state_lower=[-5.0], state_upper=[5.0])
+    for obj in (problem, problem.system, mld, result, result.warm_start):
+        text = repr(obj)
+        assert len(text) < 300 and "\n" not in text and "array(" not in text and "[[" not in text, text
+    assert "status='optimal'" in repr(result) and "horizon_steps=3" in repr(problem)

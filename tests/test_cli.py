@@ -107,15 +107,10 @@ def test_help_documents_exit_codes(capsys):
         assert method in out
 
 
-def test_missing_subcommand_modules_are_skipped(monkeypatch):
-    import mtlmilp.cli as cli
-
-    assert "solve" in SUBCOMMANDS
-    monkeypatch.setattr(cli, "SUBCOMMANDS", ["solve", "not_written_yet"])
+def test_every_listed_subcommand_is_registered():
     parser = build_parser()
     choices = next(a for a in parser._actions if a.dest == "command").choices
-    assert set(choices) == {"solve"}
-
+    assert list(choices) == SUBCOMMANDS
 
 def test_time_limit_exit_code(monkeypatch, capsys):
     """Status -> exit code mapping, without depending on the solver's speed."""

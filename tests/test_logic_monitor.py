@@ -400,20 +400,27 @@ def test_witness_ties_go_left_and_earliest():
 
 def test_unknown_region():
     with pytest.raises(UnknownRegionError, match=r"unknown region 'goal' in the formula \(defined: a, b, c\)"):
-        robustness("F goal", np.zeros((3, 2)), REGIONS)
+        robustness("F goal", np.zeros((3, 2)), REGIONS, 1.0)
     with pytest.raises(KeyError):  # also a KeyError, and its message is not quoted
-        robustness("F goal & a", np.zeros((3, 2)), {})
+        robustness("F goal & a", np.zeros((3, 2)), {}, 1.0)
 
 
 def test_trajectory_shape():
     with pytest.raises(TrajectoryError, match=r"must be a \(steps x outputs\) array, got shape \(2, 2, 2\)"):
-        robustness("a", np.zeros((2, 2, 2)), REGIONS)
+        robustness("a", np.zeros((2, 2, 2)), REGIONS, 1.0)
     with pytest.raises(TrajectoryError, match=r"got shape \(0, 2\)"):
-        robustness("a", np.zeros((0, 2)), REGIONS)
+        robustness("a", np.zeros((0, 2)), REGIONS, 1.0)
     with pytest.raises(TrajectoryError, match="NaN or infinite"):
-        robustness("a", np.array([[0.0, np.nan]]), REGIONS)
+        robustness("a", np.array([[0.0, np.nan]]), REGIONS, 1.0)
     with pytest.raises(TrajectoryError, match="3 outputs, but 2 output names"):
-        robustness("x <= 1", np.zeros((2, 3)), output_names=["x", "y"])
+        robustness("x <= 1", np.zeros((2, 3)), dt=1.0, output_names=["x", "y"])
+
+
+def test_dt_is_required():
+    with pytest.raises(SpecError, match="`dt` is required"):
+        robustness("a", np.zeros((2, 2)), REGIONS)
+    assert robustness("a", np.zeros((2, 2)), REGIONS, 1.0).value == robustness("a", np.zeros((2, 2)), REGIONS,
+                                                                                 dt=1.0).value
 
 
 def test_trajectory_shorter_than_horizon():
@@ -428,15 +435,15 @@ def test_trajectory_shorter_than_horizon():
 
 def test_region_dimension_mismatch():
     with pytest.raises(TrajectoryError, match="region 'a' is 2-dimensional, the trajectory has 3 outputs"):
-        robustness("a", np.zeros((2, 3)), REGIONS)
+        robustness("a", np.zeros((2, 3)), REGIONS, dt=1.0)
 
 
 def test_unknown_output_name():
     with pytest.raises(SpecError, match=r"unknown output 'z' in 'x \+ z <= 1' \(outputs: x, y\)"):
-        robustness("x + z <= 1", np.zeros((2, 2)))
-    assert robustness("q <= 1", np.zeros((2, 1)), output_names=["q"]).value == 1.0
+        robustness("x + z <= 1", np.zeros((2, 2)), dt=1.0)
+    assert robustness("q <= 1", np.zeros((2, 1)), output_names=["q"], dt=1.0).value == 1.0
     # default names: x, y, z up to three outputs, then y0, y1, ...
-    assert robustness("y3 <= 1", np.zeros((2, 4))).value == 1.0
+    assert robustness("y3 <= 1", np.zeros((2, 4)), dt=1.0).value == 1.0
 
 
 def test_monitor_resolves_output_names_per_trajectory_width():
@@ -454,7 +461,7 @@ def test_monitor_resolves_output_names_per_trajectory_width():
 
 def test_bad_semantics():
     with pytest.raises(SpecError, match="semantics must be one of margin, euclidean, got 'l2'"):
-        robustness("a", np.zeros((1, 2)), REGIONS, semantics="l2")
+        robustness("a", np.zeros((1, 2)), REGIONS, semantics="l2", dt=1.0)
 
 
 # --- (e) margin vs Euclidean ---------------------------------------------------------------
@@ -464,8 +471,8 @@ def test_bad_semantics():
 @given(trajectories(min_len=1, max_len=6))
 def test_euclidean_equals_margin_inside_and_is_below_outside(Y):
     for name in REGIONS:
-        m = robustness(name, Y, REGIONS).signal
-        e = robustness(name, Y, REGIONS, semantics="euclidean").signal
+        m = robustness(name, Y, REGIONS, dt=1.0).signal
+        e = robustness(name, Y, REGIONS, semantics="euclidean", dt=1.0).signal
         inside = m >= 0
         np.testing.assert_allclose(e[inside], m[inside], atol=1e-12)
         assert np.all(e[~inside] <= m[~inside] + 1e-12)
@@ -474,8 +481,8 @@ def test_euclidean_equals_margin_inside_and_is_below_outside(Y):
 def test_euclidean_near_a_corner():
     # (2, 2) is outside a = [-1,1]^2 by 1 along each axis: margin -1, distance sqrt(2).
     Y = np.array([[2.0, 2.0], [2.0, 0.0]])
-    assert robustness("a", Y, REGIONS).value == -1.0
-    assert robustness("a", Y, REGIONS, semantics="euclidean").value == pytest.approx(-math.sqrt(2))
+    assert robustness("a", Y, REGIONS, dt=1.0).value == -1.0
+    assert robustness("a", Y, REGIONS, semantics="euclidean", dt=1.0).value == pytest.approx(-math.sqrt(2))
     # Beside a face both agree; for a negated region the corner point is *more* robust.
     assert robustness("F[1,1] a", Y, REGIONS, dt=1.0, semantics="euclidean").value == -1.0
-    assert robustness("!a", Y, REGIONS, semantics="euclidean").value == pytest.approx(math.sqrt(2))
+    assert robustness("!a", Y, REGIONS, semantics="euclidean", dt=1.0).value == pytest.approx(math.sqrt(2))

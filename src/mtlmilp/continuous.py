@@ -232,8 +232,9 @@ def dense_robustness_of(formula, regions, system, x, u, y=None, output_names=Non
     return dense_robustness(formula, path, regions, float(system.dt), names)
 
 
-def robustness(formula, trajectory, regions=None, dt: float = 1.0, semantics: str = "margin", output_names=None,
-               *, allow_partial: bool = False, continuous_time: bool = False, system=None, inputs=None):
+def robustness(formula, trajectory, regions=None, dt: float | None = None, *, output_names=None,
+               semantics: str = "margin", allow_partial: bool = False, continuous_time: bool = False, system=None,
+               inputs=None):
     """The monitor, at the samples or over dense time (``mtlmilp.robustness``).
 
     Without ``continuous_time`` this is :func:`mtlmilp.logic.robustness` (``trajectory`` are the
@@ -250,11 +251,13 @@ def robustness(formula, trajectory, regions=None, dt: float = 1.0, semantics: st
         Output samples ``dt`` seconds apart; with ``continuous_time`` and ``system``, the states.
     regions : mapping of name to Polytope
     dt : float
-        Sample time in seconds (with ``system``: the system's).
+        Sample time in seconds; required (the time bounds are in seconds, a silent default would be a
+        unit trap), except with ``system``, whose ``dt`` it is then.
+    output_names : sequence of str, optional
+        Column names for linear atoms (default ``x, y, z`` / ``y0, ...``, or the system's); this and
+        the arguments after it are keyword-only.
     semantics : {"margin", "euclidean"}
         Only ``margin`` over dense time.
-    output_names : sequence of str, optional
-        Column names for linear atoms (default ``x, y, z`` / ``y0, ...``, or the system's).
     allow_partial : bool
         Sampled only: accept a trajectory shorter than the horizon.
     continuous_time : bool
@@ -276,7 +279,7 @@ def robustness(formula, trajectory, regions=None, dt: float = 1.0, semantics: st
     >>> robot = double_integrator(1, dt=1.0, input_bounds=4.0)
     >>> x = np.array([[0.0, 0.0], [2.0, 4.0]])      # p(t) = 2 t^2 on [0, 1]
     >>> walls = {"wall": Polytope.box([0.2], [1.5])}
-    >>> robustness("G !wall", x[:, :1], walls).value   # both samples are outside
+    >>> robustness("G !wall", x[:, :1], walls, dt=1.0).value   # both samples are outside
     0.2
     >>> bound = robustness("G !wall", x, walls, continuous_time=True, system=robot, inputs=[[4.0]])
     >>> round(bound.value, 3), bound.dip.between  # the arc goes 0.65 deep; a certified lower bound
@@ -284,8 +287,16 @@ def robustness(formula, trajectory, regions=None, dt: float = 1.0, semantics: st
     """
     from .logic import robustness as sampled
 
+    if dt is None and system is not None:
+        dt = system.dt
     if not continuous_time:
-        return sampled(formula, trajectory, regions, dt, semantics, output_names, allow_partial=allow_partial)
+        return sampled(formula, trajectory, regions, dt, output_names=output_names, semantics=semantics,
+                       allow_partial=allow_partial)
+    if dt is None:
+        from .errors import SpecError
+
+        raise SpecError("`dt` is required: the sample time of the trajectory in seconds "
+                        "(robustness(formula, trajectory, regions, dt))")
     from .errors import SpecError
     from .logic.dense import dense_robustness
     from .systems.intersample import output_path

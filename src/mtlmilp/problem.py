@@ -436,6 +436,12 @@ class Problem:
                    input_weights=input_weights, state_weights=state_weights, x_ref=x_ref, name=name,
                    objective=goal, continuous_time=continuous_time)
 
+    def __repr__(self) -> str:
+        name = f"name={self.name!r}, " if self.name else ""
+        fixed = "" if self.fixed_inputs is None else f", fixed_inputs={self.fixed_inputs.shape[0]}"
+        return (f"Problem({name}formula={str(self.formula)!r}, system={self.system!r}, "
+                f"horizon_steps={self.horizon_steps}, rho_d={self.rho_d:g}, regions={sorted(self.regions)}{fixed})")
+
     # --- derived ----------------------------------------------------------
     @property
     def dt(self) -> float:
@@ -448,10 +454,6 @@ class Problem:
     @property
     def times(self) -> np.ndarray:
         return np.arange(self.horizon_steps + 1) * self.dt
-
-    @property
-    def safe_regions(self) -> frozenset[str]:
-        return polarity(self.formula)[0]
 
     @property
     def unsafe_regions(self) -> frozenset[str]:
@@ -568,6 +570,6 @@ class Problem:
             raise SystemModelError(f"{u.shape[0]} fixed inputs, but the horizon has only {self.horizon_steps} steps")
         return replace(self, fixed_inputs=u if u.shape[0] else None)
 
-    def outputs(self, x: np.ndarray, u: np.ndarray | None = None) -> np.ndarray:
+    def outputs(self, x: np.ndarray) -> np.ndarray:
         """Output trajectory ``y_k = C x_k`` (for MLD systems without feed-through)."""
         return np.asarray(x) @ np.asarray(self.system.C).T

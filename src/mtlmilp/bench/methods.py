@@ -15,7 +15,8 @@ from typing import Sequence
 from ..solvers.backends import BACKENDS
 from ..solvers.registry import BENCH_LABELS, bench_label, method_info, solver_installed
 
-__all__ = ["HIGHS_ONLY", "METHOD_LABELS", "MethodSpec", "available", "method_specs", "time_limited"]
+__all__ = ["ALL_SPECS", "HIGHS_ONLY", "METHOD_LABELS", "MethodSpec", "available", "is_exact_label", "method_specs",
+           "spec_named", "time_limited"]
 
 #: label -> (method, encoding)
 METHOD_LABELS: dict[str, tuple[str, str]] = {b.label: (b.method, b.encoding) for b in BENCH_LABELS}
@@ -82,6 +83,11 @@ def spec_named(name: str) -> MethodSpec:
         if s.label == name:
             return s
     raise ValueError(f"unknown method {name!r}; choose from {', '.join(s.label for s in ALL_SPECS)}")
+
+
+def is_exact_label(name: str) -> bool:
+    """Whether the method behind a spec's label proves its optimum (the registry's exactness claim)."""
+    return method_info(spec_named(name).method).exact
 
 
 def available(specs: Sequence[MethodSpec]) -> tuple[list[MethodSpec], list[str]]:

@@ -36,7 +36,7 @@ import numpy as np
 
 from ..geometry import Polytope
 from ..problem import Problem
-from .methods import ALL_SPECS, available, spec_named, time_limited
+from .methods import ALL_SPECS, available, is_exact_label, spec_named, time_limited
 from .runner import BenchOptions, SuiteResult
 from .runner import markdown_table as pipe_table
 
@@ -296,7 +296,7 @@ def _scaling_agreement(rows) -> str:
     bad = []
     for row in rows:
         costs = {r["label"]: r["cost"] for r in row["results"]
-                 if r["status"] == "optimal" and r["cost"] is not None and r["label"] != "critical"}
+                 if r["status"] == "optimal" and r["cost"] is not None and is_exact_label(r["label"])}
         if costs and max(costs.values()) - min(costs.values()) > 1e-6 * max(1.0, abs(min(costs.values()))):
             bad.append(f"{row['case']} ({', '.join(f'{k} {v:.6f}' for k, v in costs.items())})")
     if bad:

@@ -46,6 +46,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from .methods import is_exact_label, time_limited
+
 #: The bundled scenario names, in the order the suite runs them.
 SCENARIOS = (
     "stlpy_reach_avoid",
@@ -400,7 +402,7 @@ def _solve_row(problem, spec, time_limit: float, repeats: int):
     mean = statistics.fmean(times)
     std = statistics.stdev(times) if len(times) > 1 else 0.0
     status = res.status.value
-    limited = status == "time_limit" or (status == "feasible" and max(times) >= 0.9 * time_limit)
+    limited = time_limited(status, max(times), time_limit)
     return {"status": status, "time_s": mean, "time_std_s": std, "time_limited": limited, "cost": res.cost,
             "robustness": res.robustness, "binaries": res.counts.binaries, "nodes": res.counts.nodes,
             "lps": res.counts.lps, "gap": res.gap, "message": res.message}, res
@@ -408,7 +410,7 @@ def _solve_row(problem, spec, time_limit: float, repeats: int):
 
 def agreement(results: dict[str, dict]) -> str:
     """``same cost`` when every exact method proved the same optimum; otherwise what happened."""
-    exact = {k: r for k, r in results.items() if not k.startswith("critical")}
+    exact = {k: r for k, r in results.items() if is_exact_label(k)}
     statuses = {r["status"] for r in exact.values()}
     if statuses == {"optimal"}:
         costs = [r["cost"] for r in exact.values()]

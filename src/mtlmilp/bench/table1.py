@@ -30,7 +30,7 @@ from ..errors import MtlMilpError
 from ..geometry import Polytope
 from ..problem import Problem
 from ..solvers.api import solve
-from ..solvers.registry import bench_label, method_names
+from ..solvers.registry import bench_label, method_info, method_names
 from ..systems import double_integrator
 from .methods import MethodSpec, time_limited
 from .runner import BenchOptions, SuiteResult, fmt_num, fmt_time, machine_summary, mean_std
@@ -187,14 +187,11 @@ def _rhc_totals(spec: str, s: MethodSpec, repeats: int) -> tuple[list[float], li
 
 def run_table1_suite(options: BenchOptions, progress) -> SuiteResult:
     """The paper's Table 1 (phi1, phi2): encode, open-loop and RHC time per method, costs and J*."""
-    import importlib.util
-
     repeats = options.repeats or (TABLE1_QUICK_REPEATS if options.quick else TABLE1_REPEATS)
     limit = TABLE1_TIME_LIMIT if options.time_limit is None else options.time_limit
     specs, notes = options.specs("table1")
-    have_rhc = importlib.util.find_spec("mtlmilp.bench.rhc") is not None
     formulas = ("phi1", "phi2")
-    bar = progress(len(specs) * len(formulas) * (2 if have_rhc else 1), "table1")
+    bar = progress(len(specs) * len(formulas) * 2, "table1")
     rows: list[dict] = []
     for s in specs:
         tm = Table1Method(bench_label(s.label.removesuffix(f"-{s.solver}")).title, s.method, s.encoding)
@@ -205,22 +202,20 @@ def run_table1_suite(options: BenchOptions, progress) -> SuiteResult:
             row["time_limited"] = time_limited(row["status"], row.get("open_loop_mean"), limit)
             row["rhc_mean"] = row["rhc_std"] = None
             row["rhc_status"] = ""
-            if have_rhc and row["status"] != "unsupported":
+            if row["status"] != "unsupported":
                 bar.advance(f"{spec} {s.label} receding horizon")
                 totals, statuses = _rhc_totals(spec, s, repeats)
                 row["rhc_mean"], row["rhc_std"] = mean_std(totals)
                 row["rhc_status"] = "/".join(sorted(set(statuses)))
-            elif have_rhc:
+            else:
                 bar.advance()
             rows.append(row)
     bar.close()
     rows.sort(key=lambda r: formulas.index(r["spec"]))  # stable: methods in the order asked, per formula
-    if not have_rhc:
-        notes.append("RHC column empty: `mtlmilp.bench.rhc` is not installed.")
 
     best: dict[str, float] = {}
     for r in rows:
-        if r["status"] == "optimal" and r["solver_method"] in ("full", "bnb") and r["cost"] is not None:
+        if r["status"] == "optimal" and method_info(r["solver_method"]).exact and r["cost"] is not None:
             best[r["spec"]] = min(best.get(r["spec"], math.inf), r["cost"])
     for r in rows:
         j = best.get(r["spec"])

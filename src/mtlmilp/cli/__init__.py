@@ -2,7 +2,6 @@
 
 To add a subcommand, write ``cli/NAME.py`` with ``register(subparsers)`` (which adds its
 parser and sets ``func=run``, ``run(args) -> int``) and add ``"NAME"`` to :data:`SUBCOMMANDS`.
-A listed module that does not exist (yet) is skipped.
 """
 
 from __future__ import annotations
@@ -58,14 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"mtlmilp {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in SUBCOMMANDS:
-        module_name = f"{__name__}.{name}"
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as exc:
-            if exc.name == module_name:
-                continue  # listed, not written yet
-            raise
-        module.register(sub)
+        importlib.import_module(f"{__name__}.{name}").register(sub)
     return parser
 
 

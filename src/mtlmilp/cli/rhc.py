@@ -47,14 +47,19 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 
 def _progress_bar(stream):
+    """The benchmarks' one-line progress bar (:class:`mtlmilp.bench.runner.Progress`), one tick per step."""
+    from ..bench.runner import Progress
+
+    bar = None
+
     def show(rec, n):
-        done = rec.step + 1
-        width = 30
-        fill = int(width * done / n)
-        stream.write(f"\r[{'#' * fill}{'.' * (width - fill)}] step {done}/{n} {rec.status:<10}")
-        if done == n:
-            stream.write("\n")
-        stream.flush()
+        nonlocal bar
+        if bar is None:
+            bar = Progress(n, "rhc", stream)
+        bar.done = rec.step  # steps are reported in order; advance() counts this one
+        bar.advance(f"step {rec.step + 1}/{n} {rec.status}")
+        if rec.step + 1 == n:
+            bar.close()
     return show
 
 

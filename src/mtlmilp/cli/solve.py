@@ -97,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
     printer = ProgressPrinter(sys.stderr, live=live, log=args.verbose, label=scenario.name)
     try:
         result = solve(problem, method, encoding=encoding, solver=backend, time_limit=time_limit,
-                       threads=args.threads, mip_gap=args.mip_gap, verbose=args.solver_log,
+                       threads=args.threads, mip_gap=args.mip_gap, solver_log=args.solver_log,
                        progress=printer if (live or args.verbose) else None)
     except ImportError as exc:  # a method or backend whose module is missing
         error(f"method {method!r} with solver {backend!r} is not available: {exc}")

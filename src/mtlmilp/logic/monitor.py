@@ -475,10 +475,10 @@ def robustness(
     formula: Formula | str,
     trajectory,
     regions: Mapping[str, Polytope] | None = None,
-    dt: float = 1.0,
-    semantics: str = "margin",
-    output_names: Sequence[str] | None = None,
+    dt: float | None = None,
     *,
+    output_names: Sequence[str] | None = None,
+    semantics: str = "margin",
     allow_partial: bool = False,
 ) -> RobustnessResult:
     """Robustness of ``trajectory`` (shape (steps, outputs)) for ``formula``, with its critical witness.
@@ -488,14 +488,17 @@ def robustness(
     formula : Formula or str
     trajectory : array_like, shape (T, p)
         Output samples ``y_0 .. y_{T-1}``, ``dt`` seconds apart.
-    regions : mapping of name to Polytope
+    regions : mapping of name to Polytope, optional
+        The regions the formula names (``None`` for a formula of linear atoms only).
     dt : float
-        Sample time in seconds.
+        Sample time in seconds; required (the formula's time bounds are in seconds, so a
+        silent default would be a unit trap), positionally or as ``dt=``.
+    output_names : sequence of str, optional
+        Column names for linear atoms (default ``x, y, z`` / ``y0, y1, ...``); keyword-only,
+        as are the arguments after it (the order of :class:`Monitor` does not matter then).
     semantics : {"margin", "euclidean"}
         ``margin`` is ``min_i (b_i - a_i.y)`` (what the MILP encodes);
         ``euclidean`` is the exact signed distance (S-TaLiRo's).
-    output_names : sequence of str, optional
-        Column names for linear atoms (default ``x, y, z`` / ``y0, y1, ...``).
     allow_partial : bool
         Accept a trajectory shorter than the horizon (windows cut at the end).
 
@@ -514,4 +517,7 @@ def robustness(
     >>> r.value, r.critical.step
     (0.5, 1)
     """
+    if dt is None:
+        raise SpecError("`dt` is required: the sample time of the trajectory in seconds "
+                        "(robustness(formula, trajectory, regions, dt))")
     return Monitor(formula, regions, dt, output_names, semantics).evaluate(trajectory, allow_partial=allow_partial)

@@ -459,7 +459,6 @@ class _Parser:
 
         events = self.events(data.get("events", []), dt, p)
         event_names = {ev.region for ev in events}
-        _, unsafe = polarity(formula)
         safe_names = polarity(formula)[0]
         placeholders: dict[str, Polytope] = {}
         for rname in sorted(formula_regions(formula)):

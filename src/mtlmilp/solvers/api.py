@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 from ..errors import SpecError
 from ..problem import Problem
 from . import registry
@@ -35,8 +37,9 @@ def solve(
     threads: int = 1,
     seed: int = 0,
     mip_gap: float = 1e-6,
-    verbose: bool = False,
+    solver_log: bool = False,
     progress=None,
+    verbose: bool | None = None,
     **method_options,
 ) -> SynthesisResult:
     """Find the cheapest input sequence whose trajectory satisfies ``problem``'s formula with robustness ``rho_d``.
@@ -67,11 +70,13 @@ def solve(
         The solver's random seed.
     mip_gap : float
         Relative MIP gap at which a solution counts as optimal (default 1e-6).
-    verbose : bool
-        Let the solver print its own log.
+    solver_log : bool
+        Let the MILP/LP solver print its own log (the CLI's ``--solver-log``).
     progress : callable, optional
         Called with a :class:`~mtlmilp.solvers.progress.Progress` on every new incumbent and
         about every 0.25 s while the method searches (nodes, incumbent, bound, gap, elapsed).
+    verbose : bool, optional
+        Deprecated name of ``solver_log`` (a ``DeprecationWarning``).
     **method_options
         Passed to the method (see each method's docstring); an option the
         method does not have is a ``TypeError``.
@@ -90,7 +95,11 @@ def solve(
     """
     if not isinstance(problem, Problem):
         raise SpecError(f"`problem` must be a Problem (build one with Problem.create), got {type(problem).__name__}")
+    if verbose is not None:
+        warnings.warn("`verbose=` of solve() is the solver's log: use `solver_log=`", DeprecationWarning,
+                      stacklevel=2)
+        solver_log = solver_log or bool(verbose)
     info = registry.check(method, problem, solver, encoding)
-    options = SolverOptions(time_limit=time_limit, threads=threads, seed=seed, mip_gap=mip_gap, verbose=verbose,
+    options = SolverOptions(time_limit=time_limit, threads=threads, seed=seed, mip_gap=mip_gap, verbose=solver_log,
                             progress=progress)
     return info.function()(problem, encoding=encoding, solver=solver, options=options, **method_options)

@@ -364,7 +364,7 @@ def verified_result(
         y = np.vstack([sysm.outputs(x, u, delta, z), x[-1:] @ np.asarray(sysm.C).T])
         mld_residual = sysm.check_trajectory(x, u, delta, z).max
     else:
-        y = problem.outputs(x, u)
+        y = problem.outputs(x)
     signal = problem.signal(y, u)  # the outputs, and the inputs when the formula reads them
     rob = problem.sampled_monitor().evaluate(signal)
     rob_e = problem.sampled_monitor(semantics="euclidean").evaluate(signal, witness=False).value

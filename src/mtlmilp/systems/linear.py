@@ -309,6 +309,10 @@ class LinearSystem:
             set_(self, "Ac", Ac)
             set_(self, "Bc", Bc)
 
+    def __repr__(self) -> str:
+        return (f"LinearSystem(n_states={self.n_states}, n_inputs={self.n_inputs}, n_outputs={self.n_outputs}, "
+                f"dt={self.dt:g}, output_names={self.output_names})")
+
     # -- dimensions -------------------------------------------------------
     @property
     def n_states(self) -> int:

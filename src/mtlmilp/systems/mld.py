@@ -226,6 +226,11 @@ class MLDSystem:
         set_(self, "n_aux", r_c)
         set_(self, "output_names", as_names(self.output_names, p))
 
+    def __repr__(self) -> str:
+        return (f"MLDSystem(n_states={self.n_states}, n_inputs={self.n_inputs}, n_outputs={self.n_outputs}, "
+                f"n_delta={self.n_delta}, n_aux={self.n_aux}, n_inequalities={self.n_inequalities}, dt={self.dt:g}, "
+                f"output_names={self.output_names})")
+
     # -- dimensions -------------------------------------------------------
     @property
     def n_states(self) -> int:

@@ -31,7 +31,7 @@ def external_incumbent(search: Search, problem: Problem, incumbent):
     """
     xi, ui = (np.asarray(a, float) for a in incumbent)
     try:
-        rob = search.monitor.evaluate(problem.outputs(xi, ui), witness=False).value
+        rob = search.monitor.evaluate(problem.outputs(xi), witness=False).value
     except Exception:  # noqa: BLE001 - a malformed warm start is only ignored
         rob = -math.inf
     if rob >= problem.rho_d:
