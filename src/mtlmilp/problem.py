@@ -40,6 +40,7 @@ from .errors import SpecError, SystemModelError
 from .geometry import Polytope, RegionSchedule
 from .logic import Formula, Monitor, check_bounds, check_regions, nnf, parse, polarity
 from .logic import horizon as formula_horizon
+from .systems.kind import system_kind
 from .systems.linear import DiscreteSystem
 from .logic.transform import minimum_horizon, output_names as formula_output_names, seconds_to_steps
 from .objective import Objective
@@ -104,14 +105,17 @@ def check_x0(system: DiscreteSystem, x0, tol: float = 1e-9) -> np.ndarray:
     n = system.n_states
     if x0.size != n:
         raise _argument_error(SystemModelError, "x0", f"has {x0.size} entries, the system has {n} states")
-    if not np.all(np.isfinite(x0)):
-        raise _argument_error(SystemModelError, "x0", f"must be finite, got {x0}")
-    lo, hi = np.asarray(system.state_lower, float), np.asarray(system.state_upper, float)
-    bad = np.flatnonzero((x0 > hi + tol) | (x0 < lo - tol))
-    if bad.size:
-        i = int(bad[0])
+    lo, hi = system.state_lower, system.state_upper
+    # one pass: NaN fails both comparisons (the controller re-validates every step, so this is hot)
+    inside = (x0 >= lo - tol) & (x0 <= hi + tol)
+    if not inside.all():
+        if not np.all(np.isfinite(x0)):
+            raise _argument_error(SystemModelError, "x0", f"must be finite, got {x0}")
+        i = int(np.flatnonzero(~inside)[0])
         raise _argument_error(SystemModelError, "x0", f"= {x0[i]:g} is outside the state bounds "
                                                       f"[{lo[i]:g}, {hi[i]:g}]", i)
+    if not np.isfinite(x0).all():  # within infinite bounds
+        raise _argument_error(SystemModelError, "x0", f"must be finite, got {x0}")
     return _frozen(x0)
 
 
@@ -127,11 +131,11 @@ def check_weights(value, size: int, name: str) -> np.ndarray | None:
         w = np.full(size, float(w))
     if w.shape != (size,):
         raise _argument_error(SystemModelError, name, f"has {w.size} entries, expected {size}")
-    if not np.all(np.isfinite(w)):
-        raise _argument_error(SystemModelError, name, "must be finite")
-    bad = np.flatnonzero(w < 0)
-    if bad.size:
-        raise _argument_error(SystemModelError, name, "must be non-negative", int(bad[0]))
+    ok = (w >= 0) & (w < np.inf)  # one pass: NaN fails it too
+    if not ok.all():
+        if not np.all(np.isfinite(w)):
+            raise _argument_error(SystemModelError, name, "must be finite")
+        raise _argument_error(SystemModelError, name, "must be non-negative", int(np.flatnonzero(~ok)[0]))
     return _frozen(w)
 
 
@@ -182,6 +186,16 @@ def _check_region_history(problem: "Problem", history) -> dict | None:
     return out or None
 
 
+def is_known_system(system) -> bool:
+    return system_kind(system) != "other"
+
+
+#: id(formula) -> (formula, (dt, region names, output names, input names)) it passed the formula checks
+#: with: a replace() that keeps the formula (the controller's with_regions / with_fixed_inputs every
+#: step) does not walk and print it again.  The formula is held, so its id is not reused meanwhile.
+_FORMULAS_CHECKED: dict[int, tuple[Formula, tuple]] = {}
+
+
 def _problem_iv(problem: "Problem") -> None:
     """Validate every field of ``problem`` and normalise its arrays (the only validator of a Problem).
 
@@ -190,7 +204,8 @@ def _problem_iv(problem: "Problem") -> None:
     """
     set_ = object.__setattr__
     system = problem.system
-    if not isinstance(system, DiscreteSystem):
+    # the package's own models first: a runtime Protocol check costs more than the rest of a replace()
+    if not is_known_system(system) and not isinstance(system, DiscreteSystem):
         missing = [a for a in ("dt", "n_states", "n_inputs", "n_outputs", "output_names", "C", "state_lower",
                                "state_upper", "input_lower", "input_upper", "output_bounds") if not hasattr(system, a)]
         raise _argument_error(SystemModelError, "system", f"must be a LinearSystem or MLDSystem (the DiscreteSystem "
@@ -208,14 +223,20 @@ def _problem_iv(problem: "Problem") -> None:
         if poly.dim != system.n_outputs:
             raise SpecError(f"region '{key}' is {poly.dim}-dimensional, the system has {system.n_outputs} outputs")
     dt = float(system.dt)
-    check_regions(formula, regions)
-    check_bounds(formula, dt)
     names = tuple(system.output_names)
     inputs = default_input_names(system.n_inputs)  # atoms may read the inputs too (u0 <= 0.5)
-    for out in sorted(formula_output_names(formula)):
-        if out not in names and out not in inputs:
-            raise SpecError(f"unknown output '{out}' in the formula (outputs: {', '.join(names)}; "
-                            f"inputs: {', '.join(inputs)})")
+    context = (dt, frozenset(regions), names, inputs)
+    seen = _FORMULAS_CHECKED.get(id(formula))
+    if seen is None or seen[0] is not formula or seen[1] != context:
+        check_regions(formula, regions)
+        check_bounds(formula, dt)
+        for out in sorted(formula_output_names(formula)):
+            if out not in names and out not in inputs:
+                raise SpecError(f"unknown output '{out}' in the formula (outputs: {', '.join(names)}; "
+                                f"inputs: {', '.join(inputs)})")
+        if len(_FORMULAS_CHECKED) >= 64:
+            _FORMULAS_CHECKED.clear()
+        _FORMULAS_CHECKED[id(formula)] = (formula, context)
     rho_d = problem.rho_d
     if not (_is_number(rho_d) and math.isfinite(rho_d)):
         raise SpecError(f"the required robustness rho_d must be a finite number, got {rho_d!r}")

@@ -165,7 +165,10 @@ def check_bounds(formula: Formula, dt: float) -> None:
     for node in formula.walk():
         interval = getattr(node, "interval", None)
         if interval is not None:
-            interval_steps(interval, dt, f"'{node}'")
+            try:
+                interval_steps(interval, dt)
+            except SpecError:  # the same check again, naming the operator (printing is the costly part)
+                interval_steps(interval, dt, f"'{node}'")
 
 
 def regions(formula: Formula) -> set[str]:
