@@ -267,6 +267,9 @@ def _problem_iv(problem: "Problem") -> None:
             raise _argument_error(SystemModelError, "fixed_inputs", "must be finite")
         set_(problem, "fixed_inputs", _frozen(u) if u.shape[0] else None)
     set_(problem, "region_history", _check_region_history(problem, problem.region_history))
+    if not isinstance(problem.objective, Objective):
+        raise SpecError(f"`objective` must be an Objective (or a kind name through Problem.create), "
+                        f"got {type(problem.objective).__name__}")
     if not isinstance(problem.name, str):
         raise SpecError(f"`name` must be a string, got {type(problem.name).__name__}")
 
@@ -338,9 +341,6 @@ class Problem:
                                 "between samples); use output predicates")
             form = strengthen(form, self.regions, self.continuous_system, self.output_names)
         object.__setattr__(self, "normal_form", form)
-        if not isinstance(self.objective, Objective):
-            raise SpecError(f"`objective` must be an Objective (or a kind name through Problem.create), "
-                            f"got {type(self.objective).__name__}")
         if self.objective.maximises_robustness:
             if self.continuous_time:
                 raise SpecError("continuous_time: objective max_robustness is not supported (it would maximise "

@@ -214,7 +214,7 @@ def check_robustness(row: dict, spec, stlpy_system, problem) -> float | None:
         return None
     x, u = np.asarray(row["x"], float), np.asarray(row["u"], float)
     rho_stlpy = float(spec.robustness(_stlpy_outputs(stlpy_system, x, u), 0)[0])
-    rho_ours = problem.monitor().evaluate(problem.outputs(x, u), witness=False).value
+    rho_ours = problem.monitor().evaluate(problem.outputs(x), witness=False).value
     row["rho_stlpy"], row["rho_mtlmilp"] = rho_stlpy, rho_ours
     return abs(rho_stlpy - rho_ours)
 
