@@ -103,7 +103,7 @@ search stops with ``OPTIMAL`` when no open node has a bound below
   0.99 s to 0.58 s (reach-and-stay, N = 80, 8 obstacles);
 * all violated required safe atoms are committed in one re-solve, not one
   per LP;
-* LP results are cached by the committed row set: choosing an arm, a step of
+* LP results are cached (the last 16, an LRU) by the committed row set: choosing an arm, a step of
   ``F`` or a release point changes no row, so such a child costs no LP;
 * the faces an unsafe region could use are filtered once, vectorised, by the
   interval-reachable output box from ``x0`` (``reachability=True``); on the

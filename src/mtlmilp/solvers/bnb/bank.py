@@ -31,12 +31,13 @@ needed (measured at N = 80 with 8 obstacles: 0.1 ms -> 0.03 ms per simplex
 iteration against all 2600 bank rows).  Moving from one node to the next only
 changes the bounds of the rows whose sides differ; HiGHS re-solves with warm
 dual simplex from the last basis (presolve off).  Results, including the
-robustness signals of the LP trajectory, are cached by the set of row sides.
+robustness signals of the LP trajectory, are cached by the set of row sides (a small LRU).
 """
 
 from __future__ import annotations
 
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -51,7 +52,11 @@ from ..backends import SolverOptions, make_backend
 
 __all__ = ["LiveLP", "RowBank", "build_bank", "hi_side", "lo_side", "side_row"]
 
-_LP_CACHE_SIZE = 50_000
+#: LP results kept (least recently used dropped first).  Each holds the node's solution and
+#: robustness signals, so an unbounded cache grew to hundreds of MB; the only re-asks are of
+#: the node just solved (a new incumbent re-walks the same LP), so a few entries serve them all
+#: (measured: 5 hits in 4,770 LPs, the same with 10 entries).
+_LP_CACHE_SIZE = 16
 
 #: the side bit of a packed row side ``2 * row + side``
 LO, HI = 0, 1
@@ -216,7 +221,7 @@ class LiveLP:
             hi = np.minimum(model.col_hi[cols], y_hi[ks].reshape(-1) + 1e-9)
             self.lp.change_col_bounds(cols, lo, hi)
         self.active: frozenset = frozenset()   # the packed row sides now switched on
-        self.cache: dict = {}
+        self.cache: OrderedDict = OrderedDict()   # rows -> (objective, x, signals), an LRU
         self.lps = 0
         self.iterations = 0
         self.lp_s = 0.0
@@ -316,6 +321,7 @@ class LiveLP:
         """The LP with exactly the row sides ``rows`` switched on (cached)."""
         hit = self.cache.get(rows)
         if hit is not None:
+            self.cache.move_to_end(rows)
             return hit
         if self.rho_col is not None:
             self._switch_sides(rows)
@@ -342,7 +348,7 @@ class LiveLP:
         else:
             why = f"; {res.message}" if res.message else ""
             raise SolverError(f"a node LP ended with status {res.status} ({res.raw_status}{why})")
-        if len(self.cache) >= _LP_CACHE_SIZE:
-            self.cache.clear()
         self.cache[rows] = out
+        if len(self.cache) > _LP_CACHE_SIZE:
+            self.cache.popitem(last=False)
         return out
