@@ -38,6 +38,9 @@ from .session import LiveSession
 
 __all__ = ["LiveServer", "make_app"]
 
+#: A client that has not taken a message within this many seconds is dropped (the loop goes on).
+SEND_TIMEOUT_S = 2.0
+
 
 class LiveServer:
     """The session, its connected clients and the real-time loop of simulate mode."""
@@ -70,19 +73,21 @@ class LiveServer:
             return False
 
     # --- sending ----------------------------------------------------------------------------
-    async def send(self, ws: WebSocket, message: dict) -> None:
+    async def send_text(self, ws: WebSocket, text: str) -> None:
+        """Send, or drop the client: one that does not read within SEND_TIMEOUT_S must not stall the loop."""
         try:
-            await ws.send_text(json.dumps(message, allow_nan=False))
-        except (WebSocketDisconnect, RuntimeError, OSError):
+            await asyncio.wait_for(ws.send_text(text), timeout=SEND_TIMEOUT_S)
+        except (WebSocketDisconnect, RuntimeError, OSError, asyncio.TimeoutError):
             self.clients.discard(ws)
 
-    async def broadcast(self, message: dict) -> None:
+    async def send(self, ws: WebSocket, message: dict) -> None:
+        await self.send_text(ws, json.dumps(message, allow_nan=False))
+
+    async def broadcast(self, message: dict, skip: WebSocket | None = None) -> None:
         text = json.dumps(message, allow_nan=False)
         for ws in list(self.clients):
-            try:
-                await ws.send_text(text)
-            except (WebSocketDisconnect, RuntimeError, OSError):
-                self.clients.discard(ws)
+            if ws is not skip:
+                await self.send_text(ws, text)
 
     async def error(self, ws: WebSocket, text: str, msg: Any = None) -> None:
         reply: dict[str, Any] = {"type": "error", "message": one_line(text)}
@@ -157,14 +162,8 @@ class LiveServer:
                 await self.send(ws, reply)
                 if s.finished or reply["regions_changed"]:
                     await self.broadcast(s.world())
-                others = [c for c in self.clients if c is not ws]
-                if others:  # viewers (the page) see the robot's steps too
-                    text = json.dumps({k: v for k, v in reply.items() if k != "id"}, allow_nan=False)
-                    for c in others:
-                        try:
-                            await c.send_text(text)
-                        except (WebSocketDisconnect, RuntimeError, OSError):
-                            self.clients.discard(c)
+                # viewers (the page) see the robot's steps too
+                await self.broadcast({k: v for k, v in reply.items() if k != "id"}, skip=ws)
                 return
             if kind == "region":
                 ack["name"] = msg["name"]
