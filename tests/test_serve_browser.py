@@ -1,8 +1,8 @@
 """The live page in a real headless Chromium (Playwright): the robot moves, a drawn obstacle is avoided.
 
 Chromium comes from the system (Debian's `chromium`, which `.ci/run` installs when it is missing), or
-from Playwright's own download (`python3 -m playwright install --with-deps chromium`, the README's
-test line). Without either the test fails with one line saying how to get one; it is never skipped.
+from Playwright's own download (`python3 -m playwright install --with-deps chromium`, where
+downloads are allowed; the README's test line installs Debian's). Without either the test fails with one line saying how to get one; it is never skipped.
 """
 
 from __future__ import annotations
