@@ -45,8 +45,51 @@ from .systems.linear import DiscreteSystem
 from .logic.transform import minimum_horizon, output_names as formula_output_names, seconds_to_steps
 from .objective import Objective
 
-# A solution passes when its recomputed robustness is at least rho_d minus this.
+# A solution passes when its recomputed robustness is at least rho_d minus this (times the problem's
+# length scale, :attr:`Problem.robustness_tolerance`: the tolerance scales with the problem).
 ROBUSTNESS_TOLERANCE = 1e-6
+
+#: Problems whose typical length (:func:`problem_length`) lies in ``[2**SCALE_BAND[0], 2**SCALE_BAND[1]]``
+#: are solved as they are; others with their lengths divided by a power of two (:mod:`mtlmilp.solvers.scaling`).
+SCALE_BAND = (-7, 13)
+
+#: The typical length a rescaled problem is brought to.
+SCALE_TARGET = 8.0
+
+
+def scale_band() -> tuple[float, float]:
+    """The typical lengths (:func:`problem_length`) solved without rescaling, as ``(lo, hi)``."""
+    return 2.0 ** SCALE_BAND[0], 2.0 ** SCALE_BAND[1]
+
+
+def problem_length(problem: "Problem") -> float:
+    """The typical length of a problem: the median magnitude of what its formula measures.
+
+    That is the distances of the regions' faces from the origin (``|b_i|``, rows of unit length),
+    the bounds of the linear atoms, the outputs of ``x0`` and ``rho_d``; zeros say nothing and are
+    left out.  The median, so that one far-away placeholder of an absent region does not decide it.
+    ``1.0`` when nothing is known.
+    """
+    from .logic import regions as formula_regions
+    from .logic.ast import LinearPredicate
+
+    values: list[float] = []
+    names = formula_regions(problem.formula)
+    for name in names:
+        values.extend(np.abs(np.asarray(problem.regions[name].b, float)).tolist())
+        for _step, poly in (problem.region_history or {}).get(name, ()):
+            values.extend(np.abs(np.asarray(poly.b, float)).tolist())
+    stack = [problem.formula]
+    while stack:
+        g = stack.pop()
+        if isinstance(g, LinearPredicate):
+            values.append(abs(g.bound))
+        stack.extend(g.children())
+    y0 = np.asarray(problem.x0, float) @ np.asarray(problem.system.C, float).T
+    values.extend(np.abs(y0).tolist())
+    values.append(abs(problem.rho_d))
+    values = [v for v in values if v > 0 and math.isfinite(v)]
+    return float(np.median(values)) if values else 1.0
 
 #: The longest trajectory (in sample steps) a problem may ask for; beyond it the MILP does not fit in memory.
 MAX_HORIZON_STEPS = 100_000
@@ -228,6 +271,7 @@ def _problem_iv(problem: "Problem") -> None:
     context = (dt, frozenset(regions), names, inputs)
     seen = _FORMULAS_CHECKED.get(id(formula))
     if seen is None or seen[0] is not formula or seen[1] != context:
+        _check_formula_numbers(formula)
         check_regions(formula, regions)
         check_bounds(formula, dt)
         for out in sorted(formula_output_names(formula)):
@@ -272,6 +316,25 @@ def _problem_iv(problem: "Problem") -> None:
                         f"got {type(problem.objective).__name__}")
     if not isinstance(problem.name, str):
         raise SpecError(f"`name` must be a string, got {type(problem.name).__name__}")
+
+
+def _check_formula_numbers(formula: Formula) -> None:
+    """Coefficients and bounds of linear atoms within the parser's magnitude cap (also for formulas built in code)."""
+    from .logic.ast import LinearPredicate
+    from .logic.parser import MAX_FORMULA_NUMBER
+
+    stack = [formula]
+    while stack:
+        g = stack.pop()
+        if isinstance(g, LinearPredicate):
+            values = [c for _, c in g.terms] + [g.bound]
+            if not all(math.isfinite(v) for v in values):
+                raise SpecError(f"'{g}' has a number that is not finite")
+            big = [v for v in values if abs(v) > MAX_FORMULA_NUMBER]
+            if big:
+                raise SpecError(f"'{g}': the number {big[0]:g} is too large (at most {MAX_FORMULA_NUMBER:g} in "
+                                "magnitude)")
+        stack.extend(g.children())
 
 
 @dataclass(frozen=True)
@@ -442,6 +505,7 @@ class Problem:
         else:
             if not _is_number(horizon) or not math.isfinite(horizon):
                 raise SpecError(f"the horizon must be a finite number of seconds, got {horizon!r}")
+            horizon = float(horizon)
             steps = seconds_to_steps(float(horizon), dt, "horizon")
             need = own if not math.isinf(own) else minimum_horizon(formula)
             if steps < seconds_to_steps(need, dt, "horizon"):
@@ -479,6 +543,25 @@ class Problem:
     @property
     def unsafe_regions(self) -> frozenset[str]:
         return polarity(self.formula)[1]
+
+    @property
+    def length_scale(self) -> float:
+        """The power of two the problem's lengths are divided by for the solvers (1.0 for ordinary sizes).
+
+        See :mod:`mtlmilp.solvers.scaling`: ``1.0`` when :func:`problem_length` is in :func:`scale_band`,
+        else ``2**round(log2(length / 8))``.
+        """
+        length = problem_length(self)
+        lo, hi = scale_band()
+        if lo <= length <= hi:
+            return 1.0
+        return float(2.0 ** round(math.log2(length / SCALE_TARGET)))
+
+    @property
+    def robustness_tolerance(self) -> float:
+        """How far below ``rho_d`` a recomputed robustness may be and still pass: 1e-6 per unit of
+        :attr:`length_scale` (a problem in micrometres is checked in micrometres)."""
+        return ROBUSTNESS_TOLERANCE * self.length_scale
 
     @property
     def region_schedule(self) -> RegionSchedule:

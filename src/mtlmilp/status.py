@@ -33,6 +33,8 @@ class Status(StrEnum):
                     callback).  An exact method (``full``, ``bnb``) can decide it.
     ``TIME_LIMIT``  stopped by the time limit without any solution.
     ``ERROR``       anything else; the result's ``message`` says why.
+    ``INTERRUPTED`` stopped by Ctrl-C; the best verified plan found until then, if any, is kept in the result
+                    (but it is no answer: ``has_solution`` is false).
     """
 
     OPTIMAL = "optimal"
@@ -41,6 +43,7 @@ class Status(StrEnum):
     NOT_FOUND = "not_found"
     TIME_LIMIT = "time_limit"
     ERROR = "error"
+    INTERRUPTED = "interrupted"
 
     @property
     def has_solution(self) -> bool:

@@ -7,9 +7,11 @@ parser and sets ``func=run``, ``run(args) -> int``) and add ``"NAME"`` to :data:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import sys
+import tempfile
 from typing import Sequence
 
 from ..errors import MtlMilpError, SolverError, SolverOptionsError
@@ -24,6 +26,8 @@ EXIT_INFEASIBLE = 3
 EXIT_TIME_LIMIT = 4
 EXIT_SOLVER_ERROR = 5
 EXIT_NOT_FOUND = 6
+#: Ctrl-C: what a shell reports for a process stopped by SIGINT.
+EXIT_INTERRUPTED = 128 + 2
 #: A reader closed the pipe (``mtlmilp ... | head``): what a shell reports for a process killed by SIGPIPE.
 EXIT_BROKEN_PIPE = 128 + 13
 
@@ -35,7 +39,8 @@ EXIT_CODES_HELP = """exit codes:
   4  time limit reached without any solution
   5  solver error (or a solution that failed the robustness/dynamics re-check)
   6  no solution found, nothing proven (status not_found: critical outside the G/& fragment,
-     or stopped by its iteration budget); the problem may be feasible: methods full and bnb decide it"""
+     or stopped by its iteration budget); the problem may be feasible: methods full and bnb decide it
+  130 interrupted (Ctrl-C): the best plan found so far is printed, no output file is written"""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -70,8 +75,28 @@ def write_record(record: dict, scenario, destination: str) -> None:
     if destination == "-":
         print(text)
     else:
-        with open(destination, "w", encoding="utf-8") as fh:
-            fh.write(text + "\n")
+        with atomic_output(destination) as tmp:
+            with open(tmp, "w", encoding="utf-8") as fh:
+                fh.write(text + "\n")
+
+
+@contextlib.contextmanager
+def atomic_output(destination: str):
+    """A temporary path next to ``destination``, renamed onto it when the block ends without an error.
+
+    An interrupted write (Ctrl-C, SIGTERM, a full disk) leaves the old file or none, never half a file.
+    """
+    folder, name = os.path.split(os.path.abspath(destination))
+    base, suffix = os.path.splitext(name)
+    fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".part{suffix}", dir=folder)
+    os.close(fd)
+    try:
+        yield tmp
+        os.replace(tmp, destination)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
 
 def with_objective(scenario, kind: str | None):
@@ -180,7 +205,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         error("interrupted")
-        return 130
+        return EXIT_INTERRUPTED
     except MemoryError:
         error("out of memory: the problem is too large (a shorter horizon or a smaller system may fit)")
         return EXIT_INTERNAL

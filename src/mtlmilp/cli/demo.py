@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from . import EXIT_OK, EXIT_SOLVER_ERROR
+from . import EXIT_OK, EXIT_SOLVER_ERROR, atomic_output
 from ..solvers.registry import method_names, select
 
 #: Open-loop scenarios (one optimal trajectory each) and the receding-horizon one.
@@ -69,7 +69,8 @@ def solve_open_loop(name: str, method: str, out: Path):
                      + ("" if result.cost is None else f", J = {result.cost:.4g}")
                      + ("" if result.robustness is None else f", rho = {result.robustness:.3g}"), fontsize=10)
         path = out / f"{name}.png"
-        fig.savefig(path, dpi=110, bbox_inches="tight")
+        with atomic_output(str(path)) as tmp:
+            fig.savefig(tmp, dpi=110, bbox_inches="tight")
     finally:
         plt.close(fig)
     return result, path
@@ -93,10 +94,13 @@ def run_receding_horizon(name: str, method: str, out: Path):
     try:
         plot_rhc(result, sc, ax=ax)
         png = out / f"{name}.png"
-        fig.savefig(png, dpi=110, bbox_inches="tight")
+        with atomic_output(str(png)) as tmp:
+            fig.savefig(tmp, dpi=110, bbox_inches="tight")
     finally:
         plt.close(fig)
-    gif = Path(animate_rhc(result, sc, out / f"{name}.gif"))
+    gif = out / f"{name}.gif"
+    with atomic_output(str(gif)) as tmp:
+        animate_rhc(result, sc, tmp)
     return result, [png, gif]
 
 

@@ -7,7 +7,7 @@ import sys
 
 from . import (
     ANIMATION_SUFFIXES, EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_OK, add_objective_option,
-    check_output, error, plot_suffixes, with_objective, write_record,
+    atomic_output, check_output, error, plot_suffixes, with_objective, write_record,
 )
 
 RHC_EXIT_HELP = EXIT_CODES_HELP + """
@@ -103,13 +103,15 @@ def run(args: argparse.Namespace) -> int:
         fig, ax = plt.subplots(figsize=(7, 5.5))
         try:
             plot_rhc(result, scenario, ax=ax)
-            fig.savefig(args.plot, dpi=120, bbox_inches="tight")  # the legend sits outside the axes
+            with atomic_output(args.plot) as tmp:
+                fig.savefig(tmp, dpi=120, bbox_inches="tight")  # the legend sits outside the axes
         finally:
             plt.close(fig)
     if args.animate is not None:
         from ..plotting.animation import animate_rhc
 
-        animate_rhc(result, scenario, args.animate)
+        with atomic_output(args.animate) as tmp:
+            animate_rhc(result, scenario, tmp)
     return EXIT_OK if result.ok else EXIT_INFEASIBLE
 
 

@@ -6,8 +6,9 @@ import argparse
 import sys
 
 from . import (
-    EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_NOT_FOUND, EXIT_OK, EXIT_SOLVER_ERROR, EXIT_TIME_LIMIT,
-    add_objective_option, check_output, error, plot_suffixes, with_objective, write_record,
+    EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_INTERRUPTED, EXIT_NOT_FOUND, EXIT_OK, EXIT_SOLVER_ERROR,
+    EXIT_TIME_LIMIT, add_objective_option, atomic_output, check_output, error, plot_suffixes, with_objective,
+    write_record,
 )
 from ..status import Status
 
@@ -18,6 +19,7 @@ STATUS_EXIT = {
     Status.NOT_FOUND: EXIT_NOT_FOUND,
     Status.TIME_LIMIT: EXIT_TIME_LIMIT,
     Status.ERROR: EXIT_SOLVER_ERROR,
+    Status.INTERRUPTED: EXIT_INTERRUPTED,
 }
 
 
@@ -112,6 +114,8 @@ def run(args: argparse.Namespace) -> int:
     warning = continuous_warning(result)
     if warning:  # right under the summary, where the robustness is read
         print(warning, file=out)
+    if result.status is Status.INTERRUPTED:
+        return STATUS_EXIT[result.status]  # Ctrl-C: the summary says what was found; no files written
     if args.json is not None:
         write_record(result.to_dict(), scenario, args.json)
     if args.plot is not None:
@@ -232,6 +236,7 @@ def save_plot(result, scenario, path: str) -> None:
     try:
         plot_scenario(result, scenario.problem, ax=ax_y, workspace=scenario.workspace)
         plot_inputs(result, ax=ax_u, problem=scenario.problem)
-        fig.savefig(path, dpi=120, bbox_inches="tight")
+        with atomic_output(path) as tmp:
+            fig.savefig(tmp, dpi=120, bbox_inches="tight")
     finally:
         plt.close(fig)

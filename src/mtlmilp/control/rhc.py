@@ -78,7 +78,7 @@ import numpy as np
 from ..errors import ControllerError, MtlMilpError, SpecError
 from ..geometry import Polytope, RegionSchedule
 from ..logic import polarity
-from ..problem import ROBUSTNESS_TOLERANCE, Problem
+from ..problem import Problem
 from ..solvers.api import solve
 from ..solvers.result import WarmStart
 from ..solvers.registry import check, method_names, select
@@ -689,7 +689,7 @@ class RecedingHorizonController:
                 candidate = None
         landed = i == 0 or np.abs(w_past[i - 1]).max() <= max(MATCH_TOLERANCE, self.replan_tolerance)
         if (self.reuse and candidate is not None and not changed and landed and prev_optimal
-                and cand_rob >= rho_d - ROBUSTNESS_TOLERANCE):
+                and cand_rob >= rho_d - P.robustness_tolerance):
             rec = StepRecord(i, t_i, time.perf_counter() - t0, 0, False, cand_rob, changed, StepStatus.KEPT, None,
                              candidate[0][i:], cand_u[i].copy(), "reused",
                              "previous optimal plan still satisfies the formula; kept without solving")
@@ -699,7 +699,7 @@ class RecedingHorizonController:
         # every method takes a WarmStart and uses what it can: critical the active pairs, bnb the
         # incumbent (the previous plan, when it still satisfies the formula) and the commitments
         warm = hints.get("warm_start") or WarmStart()
-        if candidate is not None and cand_rob >= rho_d - ROBUSTNESS_TOLERANCE:
+        if candidate is not None and cand_rob >= rho_d - P.robustness_tolerance:
             warm = replace(warm, incumbent=(candidate[0], candidate[1]))
         kwargs["warm_start"] = warm
         budget = self.budget if i > 0 else self.initial_budget
@@ -711,6 +711,8 @@ class RecedingHorizonController:
         except Exception as exc:  # noqa: BLE001 - the controller must always have an input
             return self._fallback_record(i, t_i, changed, t0, prev_u, None, StepStatus.ERROR,
                                          f"{type(exc).__name__}: {exc}", "error", Pi=Pi), prev_u, False
+        if res.status is Status.INTERRUPTED:
+            raise KeyboardInterrupt  # Ctrl-C during the solve: stop the run (the caller decides what follows)
         elapsed = time.perf_counter() - t0
         learnt = res.warm_start or WarmStart()
         hints["warm_start"] = self._harvest(hints.get("warm_start"), res.warm_start)
@@ -813,7 +815,7 @@ class RecedingHorizonController:
                 srob = math.inf if safety_mon is None else safety_mon.evaluate(y, witness=False).value
             except MtlMilpError:
                 continue
-            safe = srob >= P.rho_d - ROBUSTNESS_TOLERANCE
+            safe = srob >= P.rho_d - P.robustness_tolerance
             scored.append((safe, srob, rest_rob, -order, kind, seq, x[i:], rob))
         safe_ones = [c for c in scored if c[0]]
         if safe_ones:
@@ -855,6 +857,8 @@ class RecedingHorizonController:
             res = solve(Pq, self.method, encoding=self.encoding, solver=self.solver, time_limit=limit)
         except Exception:  # noqa: BLE001 - a fallback of the fallback: the candidates follow
             return None
+        if res.status is Status.INTERRUPTED:
+            raise KeyboardInterrupt
         return res if res.ok else None
 
     def _avoid_plan(self, i, Pi, safety, t0, budget):
@@ -953,8 +957,8 @@ class RecedingHorizonController:
         if partial:
             status = RunVerdict.INCOMPLETE
         else:
-            status = RunVerdict.SATISFIED if rob >= P.rho_d - ROBUSTNESS_TOLERANCE else RunVerdict.VIOLATED
-            if P.continuous_time and not dense >= P.rho_d - ROBUSTNESS_TOLERANCE:
+            status = RunVerdict.SATISFIED if rob >= P.rho_d - P.robustness_tolerance else RunVerdict.VIOLATED
+            if P.continuous_time and not dense >= P.rho_d - P.robustness_tolerance:
                 status = RunVerdict.VIOLATED
         return RecedingHorizonResult(
             status=status, method=self.method, plant=self.plant_name, dt=P.dt, rho_d=P.rho_d,

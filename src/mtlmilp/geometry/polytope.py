@@ -51,12 +51,24 @@ class Polytope:
             raise RegionError(f"{label}: `b` has {b.shape[0]} entries, `A` has {A.shape[0]} rows")
         if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
             raise RegionError(f"{label}: `A` and `b` must be finite")
-        norms = np.linalg.norm(A, axis=1)
+        # the norm of each row, computed on the row divided by its largest entry: ``np.linalg.norm``
+        # overflows to inf for rows above ~1e154 (and a row divided by inf is 0: the whole space)
+        with np.errstate(over="ignore"):
+            norms = np.linalg.norm(A, axis=1)
+        huge = ~np.isfinite(norms)
+        if huge.any():
+            peak = np.abs(A[huge]).max(axis=1)
+            norms[huge] = peak * np.linalg.norm(A[huge] / peak[:, None], axis=1)
         zero = np.flatnonzero(norms < _ROW_TOL)
         if zero.size:
             raise RegionError(f"{label}: row {int(zero[0])} of `A` is zero")
+        if not np.all(np.isfinite(norms)):
+            bad = int(np.flatnonzero(~np.isfinite(norms))[0])
+            raise RegionError(f"{label}: row {bad} of `A` is too large to normalise in double precision")
         A = A / norms[:, None]
         b = b / norms
+        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
+            raise RegionError(f"{label}: `b` divided by the row norms of `A` leaves double precision")
         A.setflags(write=False)
         b.setflags(write=False)
         object.__setattr__(self, "A", A)

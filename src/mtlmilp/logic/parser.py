@@ -90,7 +90,72 @@ _TERMINAL_TEXT = {
 
 @functools.lru_cache(maxsize=1)
 def _parser() -> Lark:
-    return Lark(_GRAMMAR, parser="lalr", lexer="contextual", maybe_placeholders=False)
+    # the transformer runs at each LALR reduction: no recursion over the parse tree, so a long
+    # chain ``a & b & c & ...`` (a left-deep tree) costs no stack
+    return Lark(_GRAMMAR, parser="lalr", lexer="contextual", maybe_placeholders=False, transformer=_Build())
+
+
+#: Chains of one connective longer than this are rebuilt as balanced trees (see :func:`_balance`).
+CHAIN_BALANCE = 16
+
+#: The largest magnitude of a number in a formula (a coefficient or a bound of a comparison), as for
+#: every number of a scenario file: beyond it products in the MILP leave the solvers' range.
+MAX_FORMULA_NUMBER = 1e12
+
+
+def _rebuilt(node: Formula, kids: list) -> Formula:
+    if isinstance(node, Not):
+        return Not(kids[0])
+    if isinstance(node, (And, Or, Implies)):
+        return type(node)(kids[0], kids[1])
+    if isinstance(node, (Always, Eventually)):
+        return type(node)(kids[0], node.interval)
+    if isinstance(node, (Until, Release)):
+        return type(node)(kids[0], kids[1], node.interval)
+    return node
+
+
+def _chain(node: Formula) -> list:
+    """The operands of the maximal chain of ``node``'s connective (``&`` or ``|``) under it, left to right."""
+    cls, out, stack = type(node), [], [node]
+    while stack:
+        g = stack.pop()
+        if type(g) is cls:
+            stack += [g.right, g.left]
+        else:
+            out.append(g)
+    return out
+
+
+def _balance(formula: Formula) -> Formula:
+    """The same formula with every chain of more than :data:`CHAIN_BALANCE` ``&`` (or ``|``) operands as a
+    balanced tree: depth ``log2(n)`` instead of ``n``, so a flat conjunction of many atoms is no deep
+    nesting.  ``min``/``max`` are associative, so the robustness is unchanged, and the witness still takes
+    the leftmost operand on a tie.  Iterative (no recursion), like :func:`_depth`."""
+    done: dict[int, Formula] = {}
+    stack: list[tuple[Formula, bool]] = [(formula, False)]
+    while stack:
+        node, expanded = stack.pop()
+        if id(node) in done:
+            continue
+        chain = _chain(node) if isinstance(node, (And, Or)) else []
+        long_chain = len(chain) > CHAIN_BALANCE
+        kids = chain if long_chain else list(node.children())
+        if not expanded:
+            stack.append((node, True))
+            stack += [(k, False) for k in kids if id(k) not in done]
+            continue
+        new = [done[id(k)] for k in kids]
+        if long_chain:
+            cls = type(node)
+            while len(new) > 1:
+                new = [cls(new[j], new[j + 1]) if j + 1 < len(new) else new[j] for j in range(0, len(new), 2)]
+            done[id(node)] = new[0]
+        elif all(a is b for a, b in zip(new, kids)):
+            done[id(node)] = node  # nothing under it changed: the very same node
+        else:
+            done[id(node)] = _rebuilt(node, new)
+    return done[id(formula)]
 
 
 def _number(token: Token) -> float:
@@ -215,6 +280,12 @@ class _Build(Transformer):
         if not terms:
             raise ParseError(f"line {op_token.line}, column {op_token.column}: comparison '{op}' has no output in it",
                              op_token.line, op_token.column, ())
+        big = [abs(c) for _, c in terms if abs(c) > MAX_FORMULA_NUMBER] + \
+            ([abs(const)] if abs(const) > MAX_FORMULA_NUMBER else [])
+        if big:
+            raise ParseError(f"line {op_token.line}, column {op_token.column}: the number {big[0]:g} in comparison "
+                             f"'{op}' is too large (at most {MAX_FORMULA_NUMBER:g} in magnitude)",
+                             op_token.line, op_token.column, ())
         return LinearPredicate(terms, -sign * const, op in ("<", ">"), flipped)
 
 
@@ -242,8 +313,7 @@ def parse(text: str) -> Formula:
     too_deep = ParseError(f"line 1, column 1: the formula is nested too deeply (at most {MAX_DEPTH} levels)",
                           1, 1, ())
     try:
-        tree = _parser().parse(text)
-        formula = _Build().transform(tree)
+        formula = _parser().parse(text)
     except UnexpectedInput as exc:
         raise _parse_error(text, exc) from None
     except RecursionError:
@@ -255,6 +325,7 @@ def parse(text: str) -> Formula:
         if isinstance(inner, RecursionError):
             raise too_deep from None
         raise
+    formula = _balance(formula)
     if _depth(formula) > MAX_DEPTH:
         raise too_deep
     return formula

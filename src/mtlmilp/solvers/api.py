@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import warnings
+from dataclasses import replace
 
 from ..errors import SpecError
 from ..problem import Problem
-from . import registry
+from ..status import Status
+from . import interrupt, registry
 from .backends import SolverOptions
 from .result import SynthesisResult
+from .scaling import solve_scaled
 
 #: Method name -> ``"module:function"`` (derived from :data:`~mtlmilp.solvers.registry.REGISTRY`; kept for
 #: callers that used it).
@@ -102,4 +105,27 @@ def solve(
     info = registry.check(method, problem, solver, encoding)
     options = SolverOptions(time_limit=time_limit, threads=threads, seed=seed, mip_gap=mip_gap, verbose=solver_log,
                             progress=progress)
-    return info.function()(problem, encoding=encoding, solver=solver, options=options, **method_options)
+    fn = info.function()
+
+    def run(p, **opts):
+        return fn(p, encoding=encoding, solver=solver, options=options, **opts)
+
+    # lengths far from 1 are solved rescaled and re-checked in the user's units (solvers/scaling.py);
+    # Ctrl-C stops the method, which returns what it has (solvers/interrupt.py)
+    with interrupt.catching_sigint():
+        result = solve_scaled(problem, run, method_options, info.name)
+        hit = interrupt.requested()
+    return interrupted_result(result) if hit else result
+
+
+def interrupted_result(result: SynthesisResult) -> SynthesisResult:
+    """``result`` marked :attr:`Status.INTERRUPTED`: its verified plan kept, anything unverified dropped."""
+    if result.status is Status.INTERRUPTED:
+        return result
+    if result.ok:
+        what = f"interrupted (Ctrl-C); the best plan found so far, {result.status.value} when stopped"
+        return replace(result, status=Status.INTERRUPTED, message=f"{what}; {result.message}" if result.message
+                       else what)
+    return replace(result, status=Status.INTERRUPTED, message="interrupted (Ctrl-C) before any plan was found",
+                   t=None, x=None, u=None, y=None, cost=None, robustness=None, robustness_euclidean=None,
+                   critical=None)

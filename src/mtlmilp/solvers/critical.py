@@ -80,13 +80,15 @@ from ..encoding.instances import reachable_atom_steps
 from ..encoding.predicates import AtomEncoder
 from ..errors import SpecError
 from ..logic import Always, And, Constant, LinearPredicate, Not, Region
-from ..problem import ROBUSTNESS_TOLERANCE, Problem
+from ..problem import Problem
 from ..status import Status
 from ..systems.kind import is_mld
 from .registry import check, method_info
 from .backends import SolverOptions, make_backend
 from .progress import Ticker
 from .full import base_model
+from . import interrupt
+from .scaling import big_m_box
 from .result import Counts, IterationRecord, SynthesisResult, Timings, WarmStart, verified_result
 
 __all__ = ["solve_critical", "candidate_steps", "in_theorem1_fragment", "LOOP_TOLERANCE"]
@@ -146,7 +148,8 @@ def _atom_label(node) -> str:
 
 def _pre_encode(problem: Problem, builder, traj) -> dict[tuple[Hashable, int], _Pair]:
     """Encode every candidate pair once into ``builder``, with its rows switched off."""
-    enc = AtomEncoder(builder, traj.y, traj.y_lower, traj.y_upper, problem.region_schedule, problem.signal_names,
+    y_lo, y_hi = big_m_box(problem, traj.y_lower, traj.y_upper)
+    enc = AtomEncoder(builder, traj.y, y_lo, y_hi, problem.region_schedule, problem.signal_names,
                       problem.rho_d)
     cands = candidate_steps(problem.normal_form, problem.dt, problem.horizon_steps)
     spans = []  # (atom, step, safe, first local row, end local row, first col, end col)
@@ -286,6 +289,9 @@ def solve_critical(
     raw = ""
     while True:
         remaining = deadline - time.perf_counter()
+        if interrupt.requested():
+            status, message = Status.TIME_LIMIT, f"interrupted after {lps} MILP solves"
+            break
         if remaining <= 0:
             status, message = Status.TIME_LIMIT, (
                 f"the time limit ({options.time_limit:g} s) was reached after {lps} MILP solves")
@@ -352,7 +358,7 @@ def solve_critical(
             status, message = Status.ERROR, f"the critical pair ({crit.atom}, step {crit.step}) was not pre-encoded"
             break
         if pair.active:
-            if rob.value >= problem.rho_d - ROBUSTNESS_TOLERANCE:
+            if rob.value >= problem.rho_d - problem.robustness_tolerance:
                 status = Status.OPTIMAL if final_optimal else Status.FEASIBLE
                 break
             status = Status.ERROR

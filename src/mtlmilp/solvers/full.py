@@ -43,6 +43,7 @@ from ..status import Status
 from ..systems.kind import is_mld
 from .registry import check, method_info
 from .backends import SolverOptions, make_backend
+from .scaling import big_m_box
 from .result import Counts, SynthesisResult, Timings, WarmStart, verified_result
 
 ENCODINGS = ("boolean", "robustness")
@@ -92,7 +93,7 @@ def build_full_model(problem: Problem, encoding: str | None = "boolean") -> tupl
     if encoding not in ENCODINGS:
         raise SpecError(f"encoding must be one of {', '.join(ENCODINGS)}, got {encoding!r}")
     builder, traj = base_model(problem)
-    y_lo, y_hi = traj.y_lower, traj.y_upper
+    y_lo, y_hi = big_m_box(problem, traj.y_lower, traj.y_upper)
     rho_col = rho_hi = None
     if problem.objective.maximises_robustness:
         rho_col, rho_hi = robustness_column(builder, problem, traj)

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..logic import CriticalWitness
 from ..logic.dense import DenseDip
-from ..problem import ROBUSTNESS_TOLERANCE, Problem
+from ..problem import Problem
 from ..status import Status
 from ..systems.kind import is_linear, is_mld
 
@@ -371,15 +371,15 @@ def verified_result(
     dense = problem.dense_robustness(x, u, y)
     cost = problem_cost(problem, x, u, rob.value)
     residual = max(dynamics_residual(problem, x, u), extra_residual, mld_residual)
-    scale = 1.0 + float(np.abs(x).max())
+    scale = problem.length_scale + float(np.abs(x).max())
     if residual > DYNAMICS_TOLERANCE * scale:
         status, message = Status.ERROR, f"the solver's trajectory violates the dynamics by {residual:.3g}"
-    elif rob.value < problem.rho_d - ROBUSTNESS_TOLERANCE:
+    elif rob.value < problem.rho_d - problem.robustness_tolerance:
         status = Status.ERROR
         message = (f"the solver's trajectory has robustness {rob.value:.6g} < rho_d = {problem.rho_d:g} "
                    f"(critical: {rob.critical.atom if rob.critical else '?'} at step "
                    f"{rob.critical.step if rob.critical else '?'})")
-    elif problem.continuous_time and dense.value < problem.rho_d - ROBUSTNESS_TOLERANCE:
+    elif problem.continuous_time and dense.value < problem.rho_d - problem.robustness_tolerance:
         status = Status.ERROR
         dip = dense.dip
         where = f"{dip.atom} between t={dip.t_start:g} s and {dip.t_end:g} s" if dip else "?"

@@ -190,15 +190,19 @@ class GurobiBackend(Backend):
             raise SolverError(f"Gurobi could not write {path}: {exc}") from exc
 
     def _progress_callback(self):
-        """A Gurobi callback that reports incumbents (MIPSOL) and ticks (MIP) to ``options.progress``."""
-        if self.options.progress is None:
-            return None
+        """A Gurobi callback that stops on Ctrl-C (:mod:`mtlmilp.solvers.interrupt`) and reports incumbents
+        (MIPSOL) and ticks (MIP) to ``options.progress``."""
+        from mtlmilp.solvers import interrupt
         from mtlmilp.solvers.progress import Ticker
 
         GRB = self._gp.GRB
-        ticker = Ticker(self.options.progress, "full")
+        ticker = Ticker(self.options.progress, "full") if self.options.progress is not None else None
 
         def callback(model, where):
+            if interrupt.requested():
+                model.terminate()
+            if ticker is None:
+                return
             if where == GRB.Callback.MIPSOL:
                 ticker.emit("incumbent", model.cbGet(GRB.Callback.MIPSOL_NODCNT),
                             model.cbGet(GRB.Callback.MIPSOL_OBJ), model.cbGet(GRB.Callback.MIPSOL_OBJBND))
@@ -239,6 +243,10 @@ class GurobiBackend(Backend):
         else:  # a status a newer gurobipy added: say so instead of a silent error
             raw, with_sol, without_sol = f"STATUS_{code}", Status.ERROR, Status.ERROR
             message = f"Gurobi status code {code} is not recognised by mtlmilp (treated as an error)"
+        if raw == "INTERRUPTED":  # Ctrl-C (Gurobi catches SIGINT itself, or our callback terminated it)
+            from mtlmilp.solvers import interrupt
+
+            interrupt.note()
         has_sol = int(m.SolCount) > 0
         status = with_sol if has_sol else without_sol
         x = objective = bound = gap = None

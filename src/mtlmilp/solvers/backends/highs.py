@@ -33,6 +33,7 @@ from mtlmilp.solvers.backends.base import (
     csr_pieces,
     model_names,
 )
+from mtlmilp.solvers import interrupt
 from mtlmilp.status import Status
 
 __all__ = ["HighsBackend", "HIGHS_STATUS_MAP"]
@@ -90,8 +91,8 @@ def _check(status, what: str) -> None:
 def _guard_callback(callback_type, message, data_out, data_in, state):
     """Our deadline (``state[0]``) and, for a MIP, progress reports to ``state[1]`` (a Ticker or None)."""
     deadline, ticker = state
-    if data_in is not None and time.perf_counter() > deadline[0]:
-        data_in.user_interrupt = True
+    if data_in is not None and (time.perf_counter() > deadline[0] or interrupt.requested()):
+        data_in.user_interrupt = True  # our deadline, or Ctrl-C (solvers/interrupt.py)
     if ticker is None or data_out is None:
         return
     cb = highspy.cb.HighsCallbackType
@@ -217,8 +218,8 @@ class HighsBackend(Backend):
         if limit is None:
             self._h.setOptionValue("time_limit", np.inf)
             self._deadline[0] = np.inf
-            if progress is None:
-                return
+            if progress is None and not self._integrality.any():
+                return  # an LP: no callback per simplex iteration (Ctrl-C is polled between LPs)
         else:
             self._h.setOptionValue("time_limit", float(limit))
             self._deadline[0] = time.perf_counter() + limit + max(_GUARD_SLACK_S, 0.1 * limit)

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import interrupt
 from ...encoding.instances import window
 from ...errors import EncodingError, SolverError
 from ...logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
@@ -466,7 +467,7 @@ class Search:
     def dive(self, hint: Node, deadline: float) -> None:
         """Follow the best child from ``hint`` until an incumbent, a dead end or the deadline (a heuristic)."""
         stack = [hint]  # built by warmstart.hint_node from decisions this formula has (Walk.fits)
-        while stack and time.perf_counter() < deadline and self.best_x is None:
+        while stack and time.perf_counter() < deadline and self.best_x is None and not interrupt.requested():
             kids, _ = self.process(stack.pop())
             stack.extend(reversed(kids[:1]))
 
@@ -482,8 +483,8 @@ class Search:
     def _select(self, deadline: float) -> None:
         heap = self.heap
         while self.stack or heap:
-            if time.perf_counter() >= deadline:
-                self.timed_out = True
+            if time.perf_counter() >= deadline or interrupt.requested():
+                self.timed_out = True  # Ctrl-C stops the search like the time limit (solve() says which)
                 break
             if self.ticker.due():
                 self.ticker.emit("tick", self.nodes, self.best_cost, self.lower_bound())
@@ -516,7 +517,7 @@ class Search:
                     heapq.heappush(heap, n)
                 if self.plunge:
                     node = kids[0]
-                    if time.perf_counter() >= deadline:
+                    if time.perf_counter() >= deadline or interrupt.requested():
                         heapq.heappush(heap, node)
                         break
                 else:
