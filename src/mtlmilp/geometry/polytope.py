@@ -58,7 +58,8 @@ class Polytope:
         huge = ~np.isfinite(norms)
         if huge.any():
             peak = np.abs(A[huge]).max(axis=1)
-            norms[huge] = peak * np.linalg.norm(A[huge] / peak[:, None], axis=1)
+            with np.errstate(over="ignore"):  # beyond double precision stays inf: the error below names the row
+                norms[huge] = peak * np.linalg.norm(A[huge] / peak[:, None], axis=1)
         zero = np.flatnonzero(norms < _ROW_TOL)
         if zero.size:
             raise RegionError(f"{label}: row {int(zero[0])} of `A` is zero")
