@@ -58,6 +58,10 @@ class ScenarioError(MtlMilpError, ValueError):
     """A scenario file is invalid; the message names the key path."""
 
 
+class CampaignError(MtlMilpError, ValueError):
+    """A campaign file (``mtlmilp sweep``) or its results folder is invalid; the message names the key."""
+
+
 class EncodingError(MtlMilpError, ValueError):
     """A formula cannot be encoded (e.g. an unbounded output under a disjunction)."""
 

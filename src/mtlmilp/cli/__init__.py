@@ -17,7 +17,7 @@ from typing import Sequence
 from ..errors import MtlMilpError, SolverError, SolverOptionsError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS = ["solve", "rhc", "serve", "bench", "demo", "show"]
+SUBCOMMANDS = ["solve", "rhc", "serve", "bench", "demo", "show", "sweep"]
 
 EXIT_OK = 0
 EXIT_INTERNAL = 1

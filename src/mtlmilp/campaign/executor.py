@@ -1,0 +1,194 @@
+"""Executors: run :class:`~mtlmilp.campaign.guard.Task` s serially or on Dask, yield outcomes as they finish.
+
+Both go through :func:`mtlmilp.campaign.guard.run_guarded` (a child process per worker thread, killed at
+the task's wall limit), and both are driven the same way::
+
+    with make_executor("local", workers=2) as ex:
+        for task, outcome in ex.run(tasks):
+            ...                                  # record it; a task is yielded exactly once
+
+``SerialExecutor`` runs in this process's thread (the default when Dask is not installed).
+``DaskExecutor("local", workers=N)`` starts a ``dask.distributed.LocalCluster`` on 127.0.0.1 with N
+worker processes of one thread each (and one solver thread each: :data:`~mtlmilp.campaign.guard.THREAD_ENV`);
+``DaskExecutor("tcp://host:port")`` connects to a running scheduler (its workers need mtlmilp installed).
+Every task is one Dask task.  A task whose worker dies is run again on another worker once; if that worker
+dies too, the outcome is ``worker_died`` (the local cluster sets the scheduler's ``allowed-failures`` to 1;
+a scheduler you run yourself applies its own setting, Dask's default is 3).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from typing import Iterable, Iterator, Sequence
+
+from ..errors import CampaignError
+from .guard import THREAD_ENV, Outcome, Task, close_runner, run_guarded
+
+__all__ = ["SerialExecutor", "DaskExecutor", "make_executor", "dask_available", "default_scheduler"]
+
+
+def dask_available() -> bool:
+    """``dask.distributed`` imports."""
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def default_scheduler() -> str:
+    """``local`` when Dask is installed, else ``serial``."""
+    return "local" if dask_available() else "serial"
+
+
+class SerialExecutor:
+    """Tasks one after the other, in submission order (through the same guarded runner)."""
+
+    description = "serial (in process)"
+    dashboard_link: str | None = None
+    workers = 1
+
+    def __enter__(self) -> "SerialExecutor":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        close_runner()
+
+    def run(self, tasks: Iterable[Task]) -> Iterator[tuple[Task, Outcome]]:
+        for task in tasks:
+            yield task, run_guarded(task)
+
+
+def _local_env() -> dict[str, str]:
+    env = dict(THREAD_ENV)
+    if os.environ.get("PYTHONPATH"):
+        env["PYTHONPATH"] = os.environ["PYTHONPATH"]
+    return env
+
+
+class DaskExecutor:
+    """Tasks on a Dask cluster: a local one (``"local"``) or a running scheduler's address."""
+
+    def __init__(self, scheduler: str = "local", workers: int | None = None, dashboard: bool = True,
+                 quiet: bool = True) -> None:
+        if scheduler != "local" and not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
+            raise CampaignError(f"--scheduler {scheduler!r}: expected serial, local or an address "
+                                "such as tcp://127.0.0.1:8786")
+        self.scheduler = scheduler
+        self.requested_workers = workers
+        self.dashboard = dashboard
+        self.quiet = quiet
+        self.cluster = None
+        self.client = None
+
+    # --- lifetime -----------------------------------------------------------------
+    def __enter__(self) -> "DaskExecutor":
+        try:
+            import dask
+            from distributed import Client, LocalCluster
+        except ImportError as exc:
+            raise CampaignError(f"--scheduler {self.scheduler} needs Dask ({exc}); install it with "
+                                "pip install 'mtlmilp[dask]', or use --scheduler serial") from None
+        if self.quiet:
+            for name in ("distributed", "distributed.nanny", "distributed.scheduler", "distributed.worker"):
+                logging.getLogger(name).setLevel(logging.ERROR)
+        if self.scheduler == "local":
+            n = self.requested_workers or max(1, os.cpu_count() or 1)
+            with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                            dashboard_address="127.0.0.1:0", env=_local_env(),
+                                            silence_logs=logging.ERROR if self.quiet else logging.WARNING)
+            self.client = Client(self.cluster)
+        else:
+            try:
+                self.client = Client(self.scheduler, timeout="10s")
+            except (OSError, TimeoutError) as exc:
+                raise CampaignError(f"--scheduler {self.scheduler}: cannot connect ({exc})") from None
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+        if self.cluster is not None:
+            self.cluster.close()
+            self.cluster = None
+
+    # --- what it is -----------------------------------------------------------------
+    @property
+    def address(self) -> str:
+        return self.client.scheduler.address
+
+    @property
+    def workers(self) -> int:
+        return len(self.client.scheduler_info(n_workers=-1)["workers"]) if self.client is not None else 0
+
+    @property
+    def description(self) -> str:
+        where = "LocalCluster" if self.cluster is not None else self.scheduler
+        return f"dask {where} ({self.workers} workers)"
+
+    @property
+    def dashboard_link(self) -> str | None:
+        """The scheduler's dashboard, if it has one (a local cluster's only with bokeh installed)."""
+        if not self.dashboard:
+            return None
+        if self.cluster is not None:
+            try:
+                import bokeh  # noqa: F401 - without it the scheduler's web server has no dashboard pages
+            except ImportError:
+                return None
+        try:
+            info = self.client.scheduler_info(n_workers=0)
+        except Exception:  # noqa: BLE001 - only a link
+            return None
+        if "dashboard" not in info.get("services", {}):
+            return None
+        return self.client.dashboard_link
+
+    def worker_pids(self) -> dict[str, int]:
+        """Worker address -> process id (tests kill one)."""
+        return self.client.run(os.getpid)
+
+    # --- running -----------------------------------------------------------------
+    def run(self, tasks: Sequence[Task]) -> Iterator[tuple[Task, Outcome]]:
+        from distributed import as_completed
+
+        tasks = list(tasks)
+        futures = {}
+        for task in tasks:
+            fut = self.client.submit(run_guarded, task, key=f"mtlmilp-case-{task.id}", pure=False)
+            futures[fut] = task
+        try:
+            for fut in as_completed(list(futures)):
+                task = futures.pop(fut)
+                yield task, self._outcome(fut)
+                fut.release()
+        finally:
+            if futures:  # interrupted: drop what is still queued or running
+                self.client.cancel(list(futures))
+
+    @staticmethod
+    def _outcome(fut) -> Outcome:
+        from distributed import KilledWorker
+
+        if fut.status == "finished":
+            return fut.result()
+        try:
+            exc = fut.exception()
+        except Exception as err:  # noqa: BLE001 - a cancelled future raises here
+            exc = err
+        if isinstance(exc, KilledWorker):
+            return Outcome("worker_died", message="the workers running this case died (the case ran twice)")
+        return Outcome("lost", message=f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:300])
+
+
+def make_executor(scheduler: str | None = None, workers: int | None = None, dashboard: bool = True):
+    """``serial``, ``local`` or a scheduler address (``None``: :func:`default_scheduler`)."""
+    scheduler = scheduler or default_scheduler()
+    if workers is not None and workers < 1:
+        raise CampaignError(f"--workers must be at least 1, got {workers}")
+    if scheduler == "serial":
+        return SerialExecutor()
+    return DaskExecutor(scheduler, workers=workers, dashboard=dashboard)
