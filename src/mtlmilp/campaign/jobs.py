@@ -104,7 +104,7 @@ def _rhc(scenario, options: Mapping[str, Any], time_limit: float) -> dict[str, A
     t0 = time.perf_counter()
     controller = controller_for_scenario(
         scenario, method=None if d.method == "auto" else d.method, budget=options.get("budget"),
-        plant=options.get("plant", "double_integrator"), solver=d.solver, encoding=d.encoding,
+        plant=options.get("plant", "model"), solver=d.solver, encoding=d.encoding,
         initial_budget=time_limit)
     r = controller.run()
     wall = time.perf_counter() - t0
