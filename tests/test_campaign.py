@@ -286,3 +286,27 @@ def test_the_bundled_random_world_campaign_runs_on_the_cluster(cluster, tmp_path
             + int(r["steps_infeasible"]) + int(r["steps_error"]) == 40
         assert (r["success"] == "True") == (float(r["robustness"]) >= 0.05 - 1e-6)
     assert "## Success rate" in (tmp_path / "summary.md").read_text()
+
+
+def test_bench_scaling_on_the_cluster_solves_like_in_process(cluster):
+    from mtlmilp.bench.scaling import make_case, run_scaling
+
+    cases = [make_case(0, 20, 1, "reach"), make_case(0, 20, 2, "eventually")]
+    here = run_scaling(cases, ["bnb"], time_limit=30)
+    there = run_scaling(cases, ["bnb"], time_limit=30, scheduler=cluster.address)
+    assert [r["case"] for r in there] == [c.name for c in cases]
+    for a, b in zip(here, there):
+        (ra,), (rb,) = a["results"], b["results"]
+        assert ra["status"] == rb["status"] == "optimal"
+        assert rb["cost"] == pytest.approx(ra["cost"], rel=1e-9) and rb["time"] > 0
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["bench", "scaling", "--scheduler", "nowhere"], "--scheduler 'nowhere'"),
+    (["bench", "scaling", "--workers", "2"], "--workers needs --scheduler local"),
+    (["bench", "scaling", "--scheduler", "local", "--workers", "0"], "--workers must be at least 1"),
+])
+def test_bench_scheduler_options_are_checked_first(argv, says, capsys, tmp_path):
+    assert main([*argv, "--out", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and says in err

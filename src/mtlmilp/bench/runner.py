@@ -60,6 +60,15 @@ class BenchOptions:
     quick: bool = False
     horizon: int | None = None
     peer: bool = False
+    scheduler: str | None = None
+    workers: int | None = None
+
+    def executor_setting(self) -> dict[str, str]:
+        """The ``executor`` entry of a suite's settings line (empty when the solves ran in this process)."""
+        if self.scheduler is None:
+            return {}
+        where = self.scheduler + (f", {self.workers} workers" if self.workers and self.scheduler == "local" else "")
+        return {"executor": f"{where} (one task per solve, hard wall limit per task)"}
 
     def specs(self, suite: str) -> tuple[list[MethodSpec], list[str]]:
         return available(method_specs(self.methods or DEFAULT_METHODS[suite], self.solvers))

@@ -153,13 +153,61 @@ def run_one(case: ScalingCase, label: str, time_limit: float, solve_progress=Non
             "timed_out": time_limited(r.status.value, wall, time_limit)}
 
 
+#: Labels this process has warmed up (imports, first HiGHS/Gurobi environment) for run_one_by_key.
+_WARM: set[str] = set()
+
+
+def run_one_by_key(seed: int, N: int, n_obstacles: int, kind: str, label: str, time_limit: float) -> dict:
+    """:func:`run_one` on ``make_case(seed, N, n_obstacles, kind)``: the task a ``--scheduler`` run sends.
+
+    The first call per method in a process first solves the smallest case, untimed, as :func:`run_scaling`
+    warms up before it measures.
+    """
+    if label not in _WARM:
+        run_one(make_case(0, 20, 1, "reach"), label, min(time_limit, 5.0))
+        _WARM.add(label)
+    return run_one(make_case(seed, N, n_obstacles, kind), label, time_limit)
+
+
+def _run_scaling_on(cases, labels, time_limit, progress, scheduler, workers) -> list[dict]:
+    """:func:`run_scaling` with every (case, method) solve a task on ``scheduler`` (see mtlmilp.campaign)."""
+    from ..campaign.executor import map_calls
+    from ..campaign.spec import default_wall_limit
+
+    calls = [((c.seed, c.N, c.n_obstacles, c.kind, label, time_limit), {}) for c in cases for label in labels]
+    rows = [{"case": c.name, "N": c.N, "obstacles": c.n_obstacles, "kind": c.kind, "results": [None] * len(labels)}
+            for c in cases]
+    missing = [len(labels)] * len(cases)
+
+    def record(i, outcome):
+        ci, li = divmod(i, len(labels))
+        if outcome.status == "ok":
+            res = outcome.value
+        else:  # killed at the wall limit, crashed, or lost with its worker: a row that says so
+            res = {"label": labels[li], "status": outcome.status, "time": None, "nodes": None, "cost": None,
+                   "timed_out": outcome.status == "wall_limit"}
+        rows[ci]["results"][li] = res
+        missing[ci] -= 1
+        if missing[ci] == 0 and progress is not None:
+            progress(rows[ci])
+
+    map_calls("mtlmilp.bench.scaling:run_one_by_key", calls, scheduler=scheduler, workers=workers,
+              wall_limit=default_wall_limit(time_limit), on_result=record)
+    return rows
+
+
 def run_scaling(cases, labels=DEFAULT_LABELS, time_limit: float = 60.0,
-                progress=None, solve_progress=None) -> list[dict]:
+                progress=None, solve_progress=None, scheduler: str | None = None,
+                workers: int | None = None) -> list[dict]:
     """Solve every case with every available method; one dict per case with a ``results`` list.
 
-    ``progress(row)`` after each case; ``solve_progress(case, label, event)`` while each solve runs.
+    ``progress(row)`` after each case; ``solve_progress(case, label, event)`` while each solve runs (in
+    this process only).  ``scheduler`` (``serial``, ``local`` or a Dask scheduler's address): every solve
+    is a task on the campaign executor, each under a hard wall limit; ``None`` (default) solves here.
     """
     labels = available_methods(labels)
+    if scheduler is not None:
+        return _run_scaling_on(cases, labels, time_limit, progress, scheduler, workers)
     if cases:  # warm-up (imports, first HiGHS/Gurobi environment), not timed
         for label in labels:
             run_one(cases[0], label, min(time_limit, 5.0))
@@ -252,7 +300,8 @@ def run_scaling_suite(options: BenchOptions, progress) -> SuiteResult:
         runs.append(run_scaling(cases, labels, time_limit=limit,
                                 progress=lambda row: bar.advance(row["case"]),
                                 solve_progress=(lambda case, label, p: bar.show(_solve_line(case, label, p)))
-                                if bar.enabled else None))
+                                if bar.enabled and options.scheduler is None else None,
+                                scheduler=options.scheduler, workers=options.workers))
     bar.close()
     rows = runs[-1]
     if repeats > 1:  # mean time over the repeats; status/cost of the last
@@ -286,7 +335,8 @@ def run_scaling_suite(options: BenchOptions, progress) -> SuiteResult:
     return SuiteResult(
         name="scaling", title="Scaling: horizon and obstacle count" + (" (quick)" if options.quick else ""),
         markdown=markdown_table(rows, limit), rows=csv_rows,
-        settings={"time limit per solve (s)": f"{limit:g}", "repeats": repeats, "methods": ", ".join(labels)},
+        settings={"time limit per solve (s)": f"{limit:g}", "repeats": repeats, "methods": ", ".join(labels),
+                  **options.executor_setting()},
         notes=notes, figures=figures,
     )
 

@@ -425,6 +425,34 @@ def agreement(results: dict[str, dict]) -> str:
     return "/".join(f"{k} {r['status']}" for k, r in exact.items())
 
 
+def solve_row_by_name(name: str, horizon: int | None, spec, time_limit: float, repeats: int):
+    """:func:`_solve_row` on the bundled scenario ``name``: the task a ``--scheduler`` run sends."""
+    return _solve_row(stlpy_problem(name, horizon), spec, time_limit, repeats)
+
+
+def _solve_rows_on(scenarios, specs, limit, repeats, options, bar) -> dict:
+    """Every (scenario, method) a task on ``options.scheduler``: ``{(name, label): (row, result)}``."""
+    from ..campaign.executor import map_calls
+    from ..campaign.spec import default_wall_limit
+
+    pairs = [(sc.name, spec) for sc in scenarios for spec in specs]
+    outcomes = map_calls("mtlmilp.bench.stlpy_suite:solve_row_by_name",
+                         [((name, options.horizon, spec, limit, repeats), {}) for name, spec in pairs],
+                         scheduler=options.scheduler, workers=options.workers,
+                         wall_limit=repeats * default_wall_limit(limit),
+                         on_result=lambda i, o: bar.advance(f"{pairs[i][0]} {pairs[i][1].label} {o.status}"))
+    out = {}
+    for (name, spec), outcome in zip(pairs, outcomes):
+        if outcome.status == "ok":
+            out[(name, spec.label)] = outcome.value
+        else:
+            out[(name, spec.label)] = ({"status": outcome.status, "time_s": None, "time_std_s": None,
+                                        "time_limited": outcome.status == "wall_limit", "cost": None,
+                                        "robustness": None, "binaries": None, "nodes": None, "lps": None,
+                                        "message": outcome.message}, None)
+    return out
+
+
 def run_stlpy_suite(options, progress):
     """``mtlmilp bench stlpy``: every scenario with every method, side by side (see the module docstring)."""
     from .runner import SuiteResult, fmt_num, fmt_time, markdown_table
@@ -434,13 +462,19 @@ def run_stlpy_suite(options, progress):
     specs, notes = options.specs("stlpy")
     scenarios = stlpy_scenarios()
     bar = progress(len(scenarios) * len(specs), "stlpy")
+    computed = None
+    if options.scheduler is not None:
+        computed = _solve_rows_on(scenarios, specs, limit, repeats, options, bar)
     rows, lines, solved = [], [], {}
     for sc in scenarios:
         problem = stlpy_problem(sc.name, options.horizon)
         results, shown = {}, None
         for spec in specs:
-            bar.advance(f"{sc.name} {spec.label}")
-            results[spec.label], res = _solve_row(problem, spec, limit, repeats)
+            if computed is None:
+                bar.advance(f"{sc.name} {spec.label}")
+                results[spec.label], res = _solve_row(problem, spec, limit, repeats)
+            else:
+                results[spec.label], res = computed[(sc.name, spec.label)]
             if shown is None and res is not None and res.ok:
                 shown = (spec.label, res)
         verdict = agreement(results)
@@ -472,7 +506,7 @@ def run_stlpy_suite(options, progress):
         markdown=markdown_table(header, lines), rows=rows,
         settings={"time limit per solve (s)": f"{limit:g}", "repeats": repeats,
                   "horizon": "scenario default" if options.horizon is None else f"{options.horizon} steps",
-                  "methods": ", ".join(s.label for s in specs)},
+                  "methods": ", ".join(s.label for s in specs), **options.executor_setting()},
         notes=notes, figures={"stlpy_trajectories.png": trajectory_figure(solved)},
     )
 

@@ -185,6 +185,58 @@ def _rhc_totals(spec: str, s: MethodSpec, repeats: int) -> tuple[list[float], li
     return totals, statuses
 
 
+def table1_suite_row(spec: str, s: MethodSpec, repeats: int, limit: float, bar=None) -> dict:
+    """One row of the suite: ``spec`` solved ``repeats`` times by ``s``, and its receding-horizon runs."""
+    def advance(text=""):
+        if bar is not None:
+            bar.advance(text)
+
+    tm = Table1Method(bench_label(s.label.removesuffix(f"-{s.solver}")).title, s.method, s.encoding)
+    advance(f"{spec} {s.label} open loop")
+    (row,) = table1_rows(repeats=repeats, methods=[tm], specs=(spec,), solver=s.solver, time_limit=limit)
+    row["label"] = s.label
+    row["time_limited"] = time_limited(row["status"], row.get("open_loop_mean"), limit)
+    row["rhc_mean"] = row["rhc_std"] = None
+    row["rhc_status"] = ""
+    if row["status"] != "unsupported":
+        advance(f"{spec} {s.label} receding horizon")
+        totals, statuses = _rhc_totals(spec, s, repeats)
+        row["rhc_mean"], row["rhc_std"] = mean_std(totals)
+        row["rhc_status"] = "/".join(sorted(set(statuses)))
+    else:
+        advance()
+    return row
+
+
+def _table1_rows_on(pairs, repeats, limit, options, bar) -> list[dict]:
+    """Every row a task on ``options.scheduler`` (its repeats stay together, in one process, as serially)."""
+    from ..campaign.executor import map_calls
+
+    # a row runs 2 x repeats solves and controller runs of up to `limit` each: its hard wall limit
+    wall = 2 * repeats * limit + 60.0
+
+    def done(i, outcome):
+        s, spec = pairs[i]
+        bar.advance(f"{spec} {s.label} {outcome.status}", n=2)
+
+    outcomes = map_calls("mtlmilp.bench.table1:table1_suite_row",
+                         [((spec, s, repeats, limit), {}) for s, spec in pairs],
+                         scheduler=options.scheduler, workers=options.workers, wall_limit=wall, on_result=done)
+    rows = []
+    for (s, spec), outcome in zip(pairs, outcomes):
+        if outcome.status == "ok":
+            rows.append(outcome.value)
+            continue
+        rows.append({"spec": spec, "method": s.label, "label": s.label, "solver_method": s.method,
+                     "encoding": s.encoding, "solver": s.solver, "status": "unsupported",
+                     "statuses": [outcome.status], "message": f"{outcome.status}: {outcome.message}",
+                     "encode_mean": None, "encode_std": None, "open_loop_mean": None, "open_loop_std": None,
+                     "solve_mean": None, "cost": None, "robustness": None, "binaries": None, "lps": None,
+                     "repeats": 0, "time_limited": outcome.status == "wall_limit", "rhc_mean": None,
+                     "rhc_std": None, "rhc_status": ""})
+    return rows
+
+
 def run_table1_suite(options: BenchOptions, progress) -> SuiteResult:
     """The paper's Table 1 (phi1, phi2): encode, open-loop and RHC time per method, costs and J*."""
     repeats = options.repeats or (TABLE1_QUICK_REPEATS if options.quick else TABLE1_REPEATS)
@@ -192,24 +244,11 @@ def run_table1_suite(options: BenchOptions, progress) -> SuiteResult:
     specs, notes = options.specs("table1")
     formulas = ("phi1", "phi2")
     bar = progress(len(specs) * len(formulas) * 2, "table1")
-    rows: list[dict] = []
-    for s in specs:
-        tm = Table1Method(bench_label(s.label.removesuffix(f"-{s.solver}")).title, s.method, s.encoding)
-        for spec in formulas:
-            bar.advance(f"{spec} {s.label} open loop")
-            (row,) = table1_rows(repeats=repeats, methods=[tm], specs=(spec,), solver=s.solver, time_limit=limit)
-            row["label"] = s.label
-            row["time_limited"] = time_limited(row["status"], row.get("open_loop_mean"), limit)
-            row["rhc_mean"] = row["rhc_std"] = None
-            row["rhc_status"] = ""
-            if row["status"] != "unsupported":
-                bar.advance(f"{spec} {s.label} receding horizon")
-                totals, statuses = _rhc_totals(spec, s, repeats)
-                row["rhc_mean"], row["rhc_std"] = mean_std(totals)
-                row["rhc_status"] = "/".join(sorted(set(statuses)))
-            else:
-                bar.advance()
-            rows.append(row)
+    pairs = [(s, spec) for s in specs for spec in formulas]
+    if options.scheduler is None:
+        rows = [table1_suite_row(spec, s, repeats, limit, bar) for s, spec in pairs]
+    else:
+        rows = _table1_rows_on(pairs, repeats, limit, options, bar)
     bar.close()
     rows.sort(key=lambda r: formulas.index(r["spec"]))  # stable: methods in the order asked, per formula
 
@@ -248,6 +287,6 @@ def run_table1_suite(options: BenchOptions, progress) -> SuiteResult:
         name="table1", title="Table 1: phi1 and phi2 (Saha & Julius, ACC 2016)",
         markdown=pipe_table(header, lines), rows=rows,
         settings={"repeats": repeats, "time limit per solve (s)": f"{limit:g}",
-                  "methods": ", ".join(s.label for s in specs)},
+                  "methods": ", ".join(s.label for s in specs), **options.executor_setting()},
         notes=notes,
     )

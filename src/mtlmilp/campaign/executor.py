@@ -25,7 +25,7 @@ from typing import Iterable, Iterator, Sequence
 from ..errors import CampaignError
 from .guard import THREAD_ENV, Outcome, Task, close_runner, run_guarded
 
-__all__ = ["SerialExecutor", "DaskExecutor", "make_executor", "dask_available", "default_scheduler"]
+__all__ = ["SerialExecutor", "DaskExecutor", "make_executor", "map_calls", "dask_available", "default_scheduler"]
 
 
 def dask_available() -> bool:
@@ -192,3 +192,23 @@ def make_executor(scheduler: str | None = None, workers: int | None = None, dash
     if scheduler == "serial":
         return SerialExecutor()
     return DaskExecutor(scheduler, workers=workers, dashboard=dashboard)
+
+
+def map_calls(target: str, calls: Sequence[tuple[tuple, dict]], *, scheduler: str, workers: int | None = None,
+              wall_limit: float, on_result=None) -> list[Outcome]:
+    """``target(*args, **kwargs)`` for every call, as tasks on ``scheduler``; the outcomes in call order.
+
+    What ``mtlmilp bench --scheduler`` runs its suites' solves through: each call a task with the same
+    hard wall limit, guarded like a campaign's case.  ``on_result(index, outcome)`` is called as each
+    one finishes.
+    """
+    tasks = [Task(id=str(i), target=target, args=tuple(args), kwargs=dict(kwargs), wall_limit=wall_limit)
+             for i, (args, kwargs) in enumerate(calls)]
+    outcomes: list[Outcome | None] = [None] * len(tasks)
+    with make_executor(scheduler, workers) as ex:
+        for task, outcome in ex.run(tasks):
+            i = int(task.id)
+            outcomes[i] = outcome
+            if on_result is not None:
+                on_result(i, outcome)
+    return [o if o is not None else Outcome("lost", message="never finished") for o in outcomes]

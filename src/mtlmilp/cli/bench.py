@@ -62,6 +62,12 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="stlpy only: also build and solve every benchmark with stlpy itself (its Gurobi MICP "
                         "solver) on stlpy's objectives (max robustness; quadratic cost), side by side with bnb and "
                         "full; needs pip install -e \".[peers]\" and gurobipy; writes stlpy_peer.md/.csv")
+    p.add_argument("--scheduler", default=None, metavar="serial|local|tcp://HOST:PORT",
+                   help="run every solve (table1: every row) as a task with a hard wall limit: serially, on a Dask "
+                        "LocalCluster (local, --workers processes of one solver thread each) or on a running "
+                        "Dask scheduler (default: every solve in this process, one after the other)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes of --scheduler local (default: the CPU count)")
     p.set_defaults(func=run)
     return p
 
@@ -86,8 +92,16 @@ def run(args: argparse.Namespace) -> int:
     if args.peer and args.suite != "stlpy":
         error(f"--peer applies to suite stlpy only, not {args.suite!r}")
         return EXIT_BAD_INPUT
+    if args.workers is not None and args.scheduler is None:
+        error("--workers needs --scheduler local")
+        return EXIT_BAD_INPUT
+    if args.scheduler is not None:
+        from ..campaign.executor import make_executor
+
+        make_executor(args.scheduler, args.workers)  # a bad scheduler/worker count fails before anything runs
     options = BenchOptions(out=args.out, repeats=args.repeats, methods=args.methods, solvers=args.solvers,
-                           time_limit=args.time_limit, quick=args.quick, horizon=args.horizon, peer=args.peer)
+                           time_limit=args.time_limit, quick=args.quick, horizon=args.horizon, peer=args.peer,
+                           scheduler=args.scheduler, workers=args.workers)
     names = SUITES if args.suite == "all" else (("stlpy_peer",) if args.peer else (args.suite,))
     run_suites(names, options)
     return EXIT_OK
