@@ -154,6 +154,7 @@ def test_the_wall_limit_kills_a_hanging_task_and_the_runner_goes_on():
         runner.close()
 
 
+@pytest.mark.slow
 def test_random_worlds_are_what_they_claim():
     from mtlmilp import solve
     from mtlmilp.campaign.worlds import WorldSpec, build_world
@@ -267,6 +268,7 @@ def test_a_worker_killed_mid_campaign_loses_no_case_and_counts_none_twice(cluste
     assert victim not in cluster.worker_pids().values()  # it did die (the nanny started a new one)
 
 
+@pytest.mark.slow
 def test_the_bundled_random_world_campaign_runs_on_the_cluster(cluster, tmp_path):
     import copy
     import tomllib
