@@ -121,6 +121,12 @@ class ResultStore:
         self.done[cid] = dict(zip(self.columns, cells))
         return True
 
+    def discard_if_empty(self) -> None:
+        """Close, and remove the file if it holds no row (nothing ran: the next run needs no --resume)."""
+        self.close()
+        if not self.done and self.path.is_file():
+            self.path.unlink()
+
     def rows(self) -> list[dict[str, str]]:
         return list(self.done.values())
 

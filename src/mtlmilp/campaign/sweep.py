@@ -101,7 +101,11 @@ def run_campaign(campaign: Campaign, out: Path, *, executor=None, scheduler: str
         if pending:
             ex = make_executor(scheduler, workers) if own else executor
             if own:
-                ex.__enter__()
+                try:
+                    ex.__enter__()
+                except BaseException:
+                    store.discard_if_empty()  # a campaign that never started leaves no results file behind
+                    raise
             try:
                 run.executor = ex.description
                 if announce is not None:
