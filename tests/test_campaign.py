@@ -109,6 +109,19 @@ def test_a_case_solves_its_overridden_scenario(tmp_path):
         apply_overrides(camp.base_raw, [("dt.x", 1)])
 
 
+def test_continuous_time_is_a_grid_key_the_scenario_loader_checks(tmp_path):
+    from mtlmilp.campaign.jobs import run_case
+
+    text = 'base = "phi1"\njob = "solve"\n[grid]\nmethod = ["bnb"]\ncontinuous_time = [false, true]\n'
+    camp = load_campaign(_write(tmp_path, text))
+    sampled, dense = (run_case(**camp.task_kwargs(c)) for c in camp.cases())
+    assert sampled["status"] == dense["status"] == "optimal"
+    assert dense["robustness_continuous"] >= 0.5 - 1e-6  # rho_d between the samples too
+    assert dense["cost"] >= sampled["cost"] - 1e-9  # the guarantee costs something or nothing, never less
+    with pytest.raises(CampaignError, match="continuous_time"):
+        load_campaign(_write(tmp_path, text.replace("[false, true]", '["yes"]'), "bad.toml"))
+
+
 def test_wilson_interval_matches_published_values():
     # Newcombe (1998), Stat. Med. 17, table II: the score method without continuity correction
     for (k, n), (lo, hi) in {(81, 263): (0.2553, 0.3662), (15, 148): (0.0624, 0.1605), (0, 20): (0.0, 0.1611),

@@ -19,7 +19,7 @@ __all__ = ["run_case", "MEASURED_COLUMNS"]
 
 #: The columns a case's job fills (empty where they do not apply: counts for rhc, steps for solve).
 MEASURED_COLUMNS = (
-    "status", "success", "cost", "robustness", "method_used", "job_s", "world_s", "world_draws",
+    "status", "success", "cost", "robustness", "robustness_continuous", "method_used", "job_s", "world_s", "world_draws",
     "encode_s", "solve_s", "total_s", "binaries", "rows", "columns", "iterations", "nodes", "lps",
     "steps_planned", "steps_kept", "steps_fallback", "steps_infeasible", "steps_error", "over_budget",
     "step_median_s", "step_p95_s", "step_max_s", "message",
@@ -90,7 +90,7 @@ def _solve(scenario, time_limit: float) -> dict[str, Any]:
     n = r.counts
     return {
         "status": _value(r.status), "success": bool(r.ok), "cost": r.cost, "robustness": r.robustness,
-        "method_used": r.method, "job_s": wall, "encode_s": r.timings.encode_s, "solve_s": r.timings.solve_s,
+        "robustness_continuous": getattr(r, "robustness_continuous", None), "method_used": r.method, "job_s": wall, "encode_s": r.timings.encode_s, "solve_s": r.timings.solve_s,
         "total_s": r.timings.total_s, "binaries": n.binaries, "rows": n.rows, "columns": n.columns,
         "iterations": n.iterations, "nodes": n.nodes, "lps": n.lps, "message": r.message,
     }
@@ -115,7 +115,8 @@ def _rhc(scenario, options: Mapping[str, Any], time_limit: float) -> dict[str, A
     worst = [s for s in r.steps if _value(s.status) not in ("planned", "kept")]
     return {
         "status": _value(r.status), "success": bool(r.ok), "cost": problem_cost(scenario.problem, r.x, r.u),
-        "robustness": r.robustness, "method_used": r.method, "job_s": wall,
+        "robustness": r.robustness, "robustness_continuous": getattr(r, "robustness_continuous", None),
+        "method_used": r.method, "job_s": wall,
         "iterations": int(sum(s.iterations for s in r.steps)),
         **{f"steps_{k}": counts.get(k, 0) for k in ("planned", "kept", "fallback", "infeasible", "error")},
         "over_budget": int(sum(bool(s.over_budget) for s in r.steps)),
