@@ -301,6 +301,17 @@ class _Event:
 _STEP_TOL = 1e-9
 
 
+def _finite_vector(value, size: int, what: str) -> np.ndarray:
+    """``value`` as a flat float array of ``size`` finite entries, or a ControllerError naming ``what``."""
+    try:
+        v = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ControllerError(f"{what} must be numeric, got {value!r:.60}") from None
+    if v.size != size or not np.all(np.isfinite(v)):
+        raise ControllerError(f"{what} must be {size} finite numbers, got {np.array2string(v, precision=4)}")
+    return v
+
+
 class RecedingHorizonController:
     """The paper's Algorithm 2, one step at a time (see the module docstring for the loop).
 
@@ -544,12 +555,7 @@ class RecedingHorizonController:
         P = self.problem
         N, n = P.horizon_steps, P.system.n_states
         i = self._step_index(t)
-        try:
-            x = np.asarray(x_measured, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
-            raise ControllerError(f"`x_measured` must be numeric, got {x_measured!r:.60}") from None
-        if x.size != n or not np.all(np.isfinite(x)):
-            raise ControllerError(f"`x_measured` must be {n} finite numbers, got {np.array2string(x, precision=4)}")
+        x = _finite_vector(x_measured, n, "`x_measured`")
         live = {}
         if regions is not None:
             if not isinstance(regions, Mapping):
@@ -591,12 +597,7 @@ class RecedingHorizonController:
             raise ControllerError("no step has been taken yet")
         P = self.problem
         m = P.system.n_inputs
-        try:
-            u = np.asarray(u, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
-            raise ControllerError(f"the input must be numeric, got {u!r:.60}") from None
-        if u.size != m or not np.all(np.isfinite(u)):
-            raise ControllerError(f"the input must be {m} finite numbers, got {np.array2string(u, precision=4)}")
+        u = _finite_vector(u, m, "the input")
         i = self._next - 1
         self._u[i] = np.clip(u, np.asarray(P.system.input_lower, float), np.asarray(P.system.input_upper, float))
         self._x[i + 1] = np.asarray(P.system.A) @ self._x[i] + np.asarray(P.system.B) @ self._u[i]
