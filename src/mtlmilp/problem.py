@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass, field, replace
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 import numpy as np
 
@@ -44,6 +44,9 @@ from .systems.kind import system_kind
 from .systems.linear import DiscreteSystem
 from .logic.transform import minimum_horizon, output_names as formula_output_names, seconds_to_steps
 from .objective import Objective
+
+if TYPE_CHECKING:
+    from .team import Team
 
 # A solution passes when its recomputed robustness is at least rho_d minus this (times the problem's
 # length scale, :attr:`Problem.robustness_tolerance`: the tolerance scales with the problem).
@@ -316,6 +319,20 @@ def _problem_iv(problem: "Problem") -> None:
                         f"got {type(problem.objective).__name__}")
     if not isinstance(problem.name, str):
         raise SpecError(f"`name` must be a string, got {type(problem.name).__name__}")
+    if problem.team is not None:
+        _check_team(problem.team, system)
+
+
+def _check_team(team, system) -> None:
+    """A team layout must tile the stacked system's states, inputs and outputs."""
+    from .team import Team
+
+    if not isinstance(team, Team):
+        raise SpecError(f"`team` must be a mtlmilp.team.Team, got {type(team).__name__}")
+    last = team.agents[-1] if team.agents else None
+    sizes = (system.n_states, system.n_inputs, system.n_outputs)
+    if last is None or (last.states[1], last.inputs[1], last.outputs[1]) != sizes:
+        raise SpecError(f"`team` does not tile the system's (states, inputs, outputs) = {sizes}")
 
 
 def _check_formula_numbers(formula: Formula) -> None:
@@ -372,6 +389,9 @@ class Problem:
         The system whose continuous-time path runs between the samples when
         it is not ``system`` itself (the receding-horizon controller's model
         with disturbance inputs); default ``system``.
+    team : Team, optional
+        Set by :meth:`multi_agent`: the agents' names and where each lives in the stacked
+        states, inputs and outputs (:class:`mtlmilp.team.Team`), so results split per agent.
     """
 
     system: DiscreteSystem
@@ -389,6 +409,7 @@ class Problem:
     objective: Objective = field(default_factory=Objective)
     continuous_time: bool = False
     path_system: DiscreteSystem | None = field(default=None, repr=False, compare=False)
+    team: "Team | None" = field(default=None, repr=False, compare=False)
     normal_form: Formula = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -428,6 +449,7 @@ class Problem:
         penalty: str | None = None,
         rho_max: float | None = None,
         continuous_time: bool = False,
+        team: "Team | None" = None,
     ) -> "Problem":
         """Validate and build a problem.
 
@@ -469,6 +491,8 @@ class Problem:
             Require ``rho_d`` between samples too, on the system's true path
             (exact ZOH for a continuous-time model, straight chords for a
             system known only in discrete time); see :mod:`mtlmilp.continuous`.
+        team : Team, optional
+            The layout of a stacked team (set by :meth:`multi_agent`).
 
         Returns
         -------
@@ -519,7 +543,22 @@ class Problem:
                              rho_max if rho_max is not None else goal.rho_max)
         return cls(system=system, x0=x0, formula=formula, regions=regions, horizon_steps=steps, rho_d=rho_d,
                    input_weights=input_weights, state_weights=state_weights, x_ref=x_ref, name=name,
-                   objective=goal, continuous_time=continuous_time)
+                   objective=goal, continuous_time=continuous_time, team=team)
+
+    @classmethod
+    def multi_agent(cls, agents, regions=None, formula=None, separation=None, **options) -> "Problem":
+        """A team of agents as one stacked problem (:func:`mtlmilp.team.multi_agent`, which documents it).
+
+        ``agents`` is a sequence of :class:`mtlmilp.team.Agent` (name, x0, optional own system and
+        formula over the shared ``regions``); ``formula`` is the joint requirement over qualified
+        names (``F[0,10] (r1.goal & r2.goal)``); ``separation = d`` keeps every pair at
+        infinity-norm distance ``>= d``.  ``options``: ``system`` (the default model), ``rho_d``,
+        ``horizon``, ``input_weights``, ``state_weights``, ``x_ref``, ``name``, ``objective``,
+        ``penalty``, ``rho_max``, ``continuous_time``.  The result carries :attr:`team`.
+        """
+        from .team import multi_agent
+
+        return multi_agent(agents, regions, formula, separation, **options)
 
     def __repr__(self) -> str:
         name = f"name={self.name!r}, " if self.name else ""

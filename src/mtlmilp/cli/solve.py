@@ -234,7 +234,9 @@ def save_plot(result, scenario, path: str) -> None:
     else:
         fig, (ax_y, ax_u) = plt.subplots(1, 2, figsize=(11, 4.8), gridspec_kw={"width_ratios": [1.3, 1]})
     try:
-        plot_scenario(result, scenario.problem, ax=ax_y, workspace=scenario.workspace)
+        # a team's workspace is one agent's output space: its stacked outputs are drawn against time for now
+        workspace = scenario.workspace if scenario.problem.team is None else None
+        plot_scenario(result, scenario.problem, ax=ax_y, workspace=workspace)
         plot_inputs(result, ax=ax_u, problem=scenario.problem)
         with atomic_output(path) as tmp:
             fig.savefig(tmp, dpi=120, bbox_inches="tight")

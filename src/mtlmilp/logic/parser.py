@@ -6,7 +6,9 @@ Precedence, loosest first: ``->`` (right-associative), ``|``, ``&``,
 ``R release``, ``& && and``, ``| || or``, ``! ~ not``, ``-> => implies``,
 ``true``, ``false``.  A bound is ``[a,b]`` in seconds; ``[a,inf]`` (or no
 bound at all) means "up to the horizon".  An atom is a region name or a linear
-inequality over named outputs: ``x >= 2``, ``2*x - y <= 3``, ``x < y + 1``.
+inequality over named outputs: ``x >= 2``, ``2*x - y <= 3``, ``x < y + 1``.  Names may be
+qualified with dots (``r1.goal``, ``r1.x - r2.x >= 1``): a team's atoms are named after
+their agent (:mod:`mtlmilp.team`).
 """
 
 from __future__ import annotations
@@ -58,20 +60,20 @@ term: NUMBER "*" NAME                              -> scaled
 interval: "[" NUMBER "," upper "]"
 upper: NUMBER | INF
 
-ALWAYS.3: /(G|always)(?![A-Za-z0-9_])/
-EVENTUALLY.3: /(F|eventually)(?![A-Za-z0-9_])/
-UNTIL.3: /(U|until)(?![A-Za-z0-9_])/
-RELEASE.3: /(R|release)(?![A-Za-z0-9_])/
-AND.3: /&&?|and(?![A-Za-z0-9_])/
-OR.3: /\|\|?|or(?![A-Za-z0-9_])/
-NOT.3: /!|~|not(?![A-Za-z0-9_])/
-IMPLIES.3: /->|=>|implies(?![A-Za-z0-9_])/
-TRUE.3: /true(?![A-Za-z0-9_])/
-FALSE.3: /false(?![A-Za-z0-9_])/
-INF.3: /inf(?![A-Za-z0-9_])/
+ALWAYS.3: /(G|always)(?![A-Za-z0-9_.])/
+EVENTUALLY.3: /(F|eventually)(?![A-Za-z0-9_.])/
+UNTIL.3: /(U|until)(?![A-Za-z0-9_.])/
+RELEASE.3: /(R|release)(?![A-Za-z0-9_.])/
+AND.3: /&&?|and(?![A-Za-z0-9_.])/
+OR.3: /\|\|?|or(?![A-Za-z0-9_.])/
+NOT.3: /!|~|not(?![A-Za-z0-9_.])/
+IMPLIES.3: /->|=>|implies(?![A-Za-z0-9_.])/
+TRUE.3: /true(?![A-Za-z0-9_.])/
+FALSE.3: /false(?![A-Za-z0-9_.])/
+INF.3: /inf(?![A-Za-z0-9_.])/
 CMP: "<=" | ">=" | "<" | ">"
 SIGN: "+" | "-"
-NAME: /[A-Za-z_][A-Za-z0-9_]*/
+NAME: /[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*/
 NUMBER: /(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?/
 
 %import common.WS

@@ -104,7 +104,8 @@ MAX_MAGNITUDE = 1e12
 #: Side length of a placeholder box, and how far beyond the output space it is put (relative + absolute).
 PLACEHOLDER_SIDE = 1e-3
 
-_TOP_KEYS = ("name", "description", "dt", "system", "regions", "spec", "objective", "solver", "workspace", "events")
+_TOP_KEYS = ("name", "description", "dt", "system", "agents", "regions", "spec", "objective", "solver", "workspace",
+             "events")
 _BOUND_KEYS = ("state_lower", "state_upper", "input_lower", "input_upper")
 _SYSTEM_KEYS = {
     "double_integrator": ("kind", "dim", "x0", *_BOUND_KEYS, "outputs", "output_names"),
@@ -114,7 +115,14 @@ _SYSTEM_KEYS = {
     "thruster": ("kind", "dim", "max_accel", "x0", "state_lower", "state_upper", "output_names"),
 }
 _REGION_KEYS = ("box", "A", "b")
-_SPEC_KEYS = ("formula", "robustness", "horizon", "continuous_time")
+_SPEC_KEYS = ("formula", "robustness", "horizon", "continuous_time", "separation")
+_AGENT_KEYS = ("name", "x0", "system", "formula")
+#: A team problem's argument -> its TOML key; else the first key whose words occur in the message.
+_TEAM_KEYS = {"separation": "spec.separation", "formula": "spec.formula", "input_weights": "objective.input_weights",
+              "state_weights": "objective.state_weights", "x_ref": "objective.x_ref"}
+_TEAM_MESSAGE_KEYS = (("`formula`", "spec.formula"), ("horizon", "spec.horizon"), ("objective", "objective"),
+                      ("rho_max", "objective"), ("penalty", "objective"), ("region '", "regions"),
+                      ("bound of", "spec.formula"), ("unknown output", "spec.formula"))
 _OBJECTIVE_KEYS = ("kind", "input_weights", "state_weights", "x_ref", "penalty", "rho_max")
 #: Problem argument -> the TOML key it comes from (for errors of Problem's validator).
 _PROBLEM_KEYS = {"x0": "system.x0", "input_weights": "objective.input_weights",
@@ -421,41 +429,21 @@ class _Parser:
         if "dt" not in data:
             raise self.fail("dt", "is missing (the sampling period in seconds)")
         dt = self.number(data["dt"], "dt", positive=True)
+        if "agents" in data:
+            return self.team_scenario(data, name, description, dt)
         if "system" not in data:
             raise self.fail("system", "is missing")
         system, x0 = self.system(data["system"], dt)
         p = system.n_outputs
-
-        regions = {}
-        reg_table = data.get("regions", {})
-        if not isinstance(reg_table, Mapping):
-            raise self.fail("regions", f"must be a table of regions, got {_type(reg_table)}")
-        for key, value in reg_table.items():
-            path = f"regions.{key}"
-            regions[key] = self.polytope(self.table(value, path, _REGION_KEYS), path, key, p)
-
-        workspace = None
-        if "workspace" in data:
-            ws = self.table(data["workspace"], "workspace", _WORKSPACE_KEYS)
-            if "box" not in ws:
-                raise self.fail("workspace", "needs `box`")
-            workspace = self.box(ws["box"], "workspace.box", p)
+        regions, workspace = self.regions(data, p)
 
         spec = self.table(data.get("spec"), "spec", _SPEC_KEYS) if "spec" in data else None
         if spec is None or "formula" not in spec:
             raise self.fail("spec.formula", "is missing")
-        text = self.string(spec["formula"], "spec.formula")
-        try:
-            formula = parse(text)
-        except SpecError as exc:  # ParseError, and the checks of intervals and comparisons
-            raise self.fail("spec.formula", f"{exc} in {_short(text)}") from None
-        rho_d = self.number(spec.get("robustness", 0.0), "spec.robustness")
-        if rho_d < 0:
-            raise self.fail("spec.robustness", negative_rho_d_message(rho_d))
-        horizon = self.number(spec["horizon"], "spec.horizon", positive=True) if "horizon" in spec else None
-        continuous_time = spec.get("continuous_time", False)
-        if not isinstance(continuous_time, bool):
-            raise self.fail("spec.continuous_time", f"must be true or false, got {_type(continuous_time)}")
+        if "separation" in spec:
+            raise self.fail("spec.separation", "needs a team: describe the agents in [[agents]] entries")
+        formula = self.formula(spec["formula"], "spec.formula")
+        rho_d, horizon, continuous_time = self.spec_numbers(spec)
 
         events = self.events(data.get("events", []), dt, p)
         event_names = {ev.region for ev in events}
@@ -511,6 +499,115 @@ class _Parser:
                                       f"decision is at {(problem.horizon_steps - 1) * dt:g} s")
         return Scenario(name=name, problem=problem, events=events, workspace=workspace, solver=solver,
                         placeholders=placeholders, source=self.source, raw=self.data, description=description)
+
+    def regions(self, data, p: int) -> tuple[dict, tuple[np.ndarray, np.ndarray] | None]:
+        """``[regions]`` and ``[workspace]`` in a ``p``-dimensional output space."""
+        regions = {}
+        reg_table = data.get("regions", {})
+        if not isinstance(reg_table, Mapping):
+            raise self.fail("regions", f"must be a table of regions, got {_type(reg_table)}")
+        for key, value in reg_table.items():
+            path = f"regions.{key}"
+            regions[key] = self.polytope(self.table(value, path, _REGION_KEYS), path, key, p)
+        workspace = None
+        if "workspace" in data:
+            ws = self.table(data["workspace"], "workspace", _WORKSPACE_KEYS)
+            if "box" not in ws:
+                raise self.fail("workspace", "needs `box`")
+            workspace = self.box(ws["box"], "workspace.box", p)
+        return regions, workspace
+
+    def formula(self, value, path: str):
+        text = self.string(value, path)
+        try:
+            return parse(text)
+        except SpecError as exc:  # ParseError, and the checks of intervals and comparisons
+            raise self.fail(path, f"{exc} in {_short(text)}") from None
+
+    def spec_numbers(self, spec) -> tuple[float, float | None, bool]:
+        """``robustness`` (rho_d), ``horizon`` and ``continuous_time`` of ``[spec]``."""
+        rho_d = self.number(spec.get("robustness", 0.0), "spec.robustness")
+        if rho_d < 0:
+            raise self.fail("spec.robustness", negative_rho_d_message(rho_d))
+        horizon = self.number(spec["horizon"], "spec.horizon", positive=True) if "horizon" in spec else None
+        continuous_time = spec.get("continuous_time", False)
+        if not isinstance(continuous_time, bool):
+            raise self.fail("spec.continuous_time", f"must be true or false, got {_type(continuous_time)}")
+        return rho_d, horizon, continuous_time
+
+    def team_scenario(self, data, name: str, description: str, dt: float) -> Scenario:
+        """A team (``[[agents]]``): one stacked problem (:mod:`mtlmilp.team`)."""
+        from ..team import Agent, multi_agent
+
+        template = None
+        if "system" in data:
+            if isinstance(data["system"], Mapping) and "x0" in data["system"]:
+                raise self.fail("system.x0", "a team's initial states are the [[agents]] entries' x0; "
+                                             "[system] is the model every agent without its own uses")
+            template, _ = self.system(data["system"], dt, need_x0=False)
+        entries = data["agents"]
+        if not isinstance(entries, list) or not entries:
+            raise self.fail("agents", f"must be a non-empty array of tables ([[agents]]), got {_short(entries)}")
+        agents, first = [], {}
+        for i, entry in enumerate(entries):
+            path = f"agents[{i}]"
+            t = self.table(entry, path, _AGENT_KEYS)
+            if "name" not in t:
+                raise self.fail(f"{path}.name", "is missing")
+            agent_name = self.string(t["name"], f"{path}.name")
+            if agent_name in first:
+                raise self.fail(f"{path}.name", f"= {agent_name!r} repeats the name of agents[{first[agent_name]}]")
+            first[agent_name] = i
+            if "x0" not in t:
+                raise self.fail(f"{path}.x0", "is missing (the agent's initial state)")
+            if "system" in t:
+                if isinstance(t["system"], Mapping) and "x0" in t["system"]:
+                    raise self.fail(f"{path}.system.x0", f"the agent's initial state is {path}.x0")
+                sysm, _ = self.system(t["system"], dt, path=f"{path}.system", need_x0=False)
+            elif template is None:
+                raise self.fail(f"{path}.system", "is missing and there is no [system] for every agent")
+            else:
+                sysm = template
+            x0 = self.vector(t["x0"], f"{path}.x0", sysm.n_states, f"the agent's system has {sysm.n_states} states")
+            own = self.formula(t["formula"], f"{path}.formula") if "formula" in t else None
+            agents.append(Agent(agent_name, x0, sysm, own))
+        p = agents[0].system.n_outputs
+        regions, workspace = self.regions(data, p)
+        spec = self.table(data.get("spec", {}), "spec", _SPEC_KEYS)
+        joint = self.formula(spec["formula"], "spec.formula") if "formula" in spec else None
+        separation = None
+        if "separation" in spec:
+            separation = self.number(spec["separation"], "spec.separation", positive=True)
+        rho_d, horizon, continuous_time = self.spec_numbers(spec)
+        if data.get("events"):
+            raise self.fail("events", "are not supported for a team yet (regions that change over time)")
+        objective = self.table(data.get("objective", {}), "objective", _OBJECTIVE_KEYS)
+        weights = {}
+        sizes = {"input_weights": (sum(a.system.n_inputs for a in agents), agents[0].system.n_inputs, "inputs"),
+                 "state_weights": (sum(a.system.n_states for a in agents), agents[0].system.n_states, "states"),
+                 "x_ref": (sum(a.system.n_states for a in agents), None, "states")}
+        for key, (total, one, what) in sizes.items():
+            if key in objective:
+                value = objective[key]
+                size = one if one is not None and isinstance(value, list) and len(value) == one else total
+                weights[key] = self.vector(value, f"objective.{key}", size,
+                                           f"expected {total} (the team's {what})"
+                                           + (f" or {one} (one agent's, for every agent)" if one else ""))
+        weights.update(self.objective(objective))
+        solver = self.solver(data.get("solver", {}))
+        try:
+            problem = multi_agent(agents, regions, joint, separation, rho_d=rho_d, horizon=horizon, name=name,
+                                  continuous_time=continuous_time, **weights)
+        except MtlMilpError as exc:
+            argument = getattr(exc, "argument", None)
+            msg = str(exc)
+            if argument is not None and argument.startswith("agents["):
+                where = argument if exc.index is None else f"{argument}[{exc.index}]"
+                raise self.fail(where, exc.detail) from None
+            key = _TEAM_KEYS.get(argument) or next((k for w, k in _TEAM_MESSAGE_KEYS if w in msg), "spec")
+            raise self.fail(key, msg) from None
+        return Scenario(name=name, problem=problem, workspace=workspace, solver=solver, source=self.source,
+                        raw=self.data, description=description)
 
     def objective(self, table) -> dict:
         """``kind``, ``penalty``, ``rho_max`` of the ``[objective]`` table as Problem.create arguments."""
@@ -596,27 +693,27 @@ class _Parser:
         out.sort(key=lambda e: e.time)
         return tuple(out)
 
-    def system(self, value, dt: float):
+    def system(self, value, dt: float, path: str = "system", need_x0: bool = True):
         from ..systems import LinearSystem, MLDSystem, double_integrator, thruster_double_integrator
 
         if not isinstance(value, Mapping):
-            raise self.fail("system", f"must be a table, got {_type(value)}")
-        kind = self.string(value.get("kind", "double_integrator"), "system.kind", tuple(_SYSTEM_KEYS))
-        t = self.table(value, "system", _SYSTEM_KEYS[kind])
-        if "x0" not in t:
-            raise self.fail("system.x0", "is missing (the initial state)")
+            raise self.fail(path, f"must be a table, got {_type(value)}")
+        kind = self.string(value.get("kind", "double_integrator"), f"{path}.kind", tuple(_SYSTEM_KEYS))
+        t = self.table(value, path, _SYSTEM_KEYS[kind] if need_x0 else tuple(k for k in _SYSTEM_KEYS[kind] if k != "x0"))
+        if need_x0 and "x0" not in t:
+            raise self.fail(f"{path}.x0", "is missing (the initial state)")
         names = t.get("output_names")
         if names is not None and (not isinstance(names, list) or not all(isinstance(s, str) for s in names)):
-            raise self.fail("system.output_names", f"must be a list of strings, got {_short(names)}")
+            raise self.fail(f"{path}.output_names", f"must be a list of strings, got {_short(names)}")
         if "outputs" in t and "C" in t:
-            raise self.fail("system", "give either `outputs` or `C`, not both")
+            raise self.fail(path, "give either `outputs` or `C`, not both")
 
         def bounds(n, m, keys=_BOUND_KEYS):
             out = {}
             for key in keys:
                 if key in t:
                     size = n if key.startswith("state") else m
-                    out[key] = self.vector(t[key], f"system.{key}", size,
+                    out[key] = self.vector(t[key], f"{path}.{key}", size,
                                            f"the system has {size} {'states' if key.startswith('state') else 'inputs'}",
                                            allow_inf=True)
             for a, b in (("state_lower", "state_upper"), ("input_lower", "input_upper")):
@@ -624,12 +721,12 @@ class _Parser:
                     bad = np.flatnonzero(out[a] > out[b])
                     if bad.size:
                         j = int(bad[0])
-                        raise self.fail(f"system.{a}[{j}]", f"= {out[a][j]:g} is above {b}[{j}] = {out[b][j]:g}")
+                        raise self.fail(f"{path}.{a}[{j}]", f"= {out[a][j]:g} is above {b}[{j}] = {out[b][j]:g}")
             return out
 
         try:
             if kind in ("double_integrator", "thruster"):
-                dim = self.integer(t.get("dim", 2), "system.dim", minimum=1)
+                dim = self.integer(t.get("dim", 2), f"{path}.dim", minimum=1)
                 n, m = 2 * dim, (dim if kind == "double_integrator" else 2 * dim)
                 b = bounds(n, m, _BOUND_KEYS if kind == "double_integrator" else _BOUND_KEYS[:2])
                 sl = b.get("state_lower", np.full(n, -np.inf))
@@ -639,70 +736,72 @@ class _Parser:
                     system = double_integrator(dim, dt, position_bounds=(sl[:dim], su[:dim]),
                                                velocity_bounds=(sl[dim:], su[dim:]), input_bounds=ub)
                 else:
-                    accel = self.number(t.get("max_accel", 1.0), "system.max_accel", positive=True)
+                    accel = self.number(t.get("max_accel", 1.0), f"{path}.max_accel", positive=True)
                     system = thruster_double_integrator(dim, dt, max_accel=accel, position_bounds=(sl[:dim], su[:dim]),
                                                         velocity_bounds=(sl[dim:], su[dim:]))
                 if "outputs" in t or names is not None:
-                    C = self.selector(t, n) if "outputs" in t else np.asarray(system.C)
+                    C = self.selector(t, n, path) if "outputs" in t else np.asarray(system.C)
                     system = _with_outputs(system, C, names)
             elif kind == "linear":
                 for key in ("A", "B"):
                     if key not in t:
-                        raise self.fail(f"system.{key}", "is missing")
-                A = self.matrix(t["A"], "system.A")
+                        raise self.fail(f"{path}.{key}", "is missing")
+                A = self.matrix(t["A"], f"{path}.A")
                 if A.shape[0] != A.shape[1]:
-                    raise self.fail("system.A", f"must be square, got {A.shape[0]} x {A.shape[1]}")
+                    raise self.fail(f"{path}.A", f"must be square, got {A.shape[0]} x {A.shape[1]}")
                 n = A.shape[0]
-                B = self.matrix(t["B"], "system.B", rows=n, what_rows=f"`A` has {n}")
-                C = (self.matrix(t["C"], "system.C", cols=n, what_cols=f"the system has {n} states") if "C" in t
-                     else self.selector(t, n) if "outputs" in t else None)
+                B = self.matrix(t["B"], f"{path}.B", rows=n, what_rows=f"`A` has {n}")
+                C = (self.matrix(t["C"], f"{path}.C", cols=n, what_cols=f"the system has {n} states") if "C" in t
+                     else self.selector(t, n, path) if "outputs" in t else None)
                 continuous = t.get("continuous", False)
                 if not isinstance(continuous, bool):
-                    raise self.fail("system.continuous", f"must be true or false, got {_type(continuous)}")
+                    raise self.fail(f"{path}.continuous", f"must be true or false, got {_type(continuous)}")
                 kw = dict(bounds(n, B.shape[1]), output_names=names)
                 system = (LinearSystem.from_continuous(A, B, C, dt, **kw) if continuous
                           else LinearSystem(A, B, C, dt, **kw))
             else:  # mld
                 for key in ("A", "B1"):
                     if key not in t:
-                        raise self.fail(f"system.{key}", "is missing")
-                A = self.matrix(t["A"], "system.A")
+                        raise self.fail(f"{path}.{key}", "is missing")
+                A = self.matrix(t["A"], f"{path}.A")
                 n = A.shape[0]
-                mats = {k: self.matrix(t[k], f"system.{k}") for k in
+                mats = {k: self.matrix(t[k], f"{path}.{k}") for k in
                         ("B1", "B2", "B3", "C", "D1", "D2", "D3", "E1", "E2", "E3", "E4") if k in t}
                 if "outputs" in t:
-                    mats["C"] = self.selector(t, n)
+                    mats["C"] = self.selector(t, n, path)
                 if "E5" in t:
-                    mats["E5"] = self.vector(t["E5"], "system.E5")
+                    mats["E5"] = self.vector(t["E5"], f"{path}.E5")
                 m = mats["B1"].shape[1]
                 kw = bounds(n, m)
                 for key in ("aux_lower", "aux_upper"):
                     if key in t:
-                        kw[key] = self.vector(t[key], f"system.{key}", allow_inf=True)
+                        kw[key] = self.vector(t[key], f"{path}.{key}", allow_inf=True)
                 if "binary_inputs" in t:
                     bi = t["binary_inputs"]
                     if not isinstance(bi, list) or not all(isinstance(v, bool) for v in bi):
-                        raise self.fail("system.binary_inputs", f"must be a list of true/false, got {_short(bi)}")
+                        raise self.fail(f"{path}.binary_inputs", f"must be a list of true/false, got {_short(bi)}")
                     kw["binary_inputs"] = np.array(bi, dtype=bool)
                 system = MLDSystem(A=A, dt=dt, output_names=names, **mats, **kw)
         except ScenarioError:
             raise
         except MtlMilpError as exc:
-            raise self.fail("system", str(exc)) from None
+            raise self.fail(path, str(exc)) from None
 
+        if not need_x0:
+            return system, None
         n = system.n_states
-        x0 = self.vector(t["x0"], "system.x0", n, f"the system has {n} states")
+        x0 = self.vector(t["x0"], f"{path}.x0", n, f"the system has {n} states")
         return system, self.problem_rule(check_x0, system, x0)
 
-    def selector(self, t, n: int) -> np.ndarray:
+    def selector(self, t, n: int, path: str = "system") -> np.ndarray:
         idx = t["outputs"]
         if not isinstance(idx, list) or not idx or not all(isinstance(i, int) and not isinstance(i, bool) for i in idx):
-            raise self.fail("system.outputs", f"must be a non-empty list of state indices, got {_short(idx)}")
+            raise self.fail(f"{path}.outputs", f"must be a non-empty list of state indices, got {_short(idx)}")
         bad = [i for i in idx if not 0 <= i < n]
         if bad:
-            raise self.fail("system.outputs", f"index {bad[0]} is not a state index (the system has {n} states)")
+            raise self.fail(f"{path}.outputs", f"index {bad[0]} is not a state index (the system has {n} states)")
         if len(set(idx)) != len(idx):
-            raise self.fail("system.outputs", f"has duplicates: {idx}")
+            raise self.fail(f"{path}.outputs", f"has duplicates: {idx}")
         return np.eye(n)[idx]
 
 

@@ -15,7 +15,9 @@ import numpy as np
 
 from ..logic import CriticalWitness
 from ..logic.dense import DenseDip
+from ..errors import SpecError
 from ..problem import Problem
+from ..team import AgentTrajectory, Team
 from ..status import Status
 from ..systems.kind import is_linear, is_mld
 
@@ -176,6 +178,9 @@ class SynthesisResult:
     warm_start : WarmStart, optional
         What this solve learnt for the next one (``critical``: active pairs and last iterate;
         ``bnb``: commitments and decisions); pass it as ``warm_start=``.
+    team : Team, optional
+        A team problem's layout (:attr:`Problem.team`): :meth:`agent` and :attr:`agents` split the
+        stacked trajectory per agent; ``None`` for a single system.
     """
 
     status: Status
@@ -207,6 +212,27 @@ class SynthesisResult:
     extra_stats: Mapping[str, float] = field(default_factory=dict)
     warm_start: WarmStart | None = field(default=None, compare=False)
     objective: str = "l1"
+    team: Team | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def agents(self) -> dict[str, AgentTrajectory]:
+        """A team's trajectory per agent, in stacking order (read-only views; empty for a single system)."""
+        if self.team is None:
+            return {}
+        return self.team.split(self.t, self.x, self.u, self.y)
+
+    def agent(self, name: str) -> AgentTrajectory:
+        """One agent's ``t, x, u, y`` (``None`` arrays without a solution).
+
+        Raises
+        ------
+        SpecError
+            Not a team result, or no agent of that name.
+        """
+        if self.team is None:
+            raise SpecError("this result is not a team's (its problem has no agents)")
+        self.team.agent(name)  # the error names the agents
+        return self.agents[name]
 
     @property
     def ok(self) -> bool:
@@ -232,7 +258,10 @@ class SynthesisResult:
         if self.critical is not None:
             crit = {"atom": self.critical.atom, "step": self.critical.step, "face": self.critical.face,
                     "safe": self.critical.safe, "value": num(self.critical.value)}
-        return {
+        trajectory = {"t": arr(self.t), "x": arr(self.x), "u": arr(self.u), "y": arr(self.y)}
+        if self.team is not None:
+            trajectory["agents"] = {k: v.to_dict() for k, v in self.agents.items()}
+        out = {
             "name": self.name,
             "status": self.status.value,
             "message": self.message,
@@ -257,8 +286,11 @@ class SynthesisResult:
             "counts": asdict(self.counts),
             "iterations": [it.to_dict() for it in self.iterations],
             "extra_stats": {k: num(v) for k, v in self.extra_stats.items()},
-            "trajectory": {"t": arr(self.t), "x": arr(self.x), "u": arr(self.u), "y": arr(self.y)},
+            "trajectory": trajectory,
         }
+        if self.team is not None:
+            out["team"] = self.team.to_dict()
+        return out
 
 
 def problem_cost(problem: Problem, x: np.ndarray, u: np.ndarray, robustness: float | None = None) -> float:
@@ -349,7 +381,7 @@ def verified_result(
     """
     base = dict(method=method, solver=solver, encoding=encoding, horizon_steps=problem.horizon_steps,
                 dt=problem.dt, rho_d=problem.rho_d, name=problem.name, objective=problem.objective.kind,
-                continuous_time=problem.continuous_time)
+                continuous_time=problem.continuous_time, team=problem.team)
     if not status.has_solution or x is None or u is None:
         if status in (Status.INFEASIBLE, Status.NOT_FOUND):
             message, proven = _with_cause(problem, message)

@@ -1,0 +1,252 @@
+"""Teams of agents (issue 16): one stacked problem, separation checked independently of the monitor."""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import tomllib
+
+import numpy as np
+import pytest
+
+from mtlmilp import Polytope, Problem, SpecError, Status, SystemModelError, double_integrator, parse, solve
+from mtlmilp.cli import main
+from mtlmilp.scenarios import load_scenario, parse_scenario, scenario_text
+from mtlmilp.solvers.backends import SolverOptions
+from mtlmilp.solvers.bnb.search import Search
+from mtlmilp.team import Agent, Team
+
+ROBOT = double_integrator(2, dt=0.5, position_bounds=(0, 6), velocity_bounds=2.0, input_bounds=1.0)
+LANES = {"west": Polytope.box([0.5, 2], [1.5, 4]), "east": Polytope.box([4.5, 2], [5.5, 4])}
+SWAPPERS = [Agent("r1", [1, 3, 0, 0], formula="F[0,4] G[0,1] east"),
+            Agent("r2", [5, 3, 0, 0], formula="F[0,4] G[0,1] west"),
+            Agent("r3", [3, 0.5, 0, 0], formula="F[0,4] G[0,1] (y >= 5)")]
+
+
+def crossing(n: int, continuous_time: bool = False) -> Problem:
+    """Two robots swap along y = 3 (head-on), a third crosses their path from below."""
+    return Problem.multi_agent(SWAPPERS[:n], LANES, separation=1.0, system=ROBOT, continuous_time=continuous_time)
+
+
+def min_distance_at_samples(result) -> float:
+    """The least infinity-norm distance between any two agents at the samples (numpy, not the monitor)."""
+    ys = [a.y for a in result.agents.values()]
+    return min(float(np.abs(ys[i] - ys[j]).max(axis=1).min()) for i in range(len(ys)) for j in range(i + 1, len(ys)))
+
+
+def min_distance_between_samples(result, dt: float, points: int = 400) -> float:
+    """The same on the agents' true double-integrator paths, resampled densely inside every interval:
+    ``p(k dt + s) = p_k + v_k s + u_k s^2 / 2``."""
+    s = np.linspace(0.0, dt, points)[None, :, None]
+    paths = []
+    for a in result.agents.values():
+        p, v, u = a.x[:-1, None, :2], a.x[:-1, None, 2:], a.u[:, None, :]
+        paths.append((p + v * s + 0.5 * u * s * s).reshape(-1, 2))
+    return min(float(np.abs(paths[i] - paths[j]).max(axis=1).min())
+               for i in range(len(paths)) for j in range(i + 1, len(paths)))
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_bnb_and_full_agree_and_the_agents_stay_apart(n):
+    problem = crossing(n)
+    bnb, full = solve(problem, "bnb"), solve(problem, "full")
+    assert bnb.status is Status.OPTIMAL and full.status is Status.OPTIMAL
+    assert bnb.cost == pytest.approx(full.cost, rel=1e-6)
+    for r in (bnb, full):
+        assert min_distance_at_samples(r) >= 1.0 - 1e-6
+        assert set(r.agents) == {a.name for a in SWAPPERS[:n]}
+    # the sampled plan cuts the corner between samples (so the dense check below is not vacuous)
+    assert min_distance_between_samples(bnb, problem.dt) < 1.0 - 1e-3
+
+
+def test_continuous_time_keeps_the_agents_apart_between_samples():
+    problem = crossing(2, continuous_time=True)
+    bnb, full = solve(problem, "bnb"), solve(problem, "full")
+    assert bnb.status is Status.OPTIMAL and full.status is Status.OPTIMAL
+    assert bnb.cost == pytest.approx(full.cost, rel=1e-6)
+    for r in (bnb, full):
+        assert min_distance_between_samples(r, problem.dt) >= 1.0 - 1e-6
+        assert r.robustness_continuous >= -1e-6
+    assert bnb.cost > solve(crossing(2), "bnb").cost  # dense time costs something here
+
+
+@pytest.mark.slow
+def test_three_agents_in_continuous_time():
+    problem = crossing(3, continuous_time=True)
+    bnb, full = solve(problem, "bnb"), solve(problem, "full")
+    assert bnb.status is Status.OPTIMAL and bnb.cost == pytest.approx(full.cost, rel=1e-6)
+    assert min_distance_between_samples(bnb, problem.dt) >= 1.0 - 1e-6
+
+
+def test_a_doorway_too_narrow_for_both_before_the_deadline_is_infeasible():
+    """Each robot alone gets through the door by 3.5 s; both cannot (one has to fall in behind)."""
+    data = tomllib.loads(scenario_text("doorway2"))
+    data["spec"]["formula"] = ("F[0,3.5] G[0,1] (a.east & b.east) "
+                               "& G (!a.wall_north & !a.wall_south & !b.wall_north & !b.wall_south)")
+    data["spec"]["horizon"] = 4.5
+    team = parse_scenario(data).problem
+    for method in ("bnb", "full", "auto"):
+        assert solve(team, method).status is Status.INFEASIBLE, method
+    alone = copy.deepcopy(data)
+    alone["spec"]["formula"] = "F[0,3.5] G[0,1] a.east & G (!a.wall_north & !a.wall_south)"
+    assert solve(parse_scenario(alone).problem, "bnb").status is Status.OPTIMAL
+
+
+def test_bnb_commits_separation_rows_only_for_pairs_that_come_close():
+    """Two swaps in lanes far apart: the pairs across the lanes never get a row in bnb's LP."""
+    robot = double_integrator(2, dt=0.5, position_bounds=(0, 10), velocity_bounds=2.0, input_bounds=1.0)
+    regions = {"west": Polytope.box([0.5, 0], [1.5, 10]), "east": Polytope.box([4.5, 0], [5.5, 10])}
+    agents = [Agent("a1", [1, 2, 0, 0], formula="F[0,4] G[0,1] east"),
+              Agent("a2", [5, 2, 0, 0], formula="F[0,4] G[0,1] west"),
+              Agent("b1", [1, 8, 0, 0], formula="F[0,4] G[0,1] east"),
+              Agent("b2", [5, 8, 0, 0], formula="F[0,4] G[0,1] west")]
+    problem = Problem.multi_agent(agents, regions, separation=1.0, system=robot)
+    search = Search(problem, SolverOptions(), "hybrid", True, True)
+    search.run(math.inf)
+    assert search.best_x is not None
+    live = search.lp.live
+    rows = {atom.name: int((live[idx[idx >= 0]] >= 0).sum())
+            for atom, idx in search.bank.rows.items() if atom.name.startswith("sep.")}
+    assert len(rows) == 6 and rows["sep.a1.a2"] > 0 and rows["sep.b1.b2"] > 0
+    assert all(v == 0 for k, v in rows.items() if k not in ("sep.a1.a2", "sep.b1.b2")), rows
+    r = solve(problem, "bnb")
+    assert r.cost == pytest.approx(solve(problem, "full").cost, rel=1e-6)
+    assert min_distance_at_samples(r) >= 1.0 - 1e-6
+
+
+def test_the_stacked_problem_and_its_names():
+    problem = Problem.multi_agent(SWAPPERS[:2], LANES, formula="F[0,4] r1.x - r2.x >= 1 & G r1.u0 <= 1",
+                                  separation=1.5, system=ROBOT, horizon=5.0)
+    assert problem.output_names == ("r1.x", "r1.y", "r2.x", "r2.y")
+    assert problem.team.names == ("r1", "r2") and problem.team.separation == 1.5
+    assert problem.team.agent("r2").states == (4, 8) and problem.team.agent("r2").inputs == (2, 4)
+    assert {"r1.east", "r2.west", "sep.r1.r2"} <= set(problem.regions)
+    assert "G r1.u0 <= 1" not in str(problem.formula) and "u0 <= 1" in str(problem.formula)
+    sep = problem.regions["sep.r1.r2"]
+    y = np.array([0.0, 0.0, 1.2, 0.3])
+    assert sep.contains(y) and not sep.contains(np.array([0.0, 0.0, 1.6, 0.0]))
+    r = solve(problem)  # auto: full (bnb has no rows for predicates on inputs)
+    assert r.ok and r.agent("r1").x.shape == (problem.horizon_steps + 1, 4)
+    np.testing.assert_array_equal(r.agent("r2").u, r.u[:, 2:4])
+    with pytest.raises(ValueError):
+        r.agent("r1").x[0, 0] = 1.0  # read-only views
+    with pytest.raises(SpecError, match="no agent is called 'r9'"):
+        r.agent("r9")
+    assert parse(str(problem.formula)) == problem.formula  # dotted names print and parse back
+
+
+@pytest.mark.parametrize("kwargs, error, pattern", [
+    (dict(agents=[Agent("r1", [1, 3, 0, 0]), Agent("r1", [5, 3, 0, 0])]), SpecError, r"agents\[1\].name.*repeats"),
+    (dict(formula="F r3.east"), SpecError, "unknown agent 'r3' in 'r3.east'"),
+    (dict(formula="F east"), SpecError, "must name its agent, e.g. 'r1.east'"),
+    (dict(agents=[Agent("r1", [1, 3, 0, 0], formula="F r2.east")]), SpecError, "is qualified"),
+    (dict(separation=0.0), SpecError, "`separation` must be a positive"),
+    (dict(separation=float("nan")), SpecError, "`separation` must be a positive"),
+    (dict(agents=[Agent("r1", [1, 3, 0])]), SystemModelError, r"agents\[0\].x0.*4 states"),
+    (dict(agents=[Agent("1r", [1, 3, 0, 0])]), SpecError, "identifier"),
+    (dict(agents=[Agent("r1", [1, 3, 0, 0]), Agent("r2", [1, 3, 0, 0, 0, 0], double_integrator(3, dt=0.5))]),
+     SystemModelError, "3 outputs, agents\\[0\\] has 2"),
+])
+def test_bad_team_arguments_name_the_argument(kwargs, error, pattern):
+    args = dict(agents=SWAPPERS[:2], formula=None, separation=1.0)
+    args.update(kwargs)
+    with pytest.raises(error, match=pattern):
+        Problem.multi_agent(args.pop("agents"), LANES, system=ROBOT, horizon=5.0, **args)
+
+
+def _swap2() -> dict:
+    return tomllib.loads(scenario_text("swap2"))
+
+
+def _edit(change):
+    data = _swap2()
+    change(data)
+    return data
+
+
+@pytest.mark.parametrize("change, pattern", [
+    (lambda d: d["agents"][1].update(name="r1"), r"agents\[1\]\.name: = 'r1' repeats the name of agents\[0\]"),
+    (lambda d: d["spec"].update(formula="F r3.east"), r"spec\.formula: .*unknown agent 'r3' in 'r3.east'"),
+    (lambda d: d["agents"][0].pop("x0"), r"agents\[0\]\.x0: is missing"),
+    (lambda d: d["spec"].update(separation=0.0), r"spec\.separation: must be positive"),
+    (lambda d: d["spec"].update(separation=float("nan")), r"spec\.separation: must be finite"),
+    (lambda d: d["system"].update(x0=[1.0, 5.0, 0.0, 0.0]), r"system\.x0: a team's initial states"),
+    (lambda d: d["agents"][1].update(system={"kind": "double_integrator", "dim": 3}, x0=[9.0, 5.0, 0, 0, 0, 0]),
+     r"agents\[1\]\.system: has 3 outputs, agents\[0\] has 2"),
+    (lambda d: d["agents"][0].update(formula="F[0,8] nowhere"), r"agents\[0\]\.formula: .*unknown region 'nowhere'"),
+    (lambda d: d["agents"][0].update(colour="red"), r"agents\[0\]\.colour: unknown key"),
+])
+def test_bad_team_keys_give_one_line_errors_from_the_cli(tmp_path, capsys, change, pattern):
+    import re
+
+    path = tmp_path / "team.toml"
+    path.write_text(_toml(_edit(change)))
+    assert main(["solve", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert re.search(pattern, err), err
+
+
+def test_team_json_has_each_agents_trajectory(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert main(["solve", "swap2", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    agents = data["trajectory"]["agents"]
+    N = data["horizon_steps"]
+    assert list(agents) == ["r1", "r2"]
+    for name, part in agents.items():
+        assert set(part) == {"t", "x", "u", "y"}
+        assert np.shape(part["x"]) == (N + 1, 4) and np.shape(part["u"]) == (N, 2) and np.shape(part["y"]) == (N + 1, 2)
+    assert np.shape(data["trajectory"]["x"]) == (N + 1, 8)
+    np.testing.assert_allclose(np.array(data["trajectory"]["y"])[:, 2:], agents["r2"]["y"])
+    assert data["team"]["separation"] == 1.0
+    assert [a["name"] for a in data["team"]["agents"]] == ["r1", "r2"]
+    assert data["team"]["agents"][1] == {"name": "r2", "states": [4, 8], "inputs": [2, 4], "outputs": [2, 4],
+                                         "output_names": ["x", "y"]}
+
+
+@pytest.mark.parametrize("name", ["swap2", "doorway2"])
+def test_bundled_team_scenarios_load_and_show(name, capsys):
+    sc = load_scenario(name)
+    assert isinstance(sc.problem.team, Team) and len(sc.problem.team.names) == 2
+    assert main(["show", name]) == 0
+    assert "[[agents]]" in capsys.readouterr().out
+
+
+def _toml(data: dict) -> str:
+    """A small TOML writer for the scenario dicts of these tests (tables, arrays of tables, scalars, lists)."""
+    def value(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, float) and math.isnan(v):
+            return "nan"
+        if isinstance(v, (int, float)):
+            return repr(v)
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, list):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        raise TypeError(type(v))
+
+    lines: list[str] = []
+
+    def table(prefix, t):
+        scalars = {k: v for k, v in t.items() if not isinstance(v, dict) and not _is_table_array(v)}
+        for k, v in scalars.items():
+            lines.append(f"{k} = {value(v)}")
+        for k, v in t.items():
+            if isinstance(v, dict):
+                lines.append(f"[{prefix}{k}]")
+                table(f"{prefix}{k}.", v)
+            elif _is_table_array(v):
+                for item in v:
+                    lines.append(f"[[{prefix}{k}]]")
+                    table(f"{prefix}{k}.", item)
+
+    table("", data)
+    return "\n".join(lines) + "\n"
+
+
+def _is_table_array(v) -> bool:
+    return isinstance(v, list) and bool(v) and all(isinstance(x, dict) for x in v)
