@@ -421,7 +421,8 @@ def test_show_prints_a_bundled_scenario_to_start_from(tmp_path, capsys):
     assert load_scenario(str(mine)).problem.horizon_steps == 20
     assert main(["show"]) == 0 and "phi1" in capsys.readouterr().out.split()
     assert main(["show", "phi9"]) == 2
-    assert "no bundled scenario is called 'phi9'; bundled: infeasible" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "no bundled scenario is called 'phi9'; bundled: " in err and "infeasible, " in err
 
 
 # --- README gaps: the examples of defining a system and of the receding-horizon API run --------------------
