@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 
@@ -300,3 +301,95 @@ def test_operations_reject_unknown_nodes():
     for operation in (to_text, nnf, horizon):
         with pytest.raises(TypeError, match="no (printer|case) for formula node Formula"):
             operation(And(a, odd))
+
+
+# --- the cached LALR tables ------------------------------------------------------------------------
+
+_BAD_TEXTS = ["a &", "(a", "a b", "G[0,1 a", "a U b U c", "a & $", "F[0,] a", "x <= ", "G[0,1] (a\n  | b\n  & )"]
+
+
+@pytest.fixture()
+def parser_cache(tmp_path, monkeypatch):
+    from mtlmilp.logic import parser as parser_module
+
+    monkeypatch.setenv("MTLMILP_CACHE_DIR", str(tmp_path))
+    parser_module._parser.cache_clear()
+    yield parser_module, parser_module.parser_cache_file()
+    parser_module._parser.cache_clear()
+
+
+def _outcome(lark_parser, text):
+    try:
+        return "tree", lark_parser.parse(text)
+    except Exception as exc:  # noqa: BLE001 - the error kind and where it points is what is compared
+        return "error", type(exc).__name__, getattr(exc, "line", None), getattr(exc, "column", None), \
+            sorted(getattr(exc, "expected", None) or getattr(exc, "allowed", None) or ())
+
+
+@functools.lru_cache(maxsize=1)
+def _cached_and_fresh_tables():
+    """Raw parsers (no transformer): one whose tables were written to a cache file and read back, one built
+    from the grammar text."""
+    import tempfile
+
+    from lark import Lark
+
+    from mtlmilp.logic import parser as parser_module
+
+    path = f"{tempfile.mkdtemp()}/tables.lark"
+    Lark(parser_module._GRAMMAR, **parser_module._LARK_OPTIONS, cache=path)  # writes the file
+    cached = Lark(parser_module._GRAMMAR, **parser_module._LARK_OPTIONS, cache=path)  # reads it
+    fresh = Lark(parser_module._GRAMMAR, **parser_module._LARK_OPTIONS)
+    return path, cached, fresh, parser_module._build_parser(parser_module.Path(path)), parser_module._build_parser(None)
+
+
+@settings(max_examples=150, deadline=None)
+@given(formulas(max_leaves=10))
+def test_tables_loaded_from_the_cache_parse_like_the_grammar(f):
+    """The tables read back from the cache file give the same raw parse trees and the same errors as tables
+    built from the grammar text, and the same formulas through the transformer."""
+    _, cached, fresh, cached_built, fresh_built = _cached_and_fresh_tables()
+    for text in [str(f), *_BAD_TEXTS]:
+        assert _outcome(cached, text) == _outcome(fresh, text)
+    assert cached_built.parse(str(f)) == fresh_built.parse(str(f)) == f
+
+
+def test_parse_writes_the_cache_once_and_reads_it_back(parser_cache):
+    parser_module, cache = parser_cache
+    assert not cache.exists()
+    assert parse("G[0,2] (a | F b)") == Always(Or(a, Eventually(b)), Interval(0, 2))
+    assert cache.exists() and cache.stat().st_size > 0
+    stamp = cache.stat().st_mtime_ns
+    parser_module._parser.cache_clear()
+    assert parse("a U[0,1] b") == Until(a, b, Interval(0, 1))
+    assert cache.stat().st_mtime_ns == stamp  # read, not rewritten
+    with pytest.raises(ParseError, match=r"line 1, column 4: found the end of the formula"):
+        parse("a &")
+
+
+def test_a_corrupt_cache_is_rebuilt(parser_cache):
+    parser_module, cache = parser_cache
+    cache.write_bytes(b"not the tables\n\x00\x01")
+    assert parse("G a") == Always(a)
+    parser_module._parser.cache_clear()
+    assert parse("F b & c") == And(Eventually(b), c)
+    assert cache.read_bytes()[:14] != b"not the tables"
+
+
+def test_the_cache_file_changes_with_the_grammar(parser_cache, monkeypatch):
+    parser_module, cache = parser_cache
+    monkeypatch.setattr(parser_module, "_GRAMMAR", parser_module._GRAMMAR + "\n// changed\n")
+    assert parser_module.parser_cache_file() != cache
+
+
+def test_an_unwritable_cache_dir_still_parses(tmp_path, monkeypatch):
+    from mtlmilp.logic import parser as parser_module
+
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    monkeypatch.setenv("MTLMILP_CACHE_DIR", str(blocker / "sub"))  # its parent is a file: mkdir fails
+    parser_module._parser.cache_clear()
+    try:
+        assert parse("G a") == Always(a)
+    finally:
+        parser_module._parser.cache_clear()

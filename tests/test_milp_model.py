@@ -9,7 +9,7 @@ import pytest
 import scipy.sparse as sp
 
 from mtlmilp.encoding.dynamics import encode_dynamics
-from mtlmilp.encoding.model import MilpBuilder, MilpModel
+from mtlmilp.encoding.model import CscMatrix, MilpBuilder, MilpModel
 from mtlmilp.errors import EncodingError, SystemModelError
 from mtlmilp.systems import double_integrator, thruster_double_integrator
 
@@ -26,7 +26,7 @@ def test_builder_assembles_blocks_and_sums_duplicates():
     np.testing.assert_array_equal(d, [3, 4])
     np.testing.assert_array_equal(r1, [0, 1])
     np.testing.assert_array_equal(r2, [2])
-    assert isinstance(m, MilpModel) and sp.issparse(m.A) and m.A.format == "csc"
+    assert isinstance(m, MilpModel) and isinstance(m.A, CscMatrix) and m.A.format == "csc"
     expected = np.zeros((3, 5))
     expected[0, 0] = 3.0
     expected[1, 1], expected[1, 4] = 1.0, -4.0
@@ -43,6 +43,27 @@ def test_builder_assembles_blocks_and_sums_duplicates():
     assert m.max_violation(np.array([1.0, 0.0, 0.5, 0.0, 1.0])) == 0.0
     assert m.max_violation(np.array([1.0, 1.0, 0.5, 0.0, 0.0])) == pytest.approx(1.0)  # row 1: 1 - 0 > 0
     assert m.max_violation(np.array([1.0, 0.0, 0.5, 0.0, 0.5])) == pytest.approx(0.5)  # d1 fractional
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_csc_assembly_matches_scipy(seed):
+    """CscMatrix.from_coo is scipy's ``csc_matrix((v, (r, c))).sum_duplicates()``: same arrays, same products."""
+    rng = np.random.default_rng(seed)
+    n_rows, n_cols, nnz = rng.integers(1, 30), rng.integers(1, 30), rng.integers(0, 200)
+    rows, cols = rng.integers(0, n_rows, nnz), rng.integers(0, n_cols, nnz)
+    vals = rng.normal(size=nnz)
+    vals[rng.random(nnz) < 0.1] = 0.0  # explicit zeros are kept, as scipy keeps them
+    ours = CscMatrix.from_coo(rows, cols, vals, (n_rows, n_cols))
+    ref = sp.csc_matrix((vals, (rows, cols)), shape=(n_rows, n_cols))
+    ref.sum_duplicates()
+    np.testing.assert_array_equal(ours.indptr, ref.indptr)
+    np.testing.assert_array_equal(ours.indices, ref.indices)
+    np.testing.assert_allclose(ours.data, ref.data, rtol=1e-15, atol=1e-15)
+    np.testing.assert_allclose(ours.toarray(), ref.toarray(), rtol=1e-15, atol=1e-15)  # 3+ duplicates: sum order
+    x = rng.normal(size=n_cols)
+    np.testing.assert_allclose(ours @ x, ref @ x, rtol=1e-13, atol=1e-13)
+    np.testing.assert_array_equal(ours.to_scipy().toarray(), ours.toarray())
+    assert ours.tocsr().format == "csr"
 
 
 def test_builder_rejects_bad_input():

@@ -91,8 +91,12 @@ def problem_length(problem: "Problem") -> float:
     y0 = np.asarray(problem.x0, float) @ np.asarray(problem.system.C, float).T
     values.extend(np.abs(y0).tolist())
     values.append(abs(problem.rho_d))
-    values = [v for v in values if v > 0 and math.isfinite(v)]
-    return float(np.median(values)) if values else 1.0
+    values = sorted(v for v in values if v > 0 and math.isfinite(v))
+    if not values:
+        return 1.0
+    # the median by hand: np.median imports numpy.ma (about 35 ms of start-up)
+    mid = len(values) // 2
+    return float(values[mid]) if len(values) % 2 else (values[mid - 1] + values[mid]) / 2
 
 #: The longest trajectory (in sample steps) a problem may ask for; beyond it the MILP does not fit in memory.
 MAX_HORIZON_STEPS = 100_000

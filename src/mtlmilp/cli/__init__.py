@@ -50,7 +50,8 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"mtlmilp: error: {message} (see `{self.prog} --help`)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(commands: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser with the subcommands ``commands`` (default: all of :data:`SUBCOMMANDS`)."""
     from .. import __version__
 
     parser = _Parser(
@@ -61,9 +62,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"mtlmilp {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name in SUBCOMMANDS:
+    for name in SUBCOMMANDS if commands is None else commands:
         importlib.import_module(f"{__name__}.{name}").register(sub)
     return parser
+
+
+def _named_command(argv: Sequence[str]) -> list[str] | None:
+    """``[NAME]`` when the first word of ``argv`` is a subcommand, else ``None`` (all of them).
+
+    Registering a subcommand imports what its options list (plants, campaigns, ...): ``mtlmilp solve``
+    registers only itself, which keeps its start-up short.  The top-level options take no value, so
+    the first word that is not an option is the subcommand.
+    """
+    first = next((a for a in argv if not a.startswith("-")), None)
+    return [first] if first in SUBCOMMANDS else None
 
 
 def write_record(record: dict, scenario, destination: str) -> None:
@@ -177,7 +189,8 @@ def _closed_pipe() -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code (see :data:`EXIT_CODES_HELP`)."""
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(_named_command(argv))
     try:
         args = parser.parse_args(argv)
     except BrokenPipeError:  # --help into a closed pipe

@@ -11,7 +11,8 @@ Every model the encoders produce has the form
 with ``±inf`` allowed in every bound and an optional diagonal quadratic
 term :math:`q \\ge 0` (the ``quadratic`` objective; absent, the model is a MILP).  Encoders add whole blocks of columns
 and rows at once as COO triplets; :meth:`MilpBuilder.build` concatenates them
-into one CSC matrix.  Named blocks (``"dynamics"``, ``"x"``, ...) let a
+into one CSC matrix (:class:`CscMatrix`, plain numpy arrays: ``scipy.sparse``
+costs about 150 ms of start-up, and HiGHS takes the CSC arrays as they are).  Named blocks (``"dynamics"``, ``"x"``, ...) let a
 solver find the rows or columns it wants to change later.
 """
 
@@ -21,11 +22,10 @@ from dataclasses import dataclass, field
 from typing import Mapping
 
 import numpy as np
-import scipy.sparse as sp
 
 from mtlmilp.errors import EncodingError
 
-__all__ = ["MilpBuilder", "MilpModel"]
+__all__ = ["CscMatrix", "MilpBuilder", "MilpModel"]
 
 
 def _broadcast(value, size: int, name: str) -> np.ndarray:
@@ -44,6 +44,73 @@ def _freeze(arr: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
+class CscMatrix:
+    """A sparse matrix in canonical compressed-column form (sorted row indices, no duplicates).
+
+    Column ``j`` holds ``data[indptr[j]:indptr[j+1]]`` in rows ``indices[indptr[j]:indptr[j+1]]``, as in
+    ``scipy.sparse.csc_matrix`` (:meth:`to_scipy` gives one) and HiGHS's ``kColwise`` format.
+    """
+
+    shape: tuple[int, int]
+    indptr: np.ndarray
+    indices: np.ndarray
+    data: np.ndarray
+
+    format = "csc"
+
+    @classmethod
+    def from_coo(cls, rows, cols, vals, shape: tuple[int, int]) -> "CscMatrix":
+        """COO triplets -> canonical CSC; duplicates are summed in the order they were given."""
+        n_rows, n_cols = int(shape[0]), int(shape[1])
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+        cols = np.asarray(cols, dtype=np.int64).reshape(-1)
+        vals = np.asarray(vals, dtype=float).reshape(-1)
+        order = np.lexsort((rows, cols))  # by column, then row; stable, so duplicates keep their order
+        rows, cols, vals = rows[order], cols[order], vals[order]
+        if rows.size:
+            first = np.ones(rows.size, dtype=bool)
+            first[1:] = (rows[1:] != rows[:-1]) | (cols[1:] != cols[:-1])
+            if not first.all():
+                starts = np.flatnonzero(first)
+                vals = np.add.reduceat(vals, starts)
+                rows, cols = rows[starts], cols[starts]
+        indptr = np.zeros(n_cols + 1, dtype=np.int64)
+        np.cumsum(np.bincount(cols, minlength=n_cols), out=indptr[1:])
+        return cls((n_rows, n_cols), _freeze(indptr), _freeze(rows), _freeze(vals))
+
+    @property
+    def nnz(self) -> int:
+        """Number of stored entries."""
+        return int(self.data.size)
+
+    def _column_of_entry(self) -> np.ndarray:
+        return np.repeat(np.arange(self.shape[1], dtype=np.int64), np.diff(self.indptr))
+
+    def __matmul__(self, x) -> np.ndarray:
+        """:math:`A x` for a vector ``x`` of length ``n_cols``."""
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.shape[1],):
+            raise EncodingError(f"`x` has shape {x.shape}, expected ({self.shape[1]},)")
+        return np.bincount(self.indices, weights=self.data * x[self._column_of_entry()], minlength=self.shape[0])
+
+    def toarray(self) -> np.ndarray:
+        """The dense matrix."""
+        out = np.zeros(self.shape)
+        out[self.indices, self._column_of_entry()] = self.data
+        return out
+
+    def to_scipy(self):
+        """The same matrix as a ``scipy.sparse.csc_matrix`` (imports scipy)."""
+        import scipy.sparse as sp  # here: only the Gurobi backend and tests need it
+
+        return sp.csc_matrix((self.data, self.indices, self.indptr), shape=self.shape)
+
+    def tocsr(self):
+        """A ``scipy.sparse.csr_matrix`` copy (imports scipy)."""
+        return self.to_scipy().tocsr()
+
+
+@dataclass(frozen=True, eq=False)
 class MilpModel:
     """An assembled MILP (see the module docstring for the problem).
 
@@ -51,7 +118,7 @@ class MilpModel:
     ----------
     c : numpy.ndarray, shape (n_cols,)
         Objective coefficients (minimised).
-    A : scipy.sparse.csc_matrix, shape (n_rows, n_cols)
+    A : CscMatrix, shape (n_rows, n_cols)
         Constraint matrix (duplicates summed).
     row_lo, row_hi : numpy.ndarray, shape (n_rows,)
         Row activity bounds.
@@ -66,7 +133,7 @@ class MilpModel:
     """
 
     c: np.ndarray
-    A: sp.csc_matrix
+    A: CscMatrix
     row_lo: np.ndarray
     row_hi: np.ndarray
     col_lo: np.ndarray
@@ -326,11 +393,8 @@ class MilpBuilder:
         for cols, vals in self._fixes:
             col_lo[cols] = vals
             col_hi[cols] = vals
-        A = sp.csc_matrix(
-            (cat(self._coo_vals, float), (cat(self._coo_rows, np.int64), cat(self._coo_cols, np.int64))),
-            shape=(self._n_rows, self._n_cols),
-        )
-        A.sum_duplicates()
+        A = CscMatrix.from_coo(cat(self._coo_rows, np.int64), cat(self._coo_cols, np.int64),
+                               cat(self._coo_vals, float), (self._n_rows, self._n_cols))
         q = None
         if self._quadratic:
             q = np.zeros(self._n_cols)

@@ -14,9 +14,14 @@ their agent (:mod:`mtlmilp.team`).
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
+import os
+import sys
+from pathlib import Path
 
 from lark import Lark, Token, Transformer, v_args
+from lark import __version__ as _LARK_VERSION
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from ..errors import ParseError, SpecError
@@ -90,11 +95,44 @@ _TERMINAL_TEXT = {
 }
 
 
-@functools.lru_cache(maxsize=1)
-def _parser() -> Lark:
+#: How the parser is built (every option that changes its tables).
+_LARK_OPTIONS = {"parser": "lalr", "lexer": "contextual", "maybe_placeholders": False}
+
+
+def cache_dir() -> Path:
+    """Where mtlmilp keeps files it can rebuild: ``$MTLMILP_CACHE_DIR``, else ``$XDG_CACHE_HOME/mtlmilp``,
+    else ``~/.cache/mtlmilp``."""
+    if os.environ.get("MTLMILP_CACHE_DIR"):
+        return Path(os.environ["MTLMILP_CACHE_DIR"])
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "mtlmilp"
+
+
+def parser_cache_file() -> Path:
+    """The file that holds the built LALR tables of this grammar, for this lark and this Python.
+
+    Building the tables takes about 100 ms; loading them about 3 ms.  The name carries a hash of the
+    grammar and the options, and lark checks its own hash of them (and its version) inside the file,
+    so a changed grammar never loads stale tables; a missing, unreadable or corrupt file is rebuilt.
+    """
+    key = hashlib.sha256((_GRAMMAR + repr(sorted(_LARK_OPTIONS.items()))).encode()).hexdigest()[:16]
+    python = "%d%d" % sys.version_info[:2]
+    return cache_dir() / f"formula-parser-{key}-lark{_LARK_VERSION}-py{python}.lark"
+
+
+def _build_parser(cache: Path | None) -> Lark:
     # the transformer runs at each LALR reduction: no recursion over the parse tree, so a long
     # chain ``a & b & c & ...`` (a left-deep tree) costs no stack
-    return Lark(_GRAMMAR, parser="lalr", lexer="contextual", maybe_placeholders=False, transformer=_Build())
+    return Lark(_GRAMMAR, **_LARK_OPTIONS, transformer=_Build(), cache=str(cache) if cache else False)
+
+
+@functools.lru_cache(maxsize=1)
+def _parser() -> Lark:
+    cache = parser_cache_file()
+    try:
+        cache.parent.mkdir(parents=True, exist_ok=True)
+    except OSError:  # a read-only home: build the tables each time
+        return _build_parser(None)
+    return _build_parser(cache)
 
 
 #: Chains of one connective longer than this are rebuilt as balanced trees (see :func:`_balance`).

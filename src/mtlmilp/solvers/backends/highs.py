@@ -163,7 +163,7 @@ class HighsBackend(Backend):
         lp.col_upper_ = np.asarray(model.col_hi, dtype=float)
         lp.row_lower_ = np.asarray(model.row_lo, dtype=float)
         lp.row_upper_ = np.asarray(model.row_hi, dtype=float)
-        A = model.A.tocsc()
+        A = model.A
         lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
         lp.a_matrix_.num_col_ = model.n_cols
         lp.a_matrix_.num_row_ = model.n_rows

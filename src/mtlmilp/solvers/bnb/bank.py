@@ -155,7 +155,7 @@ def build_bank(problem: Problem, f, y_y, first_row: int, y_lo: np.ndarray, y_hi:
             versions = np.array([problem.region_schedule.version(atom.name, int(k)) for k in ks])
         else:
             versions = np.zeros(ks.size, dtype=np.int64)
-        for v in np.unique(versions):
+        for v in sorted(set(versions.tolist())):  # not np.unique: it imports numpy.ma (30 ms of start-up)
             sel = np.flatnonzero(versions == v)
             Av = A[ks[sel[0]]]
             for i in range(nf):
