@@ -91,3 +91,17 @@ def test_cli_rhc_json(tmp_path):
     assert main(["rhc", "m3pi_dynamic", "--json", str(out)]) == 0
     d = json.loads(out.read_text())
     assert d["status"] == "satisfied" and d["steps"][15]["regions_changed"] == ["unsafe2"]
+
+
+def test_the_controller_brakes_with_the_servers_brake(scenario):
+    # one braking input for the controller and the live server: -v/dt for the double integrator, so the
+    # model is at rest after one sample when the input bounds allow it (it used to remove ~24% of v)
+    from mtlmilp.control.brake import brake_input
+
+    ctl = controller_for_scenario(scenario, method="bnb")
+    system = ctl.problem.system
+    x = np.array([0.1, 0.0, 0.02, -0.01])
+    u = ctl.brake_input(x)
+    assert np.allclose(u, brake_input(system, x))
+    after = np.asarray(system.A) @ x + np.asarray(system.B) @ u
+    assert np.abs(after[2:]).max() < 1e-9

@@ -7,7 +7,8 @@ import pytest
 
 from mtlmilp.scenarios import load_scenario
 from mtlmilp.serve.protocol import ProtocolError, RateLimiter
-from mtlmilp.serve.session import LiveSession, brake_input
+from mtlmilp.control.brake import brake_input
+from mtlmilp.serve.session import LiveSession
 from mtlmilp.systems import double_integrator
 
 

@@ -83,6 +83,7 @@ from ..solvers.api import solve
 from ..solvers.result import WarmStart
 from ..solvers.registry import check, method_names, select
 from ..status import Status, StrEnum
+from .brake import brake_input
 from .plants import make_plant, saturation_warning
 
 __all__ = [
@@ -607,10 +608,9 @@ class RecedingHorizonController:
         self._prev_optimal = False  # the plan it belonged to is not being followed
 
     def brake_input(self, x) -> np.ndarray:
-        """The input that cancels the model's velocity at state ``x`` as far as the input bounds allow."""
-        P = self.problem
-        return self._brake(np.asarray(x, dtype=float).reshape(-1), np.asarray(P.system.input_lower, float),
-                           np.asarray(P.system.input_upper, float))
+        """The input that leaves the model at rest from state ``x`` as far as the input bounds allow
+        (:func:`mtlmilp.control.brake.brake_input`: ``-v/dt`` for the double integrator)."""
+        return brake_input(self.problem.system, x)
 
     # --- the scripted loop ------------------------------------------------------
     def run(self) -> RecedingHorizonResult:
@@ -774,7 +774,7 @@ class RecedingHorizonController:
         u_hi = np.asarray(P.system.input_upper, float)
         self._fallback_sequence = prev_u
         if Pi is None:
-            u = self._brake(self._x[i], u_lo, u_hi)
+            u = brake_input(P.system, self._x[i])
             return StepRecord(i, t_i, time.perf_counter() - t0, iters, True, None, changed, status, "brake",
                               self._x[i:i + 1].copy(), u, solver_status, f"{msg}; applied the brake")
         # "the rest of the spec": the same problem with the past forgiven (no known obstacle at steps <= i,
@@ -826,7 +826,7 @@ class RecedingHorizonController:
             if best is None and scored:
                 best = max(scored, key=lambda c: (c[1], c[3]))
         if best is None:
-            u = self._brake(self._x[i], u_lo, u_hi)
+            u = brake_input(P.system, self._x[i])
             return StepRecord(i, t_i, time.perf_counter() - t0, iters, True, None, changed, status, "brake",
                               self._x[i:i + 1].copy(), u, solver_status, f"{msg}; applied the brake")
         _safe, _srob, _rest_rob, _o, kind, seq, plan, rob = best
@@ -882,26 +882,12 @@ class RecedingHorizonController:
         P = self.problem
         sysm = P.system
         A, B = np.asarray(sysm.A), np.asarray(sysm.B)
-        u_lo = np.asarray(sysm.input_lower, float)
-        u_hi = np.asarray(sysm.input_upper, float)
         seq = self._u.copy()
         x = self._x[i].copy()
         for k in range(i, P.horizon_steps):
-            seq[k] = self._brake(x, u_lo, u_hi)
+            seq[k] = brake_input(sysm, x)
             x = A @ x + B @ seq[k]
         return seq
-
-    def _brake(self, x, u_lo, u_hi):
-        sysm = self.problem.system
-        m = sysm.n_inputs
-        try:
-            B = np.asarray(sysm.B)
-            u, *_ = np.linalg.lstsq(B, -(np.asarray(sysm.A) @ x - x), rcond=None)
-            u = u[:m]
-        except Exception:  # noqa: BLE001
-            u = np.zeros(m)
-        u = np.where(np.isfinite(u_lo) | np.isfinite(u_hi), u, 0.0)
-        return np.clip(u, u_lo, u_hi)
 
     @staticmethod
     def _harvest(previous: WarmStart | None, learnt: WarmStart | None) -> WarmStart | None:

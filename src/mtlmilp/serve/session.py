@@ -38,6 +38,7 @@ from ..errors import MtlMilpError
 from ..geometry import Polytope
 from ..logic import parse
 from ..logic.printer import to_text
+from ..control.brake import brake_input
 from .protocol import ProtocolError
 
 __all__ = ["LiveSession", "SLOT_PREFIX", "step_label"]
@@ -50,26 +51,6 @@ MAX_REGION_EXTENT = 10.0
 
 #: Sample-time tolerance of a robot's ``t`` (relative to dt).
 TIME_TOLERANCE = 1e-6
-
-
-def brake_input(system, x) -> np.ndarray:
-    """The input that leaves the plant as nearly at rest as the input bounds allow.
-
-    "At rest" means a next state that the free system would not move from:
-    :math:`u = \\arg\\min_u \\|(A - I)(A x + B u)\\|_2`, clipped to the input box.  For the double
-    integrator :math:`(A - I) x' = (v' dt, 0)`, so this is :math:`u = -v / dt`: full braking.
-    """
-    A, B = np.asarray(system.A, float), np.asarray(system.B, float)
-    n, m = A.shape[0], system.n_inputs
-    M = (A - np.eye(n)) @ B[:, :m]
-    r = (A - np.eye(n)) @ (A @ np.asarray(x, float))
-    try:
-        u, *_ = np.linalg.lstsq(M, -r, rcond=None)
-    except np.linalg.LinAlgError:  # pragma: no cover - lstsq on finite data
-        u = np.zeros(m)
-    lo = np.asarray(system.input_lower, float)[:m]
-    hi = np.asarray(system.input_upper, float)[:m]
-    return np.clip(np.where(np.isfinite(u), u, 0.0), lo, hi)
 
 
 def step_label(status: str) -> str:
