@@ -299,3 +299,19 @@ def test_fuzz_satisfied_runs_respect_the_world_as_it_was():
             assert not ok, f"trial {trial}: {r.status}, but the evaluator finds no violation; events {toml_events}"
         assert np.all(np.isfinite(r.u))
     assert satisfied >= 3 and violated >= 1, (satisfied, violated)
+
+
+@pytest.mark.parametrize("appears_at, crossed", [(3, False), (2, True)])
+def test_the_dense_check_judges_each_piece_against_the_world_as_it_was(appears_at, crossed):
+    # constant speed 1 along a line: samples at 0, 1, 2, 3, ... miss the box [2.2, 2.8]; the piece between
+    # samples 2 and 3 crosses it.  A box that appears at step 3 was not there during that piece
+    from mtlmilp.continuous import dense_robustness_of
+
+    line = double_integrator(1, dt=1.0, position_bounds=(-100, 100), velocity_bounds=(-5, 5), input_bounds=(-1, 1))
+    x = np.array([[k, 1.0] for k in range(6)])
+    u = np.zeros((5, 1))
+    far, box = Polytope.box([50], [51]).renamed("obs"), Polytope.box([2.2], [2.8]).renamed("obs")
+    schedule = RegionSchedule({"obs": box}, {"obs": ((appears_at, far),)})
+    dense = dense_robustness_of("G !obs", schedule, line, x, u)
+    assert (dense.value < 0) == crossed
+    assert dense_robustness_of("G !obs", {"obs": box}, line, x, u).value < 0  # the current world alone: crossed

@@ -683,14 +683,14 @@ class Problem:
     def dense_robustness(self, x: np.ndarray, u: np.ndarray, y: np.ndarray | None = None):
         """The dense-time robustness bound of a trajectory (:func:`mtlmilp.logic.dense.dense_robustness`).
 
-        It judges every step against the current :attr:`regions` (a region's history is not used
-        between samples).  ``None`` for a formula with predicates on inputs (not supported between samples).
+        Every step and every piece between samples is judged against the world as it was then
+        (:attr:`region_schedule`).  ``None`` for a formula with predicates on inputs (not supported between samples).
         """
         from .continuous import dense_robustness_of
 
         if self.uses_inputs:
             return None
-        return dense_robustness_of(nnf(self.formula), self.regions, self.continuous_system, x, u, y,
+        return dense_robustness_of(nnf(self.formula), self.region_schedule, self.continuous_system, x, u, y,
                                    self.output_names)
 
     def with_regions(self, regions: Mapping[str, Polytope]) -> "Problem":

@@ -971,7 +971,7 @@ class RecedingHorizonController:
         from ..logic.dense import dense_robustness
 
         try:
-            return float(dense_robustness(nnf(final.formula), path, final.regions, final.dt,
+            return float(dense_robustness(nnf(final.formula), path, final.region_schedule, final.dt,
                                           final.output_names).value)
         except MtlMilpError:
             return -math.inf

@@ -66,7 +66,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ..errors import SpecError, TrajectoryError
-from ..geometry import Polytope
+from ..geometry import Polytope, RegionSchedule
 from .ast import Always, And, Constant, Eventually, Formula, LinearPredicate, Not, Or, Region, Release, Until
 from .transform import check_regions, interval_steps, nnf
 
@@ -161,9 +161,22 @@ class _Dense:
             lo, _ = self.path.slack_bounds(a, f.bound)
             return f.bound - y @ a, lo.min(axis=1) if N else np.zeros(0)
         node = f.operand if isinstance(f, Not) else f
-        poly = self.regions[node.name]
+        if isinstance(self.regions, RegionSchedule):
+            # a region that changes at step s is the new polytope from t = s dt on: samples k >= s and the
+            # pieces [k dt, (k+1) dt] with k >= s (a piece before s is judged against the old polytope)
+            point, interval = np.empty(N + 1), np.empty(N)
+            for start, stop, poly in self.regions.segments(node.name, N + 1):
+                p, i = self._region_signals(f, node.name, poly)
+                point[start:stop] = p[start:stop]
+                interval[start:min(stop, N)] = i[start:min(stop, N)]
+            return point, interval
+        return self._region_signals(f, node.name, self.regions[node.name])
+
+    def _region_signals(self, f, name: str, poly: Polytope) -> tuple[np.ndarray, np.ndarray]:
+        """The atom ``f`` (a region or its negation) if region ``name`` were ``poly`` at every step."""
+        N, y = self.N, self.y
         if poly.dim != y.shape[1]:
-            raise TrajectoryError(f"region '{node.name}' is {poly.dim}-dimensional, the trajectory has {y.shape[1]} outputs")
+            raise TrajectoryError(f"region '{name}' is {poly.dim}-dimensional, the trajectory has {y.shape[1]} outputs")
         margin = np.asarray(poly.margin(y), dtype=float)
         if N == 0:
             interval = np.zeros(0)
@@ -314,7 +327,10 @@ def dense_robustness(
     formula : Formula or str
     path : OutputPath
         The path between samples, from :func:`mtlmilp.systems.intersample.output_path`.
-    regions : mapping of name to Polytope
+    regions : mapping of name to Polytope, or RegionSchedule
+        A :class:`~mtlmilp.geometry.RegionSchedule` for regions that change over time: a change at
+        step ``s`` holds from ``t = s dt`` on, so the piece between samples ``s - 1`` and ``s`` is
+        judged against the polytope before it.
     dt : float
         Sample time in seconds (the path's).
     output_names : sequence of str, optional
@@ -332,7 +348,8 @@ def dense_robustness(
     if isinstance(formula, str):
         formula = parse(formula)
     f = nnf(formula)
-    regions = dict(regions or {})
+    if not isinstance(regions, RegionSchedule):
+        regions = dict(regions or {})
     check_regions(f, regions)
     y = np.asarray(path.y)
     if y.ndim != 2 or y.shape[0] == 0:
