@@ -139,16 +139,40 @@ class Polytope:
             raise RegionError(f"{_label(self.name)} is {self.dim}-dimensional, points have shape {np.shape(y)}")
         return Y, single
 
+    # ``b_i - a_i . y`` is summed output by output, ``b_i - ((a_i0 y_0 + a_i1 y_1) + ...)``, never by a
+    # matrix product: ``Y @ A.T`` of a (T x d) by (d x f) matrix goes to BLAS, whose threads make it
+    # several times slower on a long trajectory than these d broadcast passes.  The order of the sums is
+    # fixed, so slacks and margins agree bit for bit whichever of them is asked.
+    def _slacks(self, Y: np.ndarray) -> np.ndarray:
+        S = Y[:, 0:1] * self.A[:, 0]
+        for j in range(1, self.dim):
+            S += Y[:, j : j + 1] * self.A[:, j]
+        return np.subtract(self.b, S, out=S)
+
     def slacks(self, y) -> np.ndarray:
         """``b - A y`` per point and face: shape (T, f), or (f,) for one point."""
         Y, single = self._points(y)
-        S = self.b[None, :] - Y @ self.A.T
+        S = self._slacks(Y)
         return S[0] if single else S
+
+    def _margin(self, Y: np.ndarray) -> np.ndarray:
+        if Y.shape[0] * self.n_faces <= 4096:
+            return self._slacks(Y).min(axis=1)
+        # a long trajectory: face by face into two buffers (no (T x f) matrix; fresh memory is slow)
+        out, term = np.full(Y.shape[0], np.inf), np.empty(Y.shape[0])
+        acc = np.empty(Y.shape[0])
+        for i in range(self.n_faces):
+            np.multiply(Y[:, 0], self.A[i, 0], out=acc)
+            for j in range(1, self.dim):
+                acc += np.multiply(Y[:, j], self.A[i, j], out=term)
+            np.minimum(out, np.subtract(self.b[i], acc, out=acc), out=out)
+        return out
 
     def margin(self, y):
         """``min_i (b_i - a_i . y)``: positive inside; vectorised over the rows of ``y``."""
-        m = self.slacks(y).min(axis=-1)
-        return float(m) if np.ndim(m) == 0 else m
+        Y, single = self._points(y)
+        m = self._margin(Y)
+        return float(m[0]) if single else m
 
     def contains(self, y, tol: float = 0.0):
         m = self.margin(y)
@@ -164,7 +188,7 @@ class Polytope:
         and vectorised over points; meant for low dimensions and few faces.
         """
         Y, single = self._points(y)
-        margin = (self.b[None, :] - Y @ self.A.T).min(axis=1)
+        margin = self._margin(Y)
         out = np.asarray(margin, dtype=float).copy()
         outside = margin < 0
         if np.any(outside):

@@ -55,24 +55,14 @@ def default_output_names(n_outputs: int) -> tuple[str, ...]:
 # --- sliding windows, vectorised --------------------------------------------------
 
 
-def _sliding(x: np.ndarray, width: int, op) -> np.ndarray:
-    """``out[i] = op(x[i : i + width])`` for ``i = 0 .. len(x) - width`` (van Herk / Gil-Werman, O(n))."""
-    n = x.size
-    if width == 1:
-        return x.copy()
-    pad_value = np.inf if op is np.minimum else -np.inf
-    blocks = -(-n // width)
-    padded = np.full(blocks * width, pad_value)
-    padded[:n] = x
-    grid = padded.reshape(blocks, width)
-    prefix = op.accumulate(grid, axis=1).reshape(-1)
-    suffix = op.accumulate(grid[:, ::-1], axis=1)[:, ::-1].reshape(-1)
-    count = n - width + 1
-    return op(suffix[:count], prefix[width - 1 : width - 1 + count])
-
-
 def _window(x: np.ndarray, lo: int, hi: int | None, op) -> np.ndarray:
-    """``out[k] = op(x[k+lo .. k+hi])`` cut at the end of ``x`` (the identity of ``op`` when empty)."""
+    """``out[k] = op(x[k+lo .. k+hi])`` cut at the end of ``x`` (the identity of ``op`` when empty).
+
+    A bounded window is van Herk / Gil-Werman, O(T) whatever its width: ``x`` from ``k + lo`` on, padded
+    with the identity to whole blocks of ``w = hi - lo + 1``, has per block a prefix and a suffix
+    ``op``-accumulation, and ``out[k] = op(suffix[k], prefix[k + w - 1])``.  Two buffers in all (fresh
+    memory is the slow part of a long trajectory), the results in place.
+    """
     T = x.size
     identity = np.inf if op is np.minimum else -np.inf
     if hi is None:  # to the end of the trace
@@ -80,41 +70,66 @@ def _window(x: np.ndarray, lo: int, hi: int | None, op) -> np.ndarray:
         if lo < T:
             out[: T - lo] = op.accumulate(x[::-1])[::-1][lo:]
         return out
-    padded = np.full(T + hi + 1, identity)
-    padded[:T] = x
-    return _sliding(padded, hi - lo + 1, op)[lo : lo + T]
+    width = hi - lo + 1
+    if width == 1:
+        out = np.full(T, identity)
+        out[: max(T - lo, 0)] = x[lo:]
+        return out
+    blocks = -(-(T + width - 1) // width)  # every k < T reads up to k + width - 1
+    suffix = np.full(blocks * width, identity)
+    suffix[: max(T - lo, 0)] = x[lo:]
+    grid = suffix.reshape(blocks, width)
+    prefix = op.accumulate(grid, axis=1)
+    flipped = grid[:, ::-1]
+    op.accumulate(flipped, axis=1, out=flipped)  # numpy buffers the overlap
+    prefix = prefix.reshape(-1)
+    return op(suffix[:T], prefix[width - 1 : width - 1 + T], out=suffix[:T])
 
 
 def _until(left: np.ndarray, right: np.ndarray, lo: int, hi: int | None) -> np.ndarray:
-    """Vectorised ``l U[lo,hi] r`` (left operand on ``[k, j)``), cut at the end of the trace."""
+    """Vectorised ``l U[lo,hi] r`` (left operand on ``[k, j)``), cut at the end of the trace.
+
+    With ``M_w(k) = min l[k .. k+w)`` and ``U_w(k) = max_{j in [k, k+w)} min(r(j), min l[k .. j))``,
+    windows compose: ``U_{v+w}(k) = max(U_v(k), min(M_v(k), U_w(k+v)))`` and
+    ``M_{v+w}(k) = min(M_v(k), M_w(k+v))``.  Doubling ``w = 1, 2, 4, ..`` (``U_1 = r``, ``M_1 = l``) and
+    adding the powers in the binary digits of ``hi - lo + 1`` takes O(T log(hi - lo)) in about
+    ``4 log2(hi - lo)`` in-place array passes, instead of one pass per step of the window; then
+    ``(l U[lo,hi] r)(k) = min(M_lo(k), U_{hi-lo+1}(k+lo))``.  Only min and max: the values are exact,
+    whatever the grouping.  Past the last sample ``l = +inf`` and ``r = -inf`` (windows are cut).
+    """
     T = left.size
-    if hi is None:
-        # u0(k) = max(r(k), min(l(k), u0(k+1))) is U[0,inf); then
-        # U[lo,inf)(k) = min(min l[k .. k+lo), u0(k+lo)).
-        u0 = np.empty(T)
-        lv, rv = left.tolist(), right.tolist()
-        acc = -math.inf
-        for k in range(T - 1, -1, -1):
-            acc = max(rv[k], min(lv[k], acc))
-            u0[k] = acc
-        shifted = np.full(T, -np.inf)
-        if lo < T:
-            shifted[: T - lo] = u0[lo:]
-        if lo == 0:
-            return shifted
-        return np.minimum(_window(left, 0, lo - 1, np.minimum), shifted)
-    hi = min(hi, T - 1)  # a window past the last sample reads -inf for r there
-    out = np.full(T, -np.inf)
+    hi = T - 1 if hi is None else min(hi, T - 1)  # a window past the last sample reads -inf for r there
     if lo > hi:
-        return out
-    run_min = np.full(T, np.inf)  # min of l over [k, k + d)
-    l_pad = np.concatenate([left, np.full(hi + 1, np.inf)])
-    r_pad = np.concatenate([right, np.full(hi + 1, -np.inf)])
-    for d in range(hi + 1):
-        if d >= lo:
-            np.maximum(out, np.minimum(r_pad[d : d + T], run_min), out=out)
-        np.minimum(run_min, l_pad[d : d + T], out=run_min)
-    return out
+        return np.full(T, -np.inf)
+    width = hi - lo + 1
+    n = T + width  # every read is at k + (width - 1) for k < T; beyond the trace, the identities
+    # the window [k+lo, k+hi] starts lo steps on: read l and r from k + lo
+    u_pow, m_pow = np.full(n, -np.inf), np.full(n, np.inf)
+    u_pow[: T - lo], m_pow[: T - lo] = right[lo:], left[lo:]
+    tmp = np.empty(n)
+    u_acc = m_acc = None
+    size, offset = 1, 0
+    while True:
+        if width & size:
+            if u_acc is None:
+                u_acc, m_acc = u_pow.copy(), m_pow.copy()
+            else:  # append a window of `size` at `offset`: past the end of u_pow it is -inf, so the tail stays
+                t = tmp[: n - offset]
+                np.minimum(m_acc[: n - offset], u_pow[offset:], out=t)
+                np.maximum(u_acc[: n - offset], t, out=u_acc[: n - offset])
+                np.minimum(m_acc[: n - offset], m_pow[offset:], out=m_acc[: n - offset])
+            offset += size
+        if 2 * size > width:
+            break
+        t = tmp[: n - size]  # square: windows of `size` twice
+        np.minimum(m_pow[: n - size], u_pow[size:], out=t)
+        np.maximum(u_pow[: n - size], t, out=u_pow[: n - size])
+        np.minimum(m_pow[: n - size], m_pow[size:], out=m_pow[: n - size])  # numpy buffers the overlap
+        size *= 2
+    out = u_acc[:T]
+    if lo == 0:
+        return out.copy()
+    return np.minimum(_window(left, 0, lo - 1, np.minimum), out)
 
 
 # --- compiled formula -------------------------------------------------------------
@@ -379,7 +394,12 @@ class Monitor:
                 if k == "not_region":
                     s = -s
             elif k == "linear":
-                s = op.bound - Y[:, op.columns] @ op.coeffs
+                # bound - (c_0 y_0 + c_1 y_1 + ...), output by output: a matrix product would go to BLAS,
+                # whose threads are slow on a long trajectory (as in Polytope.margin)
+                s = Y[:, op.columns[0]] * op.coeffs[0]
+                for col, coeff in zip(op.columns[1:].tolist(), op.coeffs[1:].tolist()):
+                    s += Y[:, col] * coeff
+                np.subtract(op.bound, s, out=s)
             elif k == "and":
                 s = np.minimum(sig[op.children[0]], sig[op.children[1]])
             elif k == "or":
