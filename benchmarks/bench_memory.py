@@ -1,6 +1,7 @@
 """Peak memory of ``bnb`` against the full MILP on HiGHS, each solve alone in a fresh process.
 
-For phi1, phi2 and cases of the seeded scaling family (:mod:`mtlmilp.bench.scaling`), every method
+For phi1, phi2, cases of the seeded scaling family (:mod:`mtlmilp.bench.scaling`, ``KIND-N-OBSTACLES``)
+and bundled scenarios (``stlpy_door_puzzle``, ...), every method
 solves in its own child process; the child reports its peak resident set size (``ru_maxrss``), the
 resident size after the imports and before the solve (the baseline both methods share), and the status,
 nodes and time of the solve.  The cases run one after the other, the methods of a case side by side.
@@ -26,9 +27,12 @@ from mtlmilp.bench.scaling import METHODS, make_case
 from bench_bnb import paper_cases
 if case in ("phi1", "phi2"):
     problem = {c.name: c.problem for c in paper_cases()}[case]
-else:
+elif case.count("-") == 2:
     kind, N, n = case.split("-")
     problem = make_case(0, int(N), int(n), kind).problem
+else:  # a bundled scenario or a scenario file
+    from mtlmilp.scenarios import load_scenario
+    problem = load_scenario(case).problem
 method, kwargs = METHODS[label]
 with open("/proc/self/status") as fh:
     before = next(int(l.split()[1]) for l in fh if l.startswith("VmRSS"))
