@@ -240,6 +240,14 @@ class Backend(abc.ABC):
     def close(self) -> None:
         """Free the solver's model now (idempotent); any later use raises ``SolverError``."""
 
+    def dual_ray(self):
+        """After an LP solve that proved infeasibility: a Farkas ray over the rows (length ``n_rows``), or ``None``.
+
+        Rows with a nonzero entry form an infeasible subsystem together with the column bounds (a hint:
+        callers that rely on it re-check it).  A backend that cannot tell returns ``None``.
+        """
+        return None
+
     def __enter__(self):
         return self
 

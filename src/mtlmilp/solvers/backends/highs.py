@@ -297,6 +297,19 @@ class HighsBackend(Backend):
             message=message,
         )
 
+    def dual_ray(self):
+        """HiGHS's dual ray of the last LP solve (``getDualRay``), or ``None`` when it has none."""
+        if self._integrality.any():
+            return None
+        try:
+            status, has_ray, values = self._h.getDualRay()
+        except Exception:  # noqa: BLE001 - an older highspy without the call: no ray
+            return None
+        if status == highspy.HighsStatus.kError or not has_ray:
+            return None
+        ray = np.asarray(values, dtype=float)[: self._n_rows]
+        return ray if ray.size == self._n_rows and np.all(np.isfinite(ray)) else None
+
     # -- live edits -------------------------------------------------------
     def change_row_bounds(self, idx, lo, hi) -> None:
         idx, lo, hi = bounds_pair(idx, lo, hi, self._n_rows, "row")

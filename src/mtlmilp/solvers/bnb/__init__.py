@@ -151,6 +151,7 @@ def solve_bnb(
     plunge: bool = True,
     reachability: bool = True,
     implied_bounds: bool = True,
+    learning: bool = True,
     warm_start: WarmStart | None = None,
 ) -> SynthesisResult:
     """Critical-point branch-and-bound over LPs (see the module docstring for the search).
@@ -182,6 +183,9 @@ def solve_bnb(
         Bound the output columns at every node by the box the formula implies
         at each step (bounding boxes of the alternatives of ``|`` and ``F``
         that the reachable box allows; see :func:`.bounds.implied_output_box`).
+    learning : bool
+        Conflict learning (:mod:`.conflict`): nogoods from infeasible node LPs, resolved up the
+        tree; a node containing one is closed without an LP, the empty one proves infeasibility.
     warm_start : WarmStart, optional
         ``incumbent``: a known trajectory; when it satisfies the formula and
         the dynamics its cost is the first upper bound (and it is returned if
@@ -204,7 +208,7 @@ def solve_bnb(
     check("bnb", problem, solver, encoding)  # HiGHS, a linear system, the Boolean semantics (or the default)
     t_start = time.perf_counter()
     deadline = math.inf if options.time_limit is None else t_start + options.time_limit
-    search = Search(problem, options, node_selection, plunge, reachability, implied_bounds)
+    search = Search(problem, options, node_selection, plunge, reachability, implied_bounds, learning)
     warm_start = warm_start or WarmStart()
     ext_incumbent = None
     if warm_start.incumbent is not None:
@@ -257,6 +261,9 @@ def solve_bnb(
         message = ""
     return verified_result(
         problem, status, x, u, method="bnb", solver="highs", encoding=None, timings=timings, counts=counts,
-        bound=bound, gap=gap, extra_stats={"lp_s": float(lp.lp_s), "monitor_s": float(lp.monitor_s)},
+        bound=bound, gap=gap, extra_stats={"lp_s": float(lp.lp_s), "monitor_s": float(lp.monitor_s),
+                     "conflicts": search.conflicts, "resolvents": search.resolvents,
+                     "nogoods": len(search.nogoods) + int(search.nogoods.empty),
+                     "pruned_by_nogood": search.pruned_by_nogood},
         message=message, warm_start=describe_state(search, search.best_state),
     )

@@ -221,6 +221,8 @@ class LiveLP:
             hi = np.minimum(model.col_hi[cols], y_hi[ks].reshape(-1) + 1e-9)
             self.lp.change_col_bounds(cols, lo, hi)
         self.active: frozenset = frozenset()   # the packed row sides now switched on
+        self.solved: frozenset | None = None   # the row sides of the LP HiGHS solved last (its ray is theirs)
+        self.owner: dict[int, int] = {}         # live LP row -> bank row (or packed side, with a robustness column)
         self.cache: OrderedDict = OrderedDict()   # rows -> (objective, x, signals), an LRU
         self.lps = 0
         self.iterations = 0
@@ -245,7 +247,8 @@ class LiveLP:
         changed = np.fromiter({s >> 1 for s in (rows ^ self.active)}, dtype=np.int64)
         new = changed[self.live[changed] < 0]
         if new.size:
-            self.live[new] = self._add_bank_rows(new)
+            self.live[new] = live_rows = self._add_bank_rows(new)
+            self.owner.update(zip(live_rows.tolist(), new.tolist()))
         if changed.size:
             lo = np.full(changed.size, -np.inf)
             hi = np.full(changed.size, np.inf)
@@ -306,6 +309,7 @@ class LiveLP:
             rho_coeffs = np.where(sides & 1 == HI, 1.0, -1.0)
             for s, r in zip(new, self._add_bank_rows(sides >> 1, rho_coeffs).tolist()):
                 live[s] = r
+                self.owner[r] = s
         if changed:
             lo = np.full(len(changed), -np.inf)
             hi = np.full(len(changed), np.inf)
@@ -317,12 +321,8 @@ class LiveLP:
                         lo[j] = bank.thr_lo[s >> 1]
             self.lp.change_row_bounds(np.array([live[s] for s in changed], dtype=np.int64), lo, hi)
 
-    def solve(self, rows: frozenset):
-        """The LP with exactly the row sides ``rows`` switched on (cached)."""
-        hit = self.cache.get(rows)
-        if hit is not None:
-            self.cache.move_to_end(rows)
-            return hit
+    def _solve_live(self, rows: frozenset):
+        """Switch the live LP to ``rows`` and solve it (no cache)."""
         if self.rho_col is not None:
             self._switch_sides(rows)
         else:
@@ -333,6 +333,43 @@ class LiveLP:
         self.lp_s += time.perf_counter() - t0
         self.lps += 1
         self.iterations += res.iterations
+        self.solved = rows
+        return res
+
+    def conflict_sides(self, rows: frozenset):
+        """The sides of ``rows`` (an infeasible LP) that HiGHS's dual ray uses, or ``None`` without a ray.
+
+        A hint only (see :mod:`.conflict`): the caller re-solves the subset before trusting it.
+        """
+        if self.solved != rows:  # the cache answered: solve it again to have its ray
+            res = self._solve_live(rows)
+            if res.status is not Status.INFEASIBLE:
+                return None
+        ray = self.lp.dual_ray()
+        if ray is None:
+            return None
+        mag = np.abs(ray)
+        top = float(mag.max()) if mag.size else 0.0
+        if top <= 0.0:
+            return None
+        owner, out = self.owner, set()
+        for r in np.flatnonzero(mag > 1e-9 * top).tolist():
+            o = owner.get(r)
+            if o is None:
+                continue  # a row of the base model: always there
+            if self.rho_col is not None:
+                out.add(o)
+            else:
+                out.update(side for side in (2 * o, 2 * o + 1) if side in rows)
+        return frozenset(out & rows)
+
+    def solve(self, rows: frozenset):
+        """The LP with exactly the row sides ``rows`` switched on (cached)."""
+        hit = self.cache.get(rows)
+        if hit is not None:
+            self.cache.move_to_end(rows)
+            return hit
+        res = self._solve_live(rows)
         if res.status is Status.OPTIMAL and res.x is not None:
             x = res.x
             if self.lazy_cols is not None:

@@ -36,6 +36,7 @@ from ..progress import Ticker
 from ..full import base_model, robustness_column
 from .bank import LiveLP, build_bank
 from .bounds import implied_output_box, output_box
+from .conflict import Branch, NogoodStore
 
 __all__ = ["NODE_SELECTIONS", "Node", "Search", "Walk"]
 
@@ -54,13 +55,19 @@ class _Undecided:
 
 
 _UNDECIDED = _Undecided()
+_NO_REASON: frozenset = frozenset()
 
 
 @dataclass(order=True)
 class Node:
     """A search node: committed row sides ``rows`` and decisions ``D`` (instance key -> choice).
 
-    Ordered by ``key``: ``(parent bound, -depth, counter)`` for the best-bound heap.
+    Ordered by ``key``: ``(parent bound, -depth, counter)`` for the best-bound heap.  For conflict
+    learning (:mod:`.conflict`) a node also knows its ``parent``, the literal ``lit`` of the
+    decision that made it, the reasons of the row sides it added itself (``delta``: side ->
+    frozenset of literals; the others are its ancestors'), and, once it branches, its
+    :class:`~.conflict.Branch`.  ``learn`` is false on a warm-start dive, whose rows have no
+    reasons.  A processed node drops ``rows`` and ``D`` (its children have their own).
     """
 
     key: tuple
@@ -68,6 +75,11 @@ class Node:
     D: dict = field(compare=False)
     bound: float = field(compare=False)
     depth: int = field(compare=False)
+    parent: "Node | None" = field(default=None, compare=False)
+    lit: int | None = field(default=None, compare=False)
+    delta: dict = field(default_factory=dict, compare=False)
+    learn: bool = field(default=False, compare=False)
+    branch: Branch | None = field(default=None, compare=False)
 
 
 class Walk:
@@ -80,6 +92,8 @@ class Walk:
         self._possible_fn = possible_fn
         self._possible: dict = {}
         self._compile(problem.dt, f, monitor)
+        faces = max((a.shape[1] for a in bank.A.values()), default=0)
+        self.lit_width = max(self.N + 2, faces + 2)  # codes of a choice: 0 (None), 1 + step / face / arm
 
     def _compile(self, dt: float, f, monitor):
         """Number the NNF nodes by the monitor's node ids (:attr:`Monitor.nodes`, the order of its signals).
@@ -176,14 +190,15 @@ class Walk:
         """
         thr = self.thr
         T = self.N + 1
+        W = self.lit_width
         kind, left, right, win, safe_sides = self.kind, self.left, self.right, self.win, self.safe_sides
-        commits: set = set()
-        best_v, best_g, best_k = math.inf, None, 0
+        commits: dict = {}   # side -> its reason (the literals on the walk's path, see .conflict)
+        best_v, best_g, best_k, best_r = math.inf, None, 0, _NO_REASON
         seen: set = set()
-        stack = [(self.root, 0)]
+        stack = [(self.root, 0, _NO_REASON)]
         pop, push = stack.pop, stack.append
         while stack:
-            g, k = pop()
+            g, k, why = pop()
             key = g * T + k
             if key in seen:
                 continue
@@ -192,17 +207,17 @@ class Walk:
             if kd == _K_ATOM:
                 for s in safe_sides[g][k]:
                     if s not in rows:
-                        commits.add(s)
+                        commits[s] = why
                 continue
             if kd == _K_CONST:
-                return commits, None, True
+                return commits, (math.inf, g, k, why), True
             if kd == _K_AND:
                 r = right[g]
                 if sig[r][k] < thr:
-                    push((r, k))
+                    push((r, k, why))
                 c = left[g]
                 if sig[c][k] < thr:
-                    push((c, k))
+                    push((c, k, why))
                 continue
             if kd == _K_G:
                 c = left[g]
@@ -210,19 +225,28 @@ class Walk:
                 a, b = win[g][k]
                 for j in range(b - 1, a - 1, -1):
                     if sc[j] < thr:
-                        push((c, j))
+                        push((c, j, why))
                 continue
             choice = D.get(key, _UNDECIDED)
             if choice is _UNDECIDED:
                 v = sig[g][k]
                 if v < best_v:
-                    best_v, best_g, best_k = v, g, k
+                    best_v, best_g, best_k, best_r = v, g, k, why
                 continue
             if kd == _K_NOT:
                 continue  # its face row is committed; a residual violation is LP tolerance
-            for item in reversed(self.obligations(g, k, choice, sig)):
-                push(item)
-        return commits, ((best_v, best_g, best_k) if best_g is not None else None), False
+            why2 = why | {key * W + (0 if choice is None else choice + 1)}
+            for c, j in reversed(self.obligations(g, k, choice, sig)):
+                push((c, j, why2))
+        return commits, ((best_v, best_g, best_k, best_r) if best_g is not None else None), False
+
+    def literal(self, key: int, choice) -> int:
+        """The packed literal "alternative ``choice`` of instance ``key``" (see :mod:`.conflict`)."""
+        return key * self.lit_width + (0 if choice is None else int(choice) + 1)
+
+    def literals(self, D: dict) -> frozenset:
+        W = self.lit_width
+        return frozenset(key * W + (0 if c is None else c + 1) for key, c in D.items())
 
     def obligations(self, g, k, choice, sig):
         """Violated operand instances that the alternative ``choice`` of ``(g, k)`` requires."""
@@ -313,7 +337,7 @@ class Search:
     """
 
     def __init__(self, problem: Problem, options: SolverOptions, node_selection: str, plunge: bool,
-                 reachability: bool, implied_bounds: bool = True):
+                 reachability: bool, implied_bounds: bool = True, learning: bool = True):
         self.problem = problem
         self.node_selection = node_selection
         self.plunge = plunge
@@ -361,6 +385,14 @@ class Search:
         self.root_bound = None
         self.timed_out = False
         self.failure = ""
+        # conflict learning (see .conflict)
+        self.learning = learning
+        self.nogoods = NogoodStore()
+        self.conflicts = 0             # infeasible node LPs analysed
+        self.resolvents = 0            # nogoods learned by resolution
+        self.pruned_by_nogood = 0      # nodes closed by a stored nogood, without an LP
+        self.ray_rejected = 0          # dual-ray subsets whose LP was feasible after all (the node's rows kept)
+        self.conflict_log: list | None = None  # a list to record (infeasible sides, nogood) pairs in (tests)
 
     def set_external_incumbent(self, cost: float) -> None:
         """A verified trajectory of cost ``cost`` known before the search: the first upper bound."""
@@ -380,12 +412,29 @@ class Search:
 
     def process(self, node: Node):
         """Solve, tighten and branch one node; returns its children (best first) and its LP bound."""
+        kids, obj = self._process(node)
+        if node.learn:
+            node.rows = node.D = None  # kept only as a link of the tree (parent, lit, delta, branch)
+        return kids, obj
+
+    def _process(self, node: Node):
         walk, lp = self.walk, self.lp
-        self.nodes += 1
         rows, D = node.rows, node.D
+        learn = node.learn and self.learning
+        if learn and len(self.nogoods):
+            ng = self.nogoods.find(walk.literals(D))
+            if ng is not None:  # not counted as a node: no LP, no walk
+                self.pruned_by_nogood += 1
+                self.refute(node, ng)
+                return [], None
+        self.nodes += 1
         while True:
             obj, x, sig = lp.solve(rows)
-            if obj is None or obj >= self.prune_level():
+            if obj is None:
+                if learn:
+                    self.refute(node, self._lp_conflict(node, rows))
+                return [], obj
+            if obj >= self.prune_level():
                 return [], obj
             root = sig[walk.root][0]
             if self.rho_col is not None:
@@ -404,9 +453,12 @@ class Search:
                 return [], obj
             commits, cand, dead = walk.collect(sig, rows, D)
             if dead:
+                if learn:  # a required `false`: its reason is a nogood
+                    self.refute(node, cand[3])
                 return [], obj
             if commits:
-                rows = rows | commits
+                rows = rows.union(commits)
+                node.delta.update(commits)
                 continue
             if cand is None:
                 # violated only within LP tolerance on committed rows
@@ -414,16 +466,100 @@ class Search:
                 if root >= target - 1e-6:
                     self._close(obj, x, (rows, D), root)
                 return [], obj
-            _, g, k = cand
+            _, g, k, why = cand
             kids = []
             key = g * (self.N + 1) + k
             counter = self._counter
-            for val, choice, extra in walk.alternatives(g, k, sig, x, self.traj.y):
+            alts = walk.alternatives(g, k, sig, x, self.traj.y)
+            if not learn:
+                for val, choice, extra in alts:
+                    D2 = dict(D)
+                    D2[key] = choice
+                    r2 = rows | {extra} if extra is not None else rows
+                    kids.append(Node((obj, -(node.depth + 1), next(counter)), r2, D2, obj, node.depth + 1))
+                return kids, obj
+            node.branch = branch = Branch(why, len(alts))
+            lits = walk.literals(D) if len(self.nogoods) else None
+            for val, choice, extra in alts:
+                lit = walk.literal(key, choice)
+                if lits is not None:
+                    ng = self.nogoods.find(lits | {lit})
+                    if ng is not None:  # refuted before it exists
+                        self.pruned_by_nogood += 1
+                        if self._refute_child(node, lit, ng):  # ... and with it this node
+                            self.refute(node, ng if lit not in ng else frozenset(branch.acc))
+                            return [], obj
+                        continue
                 D2 = dict(D)
                 D2[key] = choice
-                r2 = rows | {extra} if extra is not None else rows
-                kids.append(Node((obj, -(node.depth + 1), next(counter)), r2, D2, obj, node.depth + 1))
+                delta = {}
+                r2 = rows
+                if extra is not None:
+                    r2 = rows | {extra}
+                    delta[extra] = frozenset((lit,))
+                kids.append(Node((obj, -(node.depth + 1), next(counter)), r2, D2, obj, node.depth + 1,
+                                 parent=node, lit=lit, delta=delta, learn=True))
+            if not alts:  # no alternative can hold: the instance's reason is a nogood
+                self.refute(node, why)
             return kids, obj
+
+    # -- conflict learning (see .conflict) ---------------------------------------------------------
+    def _reason(self, node: Node, side: int) -> frozenset:
+        n = node
+        while n is not None:
+            r = n.delta.get(side)
+            if r is not None:
+                return r
+            n = n.parent
+        raise AssertionError(f"row side {side} has no reason")  # pragma: no cover - every side is committed with one
+
+    def _lp_conflict(self, node: Node, rows: frozenset) -> frozenset:
+        """The nogood of an infeasible node LP: the reasons of a verified infeasible subset of its sides."""
+        lp = self.lp
+        sides = lp.conflict_sides(rows)
+        if sides is not None and sides != rows:
+            obj, _, _ = lp.solve(sides)   # the ray is a hint: keep its rows only if their LP is infeasible
+            if obj is not None:
+                self.ray_rejected += 1
+                sides = None
+        if sides is None:
+            sides = rows
+        out: set = set()
+        for s in sides:
+            out |= self._reason(node, s)
+        self.conflicts += 1
+        if self.conflict_log is not None:
+            self.conflict_log.append((sides, frozenset(out)))
+        return frozenset(out)
+
+    def refute(self, node: Node, nogood: frozenset) -> None:
+        """``nogood`` (a subset of ``node``'s literals) refutes ``node``: store it and resolve upwards."""
+        self.nogoods.add(nogood)
+        while not self.nogoods.empty and node.parent is not None:
+            parent, lit = node.parent, node.lit
+            node = parent
+            if not self._refute_child(parent, lit, nogood):
+                return
+            if lit in nogood:  # the branching is resolved: its resolvent refutes the parent
+                nogood = frozenset(parent.branch.acc)
+                self.nogoods.add(nogood)
+                self.resolvents += 1
+
+    def _refute_child(self, parent: Node, lit: int, nogood: frozenset) -> bool:
+        """Count the child ``lit`` of ``parent`` as refuted; true when that refutes ``parent`` too."""
+        branch = parent.branch
+        if branch is None or branch.done:
+            return False
+        if lit not in nogood:  # the nogood holds in the parent already
+            branch.done = True
+            return True
+        branch.acc.update(nogood)
+        branch.acc.discard(lit)
+        branch.open -= 1
+        if branch.open:
+            return False
+        branch.done = True
+        return True
 
     def _target(self, r_lp: float) -> float:
         """``max_robustness``: the robustness a trajectory of this node must reach to matter.
@@ -473,7 +609,7 @@ class Search:
 
     def run(self, deadline: float) -> None:
         """The exact search from the root until it is exhausted, proven optimal or the deadline."""
-        self.stack = [Node((-math.inf, 0, next(self._counter)), frozenset(), {}, -math.inf, 0)]
+        self.stack = [Node((-math.inf, 0, next(self._counter)), frozenset(), {}, -math.inf, 0, learn=True)]
         self.heap = []
         try:
             self._select(deadline)
@@ -483,6 +619,9 @@ class Search:
     def _select(self, deadline: float) -> None:
         heap = self.heap
         while self.stack or heap:
+            if self.nogoods.empty:  # the empty nogood: no trajectory satisfies the formula
+                self.stack, heap[:] = [], []
+                break
             if time.perf_counter() >= deadline or interrupt.requested():
                 self.timed_out = True  # Ctrl-C stops the search like the time limit (solve() says which)
                 break
