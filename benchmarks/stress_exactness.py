@@ -498,8 +498,9 @@ def check_instance(inst, time_limit=10.0, brute=None, brute_cap=1500):
     if problems:
         return "discrepancy", problems, {}
     exact = {k: res[k][0] for k in EXACT}
-    if any(r.status in (Status.TIME_LIMIT, Status.FEASIBLE) for r in exact.values()):
-        return "timeout", [], {}
+    slow = sorted(k for k, r in exact.items() if r.status in (Status.TIME_LIMIT, Status.FEASIBLE))
+    if slow:
+        return "timeout", [], {"timed_out": slow}
     # (5) statuses and robustness of every returned solution, by the own recursion
     for key, (r, _, _) in res.items():
         if r.status is Status.ERROR:
@@ -631,6 +632,9 @@ def main(argv=None):
         inst.continuous = args.continuous_time
         cat, probs, info = check_instance(inst, args.time_limit, brute=True if args.brute_all else None)
         cats[cat] += 1
+        if cat == "timeout":
+            print(f"[seed {seed}] timeout: {', '.join(map(str, info['timed_out']))} hit the {args.time_limit:g} s limit",
+                  flush=True)
         if cat in ("ok", "discrepancy"):
             detail["tiny" if tiny else "small"] += 1
             detail["feasible" if info.get("opt") is not None else "infeasible"] += 1

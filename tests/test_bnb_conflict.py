@@ -118,9 +118,10 @@ def test_lp_conflicts_are_infeasible_row_sets():
         assert _full_infeasible(p_lp, [_side_formula(search, s, dt) for s in sorted(sides)])
 
 
-def test_learned_nogoods_have_no_solution():
-    """Every stored nogood (LP conflicts and resolvents): the formula and its literals have no solution."""
-    problem = CASES["core-FG-obs2-s1"].problem
+@pytest.mark.parametrize("name", ["core-FG-obs2-s1", "cover2-F-obs2-s1"])
+def test_learned_nogoods_have_no_solution(name):
+    """Every stored nogood (LP conflicts, dead faces, resolvents): the formula and its literals have no solution."""
+    problem = CASES[name].problem
     search = _learned(problem)
     assert search.nogoods.empty
     stored = [ng for lst in search.nogoods.watch.values() for ng in lst]

@@ -117,11 +117,31 @@ search stops with ``OPTIMAL`` when no open node has a bound below
   door puzzle 28424 -> 27623 LPs; the quick obstacle family unchanged or
   fewer LPs.
 
+**Conflict learning** (``learning=True``, :mod:`.conflict`, :mod:`.propagate`).
+Each decision is a literal "alternative ``a`` of instance ``(psi, k)`` holds";
+each committed row side keeps its *reason*, the literals on the walk's path to
+it (:math:`\varphi \wedge R \Rightarrow` the side).  An infeasible node LP gives
+a *nogood* (a literal set no solution satisfies): the reasons of the sides in
+HiGHS's dual ray, kept only once that subset is re-solved and found infeasible.
+When every alternative of a branching is refuted, the branching instance's
+reason plus the children's nogoods minus their own literals is a nogood of
+the parent (resolution), so refutations climb the tree; a node containing a
+nogood is closed without an LP, and the empty nogood ends the search with
+``INFEASIBLE``.  Per node, the axis-aligned committed sides give a box per
+step; a face of ``!p`` that cannot separate inside it is *dead* (a nogood with
+the reasons of the bounds used), and the walk branches *fail first*: a required
+``!p`` with no live face refutes the node, one with a single live face is
+branched on before the least robust instance.  On the infeasible-root family
+(:mod:`mtlmilp.bench.infeasible`) this took bnb from up to 47k nodes (60 s
+limit) to 9-32 nodes; nogoods only remove sets with no solution, so optima
+are unchanged.
+
 **Where the parts live.**  :mod:`.bounds` (the reachable and implied output
 boxes), :mod:`.bank` (the virtual row bank and the live LP with its cache),
 :mod:`.search` (the integer formula tables, the walk and the driver),
-:mod:`.warmstart` (incumbents and earlier commitments as warm starts); this
-module validates the call and builds the result.
+:mod:`.conflict` (literals, nogoods, resolution), :mod:`.propagate` (per-node
+boxes, dead faces), :mod:`.warmstart` (incumbents and earlier commitments as
+warm starts); this module validates the call and builds the result.
 """
 
 from __future__ import annotations
@@ -264,6 +284,6 @@ def solve_bnb(
         bound=bound, gap=gap, extra_stats={"lp_s": float(lp.lp_s), "monitor_s": float(lp.monitor_s),
                      "conflicts": search.conflicts, "resolvents": search.resolvents,
                      "nogoods": len(search.nogoods) + int(search.nogoods.empty),
-                     "pruned_by_nogood": search.pruned_by_nogood},
+                     "pruned_by_nogood": search.pruned_by_nogood, "pruned_by_box": search.pruned_by_box},
         message=message, warm_start=describe_state(search, search.best_state),
     )

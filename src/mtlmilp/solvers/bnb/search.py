@@ -37,6 +37,7 @@ from ..full import base_model, robustness_column
 from .bank import LiveLP, build_bank
 from .bounds import implied_output_box, output_box
 from .conflict import Branch, NogoodStore
+from .propagate import StepBoxes
 
 __all__ = ["NODE_SELECTIONS", "Node", "Search", "Walk"]
 
@@ -193,6 +194,7 @@ class Walk:
         W = self.lit_width
         kind, left, right, win, safe_sides = self.kind, self.left, self.right, self.win, self.safe_sides
         commits: dict = {}   # side -> its reason (the literals on the walk's path, see .conflict)
+        self.nots = nots = []  # the violated undecided !p instances met: (g, k, reason)
         best_v, best_g, best_k, best_r = math.inf, None, 0, _NO_REASON
         seen: set = set()
         stack = [(self.root, 0, _NO_REASON)]
@@ -232,6 +234,8 @@ class Walk:
                 v = sig[g][k]
                 if v < best_v:
                     best_v, best_g, best_k, best_r = v, g, k, why
+                if kd == _K_NOT:
+                    nots.append((g, k, why))
                 continue
             if kd == _K_NOT:
                 continue  # its face row is committed; a residual violation is LP tolerance
@@ -393,6 +397,8 @@ class Search:
         self.pruned_by_nogood = 0      # nodes closed by a stored nogood, without an LP
         self.ray_rejected = 0          # dual-ray subsets whose LP was feasible after all (the node's rows kept)
         self.conflict_log: list | None = None  # a list to record (infeasible sides, nogood) pairs in (tests)
+        self.pruned_by_box = 0         # faces (or nodes) ruled out by the node's own boxes (.propagate)
+        self.boxes = StepBoxes(self.bank, y_lo, y_hi, problem.rho_d, self.rho_col is not None) if learning else None
 
     def set_external_incumbent(self, cost: float) -> None:
         """A verified trajectory of cost ``cost`` known before the search: the first upper bound."""
@@ -467,6 +473,12 @@ class Search:
                     self._close(obj, x, (rows, D), root)
                 return [], obj
             _, g, k, why = cand
+            dead_faces = {}
+            if learn and self.boxes is not None and walk.nots:
+                pick = self._fail_first(node, rows, cand)
+                if pick is None:
+                    return [], obj  # refuted: a required !p with every face dead
+                g, k, why, dead_faces = pick
             kids = []
             key = g * (self.N + 1) + k
             counter = self._counter
@@ -482,6 +494,15 @@ class Search:
             lits = walk.literals(D) if len(self.nogoods) else None
             for val, choice, extra in alts:
                 lit = walk.literal(key, choice)
+                dead = dead_faces.get(choice)
+                if dead is not None:  # the node's boxes rule this face out: refuted without an LP
+                    ng = dead | {lit}
+                    self.nogoods.add(ng)
+                    self.pruned_by_box += 1
+                    if self._refute_child(node, lit, ng):
+                        self.refute(node, frozenset(branch.acc))
+                        return [], obj
+                    continue
                 if lits is not None:
                     ng = self.nogoods.find(lits | {lit})
                     if ng is not None:  # refuted before it exists
@@ -504,6 +525,55 @@ class Search:
             return kids, obj
 
     # -- conflict learning (see .conflict) ---------------------------------------------------------
+    def _fail_first(self, node: Node, rows: frozenset, cand):
+        """The instance to branch on, fail first (see .propagate), with its dead faces and their reasons.
+
+        Returns ``(g, k, reason, {face: reason of its death})``, or ``None`` after refuting the node
+        (a required ``!p`` whose faces are all dead).  Without a ``!p`` of fewer than two live faces
+        the walk's least robust instance ``cand`` is kept.
+        """
+        boxes, walk = self.boxes, self.walk
+        lo, hi, sides = boxes.boxes(rows)
+        if sides is None:
+            return cand[1], cand[2], cand[3], {}
+        by_atom: dict = {}
+        for item in walk.nots:
+            by_atom.setdefault(walk.atom[item[0]], []).append(item)
+        best = None  # (live faces, item, dead row)
+        for atom, items in by_atom.items():
+            ks = np.fromiter((it[1] for it in items), dtype=np.int64, count=len(items))
+            dead = boxes.dead_faces(atom, ks, lo, hi)
+            if not dead.any():
+                continue
+            live = (self.bank.can_separate[atom][ks] & ~dead).sum(axis=1)
+            m = int(np.argmin(live))
+            if best is None or live[m] < best[0]:
+                best = (int(live[m]), items[m], dead[m], atom)
+                if best[0] == 0:
+                    break
+        if best is None or best[0] >= 2:
+            g, k, why = cand[1], cand[2], cand[3]
+            if walk.kind[g] != _K_NOT:
+                return g, k, why, {}
+            atom = walk.atom[g]
+            dead_row = boxes.dead_faces(atom, np.array([k]), lo, hi)[0]
+        else:
+            _, (g, k, why), dead_row, atom = best
+        reasons = {}
+        for i in np.flatnonzero(dead_row).tolist():
+            r: set = set()
+            for s in boxes.binding_sides(atom, k, i, lo, hi, sides):
+                r |= self._reason(node, s)
+            reasons[i] = frozenset(r)
+        if best is not None and best[0] == 0 and best[1] == (g, k, why):
+            ng = set(why)
+            for r in reasons.values():
+                ng |= r
+            self.pruned_by_box += 1
+            self.refute(node, frozenset(ng))
+            return None
+        return g, k, why, reasons
+
     def _reason(self, node: Node, side: int) -> frozenset:
         n = node
         while n is not None:
