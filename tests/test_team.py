@@ -250,3 +250,79 @@ def _toml(data: dict) -> str:
 
 def _is_table_array(v) -> bool:
     return isinstance(v, list) and bool(v) and all(isinstance(x, dict) for x in v)
+
+
+def far_lanes(n_pairs: int = 2, N: int = 10) -> Problem:
+    """``n_pairs`` head-on swaps in lanes 5 apart: the pairs across lanes never come within 1."""
+    robot = double_integrator(2, dt=0.5, position_bounds=([0, 0], [6, 5 * n_pairs]), velocity_bounds=2.0,
+                              input_bounds=1.0)
+    agents, regions = [], {}
+    for i in range(n_pairs):
+        yc = 5.0 * i + 2.5
+        regions[f"w{i}"] = Polytope.box([0.5, yc - 0.75], [1.5, yc + 0.75])
+        regions[f"e{i}"] = Polytope.box([4.5, yc - 0.75], [5.5, yc + 0.75])
+        agents += [Agent(f"a{i}", [1, yc, 0, 0], formula=f"F[0,4] G[0,1] e{i}"),
+                   Agent(f"b{i}", [5, yc, 0, 0], formula=f"F[0,4] G[0,1] w{i}")]
+    return Problem.multi_agent(agents, regions, separation=1.0, system=robot, horizon=N * 0.5)
+
+
+def test_independence_detection_solves_far_apart_pairs_separately_and_exactly():
+    problem = far_lanes(2)
+    r = solve(problem, "bnb")
+    assert r.status is Status.OPTIMAL and r.bound == pytest.approx(r.cost, rel=1e-9)
+    # each robot alone first, then the two head-on pairs merge; the lanes never do
+    assert r.extra_stats["groups"] == 2 and r.extra_stats["largest_group"] == 2 and r.extra_stats["merges"] == 2
+    stack = solve(problem, "bnb", decompose=False)
+    assert stack.status is Status.OPTIMAL and "groups" not in stack.extra_stats
+    assert r.cost == pytest.approx(stack.cost, rel=1e-6)
+    pair = solve(far_lanes(1), "bnb")  # one lane alone: the team's optimum is twice it
+    assert r.cost == pytest.approx(2 * pair.cost, rel=1e-6)
+    assert min_distance_at_samples(r) >= 1.0 - 1e-6
+    again = solve(problem, "bnb", warm_start=r.warm_start)  # a warm start (the receding horizon's) fits the groups
+    assert again.cost == pytest.approx(r.cost, rel=1e-6)
+
+
+def test_a_joint_formula_keeps_its_agents_in_one_group():
+    problem = Problem.multi_agent(SWAPPERS[:2], LANES, formula="F[0,4] r1.x - r2.x >= 3", system=ROBOT,
+                                  separation=1.0)
+    r = solve(problem, "bnb")
+    assert r.status is Status.OPTIMAL and r.extra_stats["merges"] == 0 and r.extra_stats["groups"] == 1
+    assert r.cost == pytest.approx(solve(problem, "full").cost, rel=1e-6)
+
+
+def test_a_group_that_cannot_meet_its_own_formula_makes_the_team_infeasible():
+    agents = [SWAPPERS[0], Agent("r2", [5, 3, 0, 0], formula="F[0,1] west")]  # too far to reach in 1 s
+    r = solve(Problem.multi_agent(agents, LANES, separation=1.0, system=ROBOT), "bnb")
+    assert r.status is Status.INFEASIBLE and "r2" in r.message
+
+
+def random_team(seed: int) -> Problem:
+    """2-3 robots with random goals (reach within a deadline, or visit and stay), a random obstacle, separation."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 4))
+    robot = double_integrator(2, dt=0.5, position_bounds=(0, 6), velocity_bounds=2.0, input_bounds=1.0)
+    lo = rng.uniform(1.5, 3.5, 2)
+    regions = {"rock": Polytope.box(lo, lo + rng.uniform(0.5, 1.5, 2))}
+    agents = []
+    for i in range(n):
+        g = rng.uniform(0.5, 4.5, 2)
+        regions[f"g{i}"] = Polytope.box(g, g + 1.0)
+        start = rng.uniform(0.5, 5.5, 2)
+        while regions["rock"].contains(start):
+            start = rng.uniform(0.5, 5.5, 2)
+        goal = f"F[0,3] g{i}" if rng.random() < 0.5 else f"F[0,2.5] G[0,1] g{i}"
+        agents.append(Agent(f"r{i}", [*start, 0, 0], formula=f"{goal} & G !rock"))
+    return Problem.multi_agent(agents, regions, separation=float(rng.uniform(0.5, 1.5)), system=robot, horizon=4.0,
+                               rho_d=float(rng.choice([0.0, 0.1])))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(12))
+def test_random_teams_bnb_groups_stack_and_full_agree(seed):
+    problem = random_team(seed)
+    full = solve(problem, "full")
+    for r in (solve(problem, "bnb"), solve(problem, "bnb", decompose=False)):
+        assert r.status is full.status, (seed, r.status, full.status, r.message)
+        if full.status is Status.OPTIMAL:
+            assert r.cost == pytest.approx(full.cost, rel=1e-6)
+            assert min_distance_at_samples(r) >= problem.team.separation + np.sqrt(2) * problem.rho_d - 1e-6

@@ -136,12 +136,25 @@ branched on before the least robust instance.  On the infeasible-root family
 limit) to 9-32 nodes; nogoods only remove sets with no solution, so optima
 are unchanged.
 
+**Teams** (:mod:`mtlmilp.team`).  The separation of two agents is the unsafe
+region ``sep.i.j = {|y^i - y^j|_inf <= d}`` of the stacked outputs, read as
+``G[0,T] !sep.i.j``: a lazy family like every unsafe region -- the walk
+descends only into its violated instances, the candidate is (fail first aside) the violated
+``!sep`` instance of least robustness over all pairs and steps, and each
+child commits one separating face ``+-(y^i_l - y^j_l) >= d + sqrt(2) rho_d`` (one
+bank row); a pair that is never the worst violation adds no row.  On top of
+that, a team whose cost is a sum is first split into groups of agents solved
+separately, merged only where their plans violate a separation between them
+(independence detection, :mod:`.teams`): one search over independent agents
+would multiply their trees.
+
 **Where the parts live.**  :mod:`.bounds` (the reachable and implied output
 boxes), :mod:`.bank` (the virtual row bank and the live LP with its cache),
 :mod:`.search` (the integer formula tables, the walk and the driver),
 :mod:`.conflict` (literals, nogoods, resolution), :mod:`.propagate` (per-node
 boxes, dead faces), :mod:`.warmstart` (incumbents and earlier commitments as
-warm starts); this module validates the call and builds the result.
+warm starts), :mod:`.teams` (independence detection for teams); this module
+validates the call and builds the result.
 """
 
 from __future__ import annotations
@@ -156,6 +169,7 @@ from ..backends import SolverOptions
 from ..registry import check
 from ..result import Counts, SynthesisResult, Timings, WarmStart, verified_result
 from .search import NODE_SELECTIONS, Search
+from .teams import decomposes, solve_team
 from .warmstart import describe_state, external_incumbent, hint_node
 
 __all__ = ["solve_bnb", "NODE_SELECTIONS"]
@@ -173,6 +187,7 @@ def solve_bnb(
     implied_bounds: bool = True,
     learning: bool = True,
     warm_start: WarmStart | None = None,
+    decompose: bool = True,
 ) -> SynthesisResult:
     """Critical-point branch-and-bound over LPs (see the module docstring for the search).
 
@@ -214,6 +229,11 @@ def solve_bnb(
         step): a dive through those that fit this problem is tried first, as
         a heuristic (the search stays exact).  ``active`` and ``iterate`` are
         not used.
+    decompose : bool
+        A team (:attr:`Problem.team`, cost a sum over the agents): solve groups of agents
+        separately and merge two groups only when the plans of both violate a separation
+        conjunct between them (independence detection, :mod:`.teams`; exact).  ``False``: one
+        search over the whole stack, separation lazy as every unsafe region.
 
     Returns
     -------
@@ -226,6 +246,13 @@ def solve_bnb(
     if node_selection not in NODE_SELECTIONS:
         raise SolverOptionsError(f"`node_selection` must be one of {', '.join(NODE_SELECTIONS)}, got {node_selection!r}")
     check("bnb", problem, solver, encoding)  # HiGHS, a linear system, the Boolean semantics (or the default)
+    if decompose and decomposes(problem):
+        def group(sub, opts, hint):
+            return solve_bnb(sub, solver=solver, options=opts, node_selection=node_selection, plunge=plunge,
+                             reachability=reachability, implied_bounds=implied_bounds, learning=learning,
+                             warm_start=hint, decompose=False)
+
+        return solve_team(problem, options, group, warm_start)
     t_start = time.perf_counter()
     deadline = math.inf if options.time_limit is None else t_start + options.time_limit
     search = Search(problem, options, node_selection, plunge, reachability, implied_bounds, learning)

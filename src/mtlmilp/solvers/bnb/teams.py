@@ -1,0 +1,358 @@
+"""``bnb`` on a team: independence detection over the separation conjuncts, bnb inside each group.
+
+A team problem (:mod:`mtlmilp.team`) is a conjunction :math:`\\varphi = \\bigwedge_c \\varphi_c`
+whose conjuncts each read the outputs (and inputs) of a set :math:`S_c` of agents, with a cost that
+is a sum over the agents.  One branch-and-bound over the whole stack multiplies the agents' search
+trees: a node in which agent 1 took a choice slightly worse than its best still has to re-explore
+agent 2's alternatives beneath it, because the node LP only bounds the sum.  Two independent swaps
+of two robots each took 237 nodes apart and more than 9,000 together.
+
+**Independence detection** (Standley, AAAI 2010, for path finding) removes that product.  Partition
+the agents into groups :math:`G_1, \\dots, G_m` such that every conjunct that is not a separation
+conjunct ``G[0,T] !sep.i.j`` lies inside one group (agents named together by the joint formula start
+together), and let :math:`P_g` be the problem of group :math:`g`: its agents' stacked system and the
+conjuncts inside :math:`G_g` (its own separation pairs included).  Dropping the conjuncts *between*
+groups is a relaxation of the team problem :math:`P`, and it separates:
+
+.. math::
+
+    \\min P \\;\\ge\\; \\sum_g \\min P_g ,
+
+with equality attained by the group optima together whenever they satisfy the dropped conjuncts.
+So: solve every :math:`P_g` exactly (``bnb``, lazy inside the group as in :mod:`mtlmilp.solvers.bnb`);
+evaluate the dropped separation conjuncts on the combined trajectory (the monitor, on the
+strengthened formula in continuous time); if all hold, the combination is optimal; otherwise merge the
+two groups of the conjunct of least robustness (the witness again) and solve the merged group, its
+dive warm-started with the two groups' commitments and decisions.  A group that is infeasible proves
+the team infeasible (its problem is a relaxation too).  At most ``n - 1`` merges; in the worst case the
+last group is the whole team, i.e. plain ``bnb``.  The lower bound reported is :math:`\\sum_g` of the
+groups' bounds.
+
+Only sums separate: ``max_robustness`` (a min over everything) and a problem whose inter-sample path
+is another system's (``path_system``) are solved as one stack.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from ...geometry import Polytope
+from ...logic import Monitor, nnf
+from ...logic.ast import (
+    Always, And, Constant, Eventually, Implies, LinearPredicate, Not, Or, Region, Release, Until,
+)
+from ...problem import Problem
+from ...status import Status
+from ...systems import LinearSystem
+from ...team import SEPARATION_PREFIX, AgentLayout, Team, conjunction
+from ..backends import SolverOptions
+from ..result import Counts, Timings, WarmStart, verified_result
+
+__all__ = ["decomposes", "solve_team"]
+
+
+def decomposes(problem: Problem) -> bool:
+    """Whether :func:`solve_team` applies: a team of two or more agents with a cost that is a sum."""
+    team = problem.team
+    return (team is not None and len(team.agents) > 1 and not problem.objective.maximises_robustness
+            and problem.path_system is None and isinstance(problem.system, LinearSystem))
+
+
+def _conjuncts(f):
+    """The operands of the top-level ``&`` chain of ``f``, left to right."""
+    out, stack = [], [f]
+    while stack:
+        g = stack.pop()
+        if isinstance(g, And):
+            stack += [g.right, g.left]
+        else:
+            out.append(g)
+    return out
+
+
+def _is_separation(f) -> bool:
+    return (isinstance(f, Always) and isinstance(f.operand, Not) and isinstance(f.operand.operand, Region)
+            and f.operand.operand.name.startswith(SEPARATION_PREFIX + "."))
+
+
+class _Owners:
+    """Which agents a formula reads: regions by the output columns their faces touch, linear atoms by name."""
+
+    def __init__(self, problem: Problem):
+        team = problem.team
+        self.out_agent = np.empty(problem.system.n_outputs, dtype=np.int64)
+        self.in_agent = np.empty(problem.system.n_inputs, dtype=np.int64)
+        for i, a in enumerate(team.agents):
+            self.out_agent[a.output_slice] = i
+            self.in_agent[a.input_slice] = i
+        self.out_index = {n: j for j, n in enumerate(problem.output_names)}
+        self.in_index = {n: j for j, n in enumerate(problem.input_names)}
+        self.problem = problem
+        self._regions: dict[str, frozenset] = {}
+
+    def region(self, name: str) -> frozenset:
+        if name not in self._regions:
+            polys = [self.problem.regions[name]] + [p for _, p in (self.problem.region_history or {}).get(name, ())]
+            cols = np.flatnonzero(np.any(np.vstack([np.asarray(p.A) for p in polys]) != 0, axis=0))
+            self._regions[name] = frozenset(self.out_agent[cols].tolist())
+        return self._regions[name]
+
+    def of(self, f) -> frozenset:
+        out, stack = set(), [f]
+        while stack:
+            g = stack.pop()
+            if isinstance(g, Region):
+                out |= self.region(g.name)
+            elif isinstance(g, LinearPredicate):
+                for name, _ in g.terms:
+                    j = self.out_index.get(name)
+                    out.add(int(self.out_agent[j]) if j is not None else int(self.in_agent[self.in_index[name]]))
+            else:
+                stack.extend(g.children())
+        return frozenset(out)
+
+
+def _rename_inputs(f, mapping: dict[str, str]):
+    """``f`` with the input names of linear atoms renamed (a group's inputs are numbered from ``u0``)."""
+    if not mapping:
+        return f
+    if isinstance(f, (Constant, Region)):
+        return f
+    if isinstance(f, LinearPredicate):
+        return LinearPredicate(tuple((mapping.get(n, n), c) for n, c in f.terms), f.bound, f.strict, f.flipped)
+    if isinstance(f, Not):
+        return Not(_rename_inputs(f.operand, mapping))
+    if isinstance(f, (And, Or, Implies)):
+        return type(f)(_rename_inputs(f.left, mapping), _rename_inputs(f.right, mapping))
+    if isinstance(f, (Always, Eventually)):
+        return type(f)(_rename_inputs(f.operand, mapping), f.interval)
+    if isinstance(f, (Until, Release)):
+        return type(f)(_rename_inputs(f.left, mapping), _rename_inputs(f.right, mapping), f.interval)
+    raise TypeError(f"no case for formula node {type(f).__name__}")  # pragma: no cover
+
+
+def _index(parts, field_name: str) -> np.ndarray:
+    return np.concatenate([np.arange(*getattr(a, field_name)) for a in parts]).astype(np.int64)
+
+
+def group_problem(problem: Problem, members: tuple[int, ...], conjuncts, owners: _Owners) -> Problem:
+    """The problem of the agents ``members`` (indices into the team): their blocks of the stacked system
+    and every conjunct that reads only them (names unchanged, inputs renumbered)."""
+    team = problem.team
+    parts = [team.agents[i] for i in members]
+    xs, us, ys = _index(parts, "states"), _index(parts, "inputs"), _index(parts, "outputs")
+    sysm = problem.system
+
+    def cut(M, rows, cols):
+        return np.asarray(M)[np.ix_(rows, cols)]
+
+    system = LinearSystem(cut(sysm.A, xs, xs), cut(sysm.B, xs, us), cut(sysm.C, ys, xs), sysm.dt,
+                          sysm.state_lower[xs], sysm.state_upper[xs], sysm.input_lower[us], sysm.input_upper[us],
+                          output_names=tuple(np.asarray(sysm.output_names, dtype=object)[ys].tolist()),
+                          Ac=None if sysm.Ac is None else cut(sysm.Ac, xs, xs),
+                          Bc=None if sysm.Bc is None else cut(sysm.Bc, xs, us))
+    keep = set(members)
+    chosen = [c for c in conjuncts if owners.of(c) <= keep]
+    mapping = {f"u{j}": f"u{k}" for k, j in enumerate(us.tolist()) if j != k}
+    formula = _rename_inputs(conjunction(chosen), mapping)
+    from ...logic import regions as formula_regions
+
+    names = formula_regions(formula)
+
+    def sliced(p: Polytope) -> Polytope:
+        return Polytope(np.asarray(p.A)[:, ys], p.b, p.name)
+
+    regions = {k: sliced(problem.regions[k]) for k in names}
+    history = {k: tuple((s, sliced(p)) for s, p in v) for k, v in (problem.region_history or {}).items()
+               if k in names} or None
+    layouts, ns, ms, ps = [], 0, 0, 0
+    for a in parts:
+        dn, dm, dp = (a.states[1] - a.states[0]), (a.inputs[1] - a.inputs[0]), (a.outputs[1] - a.outputs[0])
+        layouts.append(AgentLayout(a.name, (ns, ns + dn), (ms, ms + dm), (ps, ps + dp), a.output_names))
+        ns, ms, ps = ns + dn, ms + dm, ps + dp
+    x_ref = problem.x_ref
+    if x_ref is not None:
+        x_ref = x_ref[..., xs]
+    return Problem(
+        system=system, x0=problem.x0[xs], formula=formula, regions=regions, horizon_steps=problem.horizon_steps,
+        rho_d=problem.rho_d, input_weights=None if problem.input_weights is None else problem.input_weights[us],
+        state_weights=None if problem.state_weights is None else problem.state_weights[xs], x_ref=x_ref,
+        name=problem.name, fixed_inputs=None if problem.fixed_inputs is None else problem.fixed_inputs[:, us],
+        region_history=history, objective=problem.objective, continuous_time=problem.continuous_time,
+        team=Team(tuple(layouts), team.separation, team.shared_regions),
+    )
+
+
+def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start: WarmStart | None = None):
+    """Independence detection (module docstring); ``solve_group(problem, options, warm_start)`` is plain bnb."""
+    t_start = time.perf_counter()
+    deadline = math.inf if options.time_limit is None else t_start + options.time_limit
+    team = problem.team
+    n = len(team.agents)
+    owners = _Owners(problem)
+    conjuncts = _conjuncts(problem.formula)
+    lazy = [c for c in conjuncts if _is_separation(c) and len(owners.of(c)) > 1]
+    # union-find: agents named together by a conjunct other than a separation start in one group
+    parent = list(range(n))
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    def union(a, b):
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+
+    for c in conjuncts:
+        if not _is_separation(c):
+            who = sorted(owners.of(c))
+            for j in who[1:]:
+                union(who[0], j)
+    lazy_owners = [tuple(sorted(owners.of(c))) for c in lazy]
+    monitors = {}
+
+    def monitor(i):
+        if i not in monitors:
+            f = nnf(lazy[i])
+            if problem.continuous_time:
+                from ...continuous import strengthen
+
+                f = strengthen(f, problem.regions, problem.continuous_system, problem.output_names)
+            monitors[i] = Monitor(f, problem.region_schedule, problem.dt, problem.output_names)
+        return monitors[i]
+
+    solved: dict[tuple[int, ...], object] = {}   # group -> its result
+    stats = {"groups_solved": 0, "merges": 0}
+    nodes = lps = iterations = 0
+    encode_s = 0.0
+    warm = warm_start or WarmStart()
+
+    def groups():
+        out: dict[int, list[int]] = {}
+        for i in range(n):
+            out.setdefault(find(i), []).append(i)
+        return [tuple(v) for v in out.values()]
+
+    def hint(members, merged_from=()):
+        """The warm start of a group: the caller's incumbent and commitments, and those of the groups merged."""
+        commitments = list(warm.commitments)
+        decisions = dict(warm.decisions)
+        for g in merged_from:
+            ws = solved[g].warm_start
+            if ws is not None:
+                commitments += list(ws.commitments)
+                decisions.update(ws.decisions)
+        incumbent = None
+        if warm.incumbent is not None:
+            parts = [team.agents[i] for i in members]
+            x, u = warm.incumbent
+            incumbent = (np.asarray(x)[:, _index(parts, "states")], np.asarray(u)[:, _index(parts, "inputs")])
+        return WarmStart(incumbent=incumbent, commitments=tuple(commitments), decisions=decisions)
+
+    status, message, failed = Status.OPTIMAL, "", None
+    merged_from: dict[tuple[int, ...], tuple] = {}
+    while True:
+        for g in groups():
+            if g in solved:
+                continue
+            remaining = deadline - time.perf_counter()
+            if remaining <= 0:
+                failed = Status.TIME_LIMIT
+                break
+            sub = group_problem(problem, g, conjuncts, owners)
+            opts = replace(options, time_limit=None if math.isinf(deadline) else remaining)
+            res = solve_group(sub, opts, hint(g, merged_from.get(g, ())))
+            stats["groups_solved"] += 1
+            nodes, lps, iterations = nodes + res.counts.nodes, lps + res.counts.lps, iterations + res.counts.iterations
+            encode_s += res.timings.encode_s
+            solved[g] = res
+            if res.status is not Status.OPTIMAL:
+                failed = res.status
+                break
+        if failed is not None:
+            break
+        current = groups()
+        x = np.empty((problem.horizon_steps + 1, problem.system.n_states))
+        u = np.empty((problem.horizon_steps, problem.system.n_inputs))
+        group_of = {}
+        for g in current:
+            parts = [team.agents[i] for i in g]
+            x[:, _index(parts, "states")] = solved[g].x
+            u[:, _index(parts, "inputs")] = solved[g].u
+            for i in g:
+                group_of[i] = g
+        Y = problem.outputs(x)
+        worst = None
+        for i, who in enumerate(lazy_owners):
+            if len({group_of[a] for a in who}) < 2:
+                continue
+            value = monitor(i).evaluate(Y, witness=False).value
+            if value < problem.rho_d - 1e-9 and (worst is None or value < worst[0]):
+                worst = (value, i)
+        if worst is None:
+            break
+        who = lazy_owners[worst[1]]
+        joined = sorted({group_of[a] for a in who})
+        for g in joined[1:]:
+            union(joined[0][0], g[0])
+        stats["merges"] += 1
+        new = next(g for g in groups() if joined[0][0] in g)
+        merged_from[new] = tuple(joined)
+
+    current = groups()
+
+    def combined():
+        x = np.empty((problem.horizon_steps + 1, problem.system.n_states))
+        u = np.empty((problem.horizon_steps, problem.system.n_inputs))
+        for g in current:
+            parts = [team.agents[i] for i in g]
+            x[:, _index(parts, "states")] = solved[g].x
+            u[:, _index(parts, "inputs")] = solved[g].u
+        return x, u
+
+    x = u = bound = None
+    if failed is None:
+        bound = sum(solved[g].bound if solved[g].bound is not None else solved[g].cost for g in current)
+        x, u = combined()
+    else:
+        bad = next((solved[g] for g in current if g in solved and solved[g].status is failed), None)
+        names = "" if bad is None or bad.team is None else ", ".join(bad.team.names)
+        if failed in (Status.INFEASIBLE, Status.ERROR):
+            status = failed
+            message = (f"the agents {names} cannot meet their part of the formula even on their own"
+                       if failed is Status.INFEASIBLE else f"the group of agents {names}: {bad.message}")
+        else:
+            status = Status.TIME_LIMIT
+            message = "the time limit was reached before every group of agents was solved"
+            if all(g in solved and solved[g].ok for g in current):
+                x, u = combined()  # a plan of every group: feasible if the groups keep apart
+                if problem.monitor().evaluate(problem.outputs(x), witness=False).value >= problem.rho_d - 1e-9:
+                    status = Status.FEASIBLE
+                else:
+                    x = u = None
+    gap = None if bound is None or x is None else 0.0
+    t_end = time.perf_counter()
+    largest = max(len(g) for g in current)
+    counts = Counts(binaries=0, rows=sum(solved[g].counts.rows for g in current if g in solved),
+                    columns=sum(solved[g].counts.columns for g in current if g in solved), iterations=iterations,
+                    nodes=nodes, lps=lps)
+    timings = Timings(encode_s=encode_s, solve_s=t_end - t_start - encode_s, total_s=t_end - t_start)
+    extra = {"groups": float(len(current)), "largest_group": float(largest), **{k: float(v) for k, v in stats.items()},
+             "lp_s": float(sum(r.extra_stats.get("lp_s", 0.0) for r in solved.values())),
+             "monitor_s": float(sum(r.extra_stats.get("monitor_s", 0.0) for r in solved.values()))}
+    commitments, decisions = [], {}
+    for g in current:
+        ws = solved[g].warm_start if g in solved else None
+        if ws is not None:
+            commitments += list(ws.commitments)
+            decisions.update(ws.decisions)
+    return verified_result(problem, status, x, u, method="bnb", solver="highs", encoding=None, timings=timings,
+                           counts=counts, bound=bound, gap=gap, extra_stats=extra, message=message,
+                           warm_start=WarmStart(commitments=tuple(commitments), decisions=decisions))
