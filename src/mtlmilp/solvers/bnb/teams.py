@@ -41,7 +41,9 @@ from dataclasses import replace
 import numpy as np
 
 from ...geometry import Polytope
+from ...encoding.instances import window
 from ...logic import Monitor, nnf
+from ...logic.transform import interval_steps
 from ...logic.ast import (
     Always, And, Constant, Eventually, Implies, LinearPredicate, Not, Or, Region, Release, Until,
 )
@@ -228,6 +230,20 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
             monitors[i] = Monitor(f, problem.region_schedule, problem.dt, problem.output_names)
         return monitors[i]
 
+    faces = windows = None
+    if lazy and not problem.continuous_time:
+        # sampled robustness of G[a,b] !sep at 0, all pairs at once: min over the window of max_f (a_f . y - b_f)
+        polys = [problem.regions[c.operand.operand.name] for c in lazy]
+        faces = (np.stack([np.asarray(p.A) for p in polys]), np.stack([np.asarray(p.b) for p in polys]))
+        windows = [window(0, *interval_steps(c.interval, problem.dt), problem.horizon_steps) for c in lazy]
+
+    def sampled(which, Y):
+        if not which:
+            return []
+        A, b = faces[0][which], faces[1][which]                  # (L, F, p), (L, F)
+        signal = (np.einsum("lfp,kp->klf", A, Y) - b[None]).max(axis=2)  # (N+1, L)
+        return [float(signal[windows[i], j].min()) if len(windows[i]) else math.inf for j, i in enumerate(which)]
+
     solved: dict[tuple[int, ...], object] = {}   # group -> its result
     stats = {"groups_solved": 0, "merges": 0}
     nodes = lps = iterations = 0
@@ -290,10 +306,10 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
                 group_of[i] = g
         Y = problem.outputs(x)
         worst = None
-        for i, who in enumerate(lazy_owners):
-            if len({group_of[a] for a in who}) < 2:
-                continue
-            value = monitor(i).evaluate(Y, witness=False).value
+        between = [i for i, who in enumerate(lazy_owners) if len({group_of[a] for a in who}) > 1]
+        values = sampled(between, Y) if not problem.continuous_time else \
+            [monitor(i).evaluate(Y, witness=False).value for i in between]
+        for i, value in zip(between, values):
             if value < problem.rho_d - 1e-9 and (worst is None or value < worst[0]):
                 worst = (value, i)
         if worst is None:
