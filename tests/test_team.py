@@ -326,3 +326,24 @@ def test_random_teams_bnb_groups_stack_and_full_agree(seed):
         if full.status is Status.OPTIMAL:
             assert r.cost == pytest.approx(full.cost, rel=1e-6)
             assert min_distance_at_samples(r) >= problem.team.separation + np.sqrt(2) * problem.rho_d - 1e-6
+
+
+def test_an_event_changes_a_shared_region_for_every_agent_and_rhc_avoids_it():
+    from mtlmilp.control.rhc import controller_for_scenario
+
+    data = _swap2()
+    data["events"] = [{"time": 2.0, "region": "rock", "box": [[4.5, 5.5], [4.5, 5.5]]}]
+    for agent in data["agents"]:
+        agent["formula"] += " & G !rock"
+    sc = parse_scenario(data)
+    assert [(e.time, e.region) for e in sc.events] == [(2.0, "r1.rock"), (2.0, "r2.rock")]
+    assert sc.events[1].polytope.dim == 4 and set(sc.placeholders) == {"r1.rock", "r2.rock"}
+    run = controller_for_scenario(sc, method="bnb", budget=10.0).run()
+    assert run.ok
+    y = run.y
+    for part in (y[4:, :2], y[4:, 2:]):  # from the event on, neither robot is inside the rock
+        assert not np.any(np.all((part > 4.5 + 1e-6) & (part < 5.5 - 1e-6), axis=1))
+    assert np.abs(y[:, :2] - y[:, 2:]).max(axis=1).min() >= 1.0 - 1e-6
+    data["agents"][0]["formula"] = "F[0,8] G[0,1] rock"  # only an event defines it: it may not be a goal
+    with pytest.raises(Exception, match="occurs positively but only an event defines it"):
+        parse_scenario(data)

@@ -35,6 +35,16 @@ The layout (issue 3, part 6) is::
     region = "unsafe2"
     box = [[0.0, 1.0], [0.0, 1.0]]    # or A/b, or remove = true
 
+Teams
+-----
+``[[agents]]`` entries (``name``, ``x0``, optional ``[agents.system]`` and ``formula``) make the
+scenario a team (:mod:`mtlmilp.team`): ``[system]`` is then the model of every agent without its own
+(and has no ``x0``), ``[spec] separation = d`` keeps every pair ``d`` apart (infinity norm), the
+optional ``[spec] formula`` names each agent's atoms qualified (``a.east``), ``[regions]`` and
+``[workspace]`` live in one agent's output space, and an ``[[events]]`` entry changes its region for
+every agent (one event per agent on its lifted region ``agent.region``).  ``objective.input_weights``
+may be one agent's (repeated for every agent) or the whole team's.
+
 System kinds
 ------------
 ``double_integrator``
@@ -579,8 +589,16 @@ class _Parser:
         if "separation" in spec:
             separation = self.number(spec["separation"], "spec.separation", positive=True)
         rho_d, horizon, continuous_time = self.spec_numbers(spec)
-        if data.get("events"):
-            raise self.fail("events", "are not supported for a team yet (regions that change over time)")
+        # events change a shared region for every agent: in one agent's output space here, lifted below
+        events = self.events(data.get("events", []), dt, p)
+        placeholders: dict[str, Polytope] = {}
+        if events:
+            y0s = np.array([np.asarray(a.system.C) @ np.asarray(a.x0, float) for a in agents])
+            lo, hi = _output_extent(agents[0].system, workspace, regions.values(), y0s.min(axis=0),
+                                    [ev.polytope for ev in events if ev.polytope is not None] +
+                                    [Polytope.box(y0s.min(axis=0), y0s.max(axis=0))])
+            placeholders = {ev.region: placeholder_polytope(lo, hi, rho_d, ev.region) for ev in events}
+            regions = {**{k: v for k, v in placeholders.items() if k not in regions}, **regions}
         objective = self.table(data.get("objective", {}), "objective", _OBJECTIVE_KEYS)
         weights = {}
         sizes = {"input_weights": (sum(a.system.n_inputs for a in agents), agents[0].system.n_inputs, "inputs"),
@@ -606,8 +624,27 @@ class _Parser:
                 raise self.fail(where, exc.detail) from None
             key = _TEAM_KEYS.get(argument) or next((k for w, k in _TEAM_MESSAGE_KEYS if w in msg), "spec")
             raise self.fail(key, msg) from None
-        return Scenario(name=name, problem=problem, workspace=workspace, solver=solver, source=self.source,
-                        raw=self.data, description=description)
+        team = problem.team
+        only_events = {ev.region for ev in events} - set(data.get("regions", {}) or {})
+        for qualified in sorted(polarity(problem.formula)[0]):
+            shared = qualified.split(".", 1)[-1]
+            if shared in only_events:
+                raise self.fail("spec.formula" if joint is not None else "agents", f"region '{shared}' occurs "
+                                "positively but only an event defines it; define it in [regions] (only unsafe "
+                                "regions may appear later)")
+        lifted = []
+        for ev in events:  # one event per agent, on its lifted region
+            polys = team.lift({ev.region: ev.polytope}) if ev.polytope is not None else \
+                {f"{a}.{ev.region}": None for a in team.names}
+            lifted += [RegionEvent(ev.time, ev.step, key, poly) for key, poly in polys.items()]
+        last = max((ev.step for ev in events), default=0)
+        if last >= problem.horizon_steps:
+            ev = max(events, key=lambda e: e.step)
+            raise self.fail("events", f"the event of region '{ev.region}' at {ev.time:g} s is not before the "
+                                      f"horizon ({problem.horizon_steps * dt:g} s)")
+        return Scenario(name=name, problem=problem, events=tuple(lifted), workspace=workspace, solver=solver,
+                        placeholders=team.lift(placeholders), source=self.source, raw=self.data,
+                        description=description)
 
     def objective(self, table) -> dict:
         """``kind``, ``penalty``, ``rho_max`` of the ``[objective]`` table as Problem.create arguments."""

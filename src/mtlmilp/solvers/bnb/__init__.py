@@ -120,7 +120,7 @@ search stops with ``OPTIMAL`` when no open node has a bound below
 **Conflict learning** (``learning=True``, :mod:`.conflict`, :mod:`.propagate`).
 Each decision is a literal "alternative ``a`` of instance ``(psi, k)`` holds";
 each committed row side keeps its *reason*, the literals on the walk's path to
-it (:math:`\varphi \wedge R \Rightarrow` the side).  An infeasible node LP gives
+it (:math:`\\varphi \\wedge R \\Rightarrow` the side).  An infeasible node LP gives
 a *nogood* (a literal set no solution satisfies): the reasons of the sides in
 HiGHS's dual ray, kept only once that subset is re-solved and found infeasible.
 When every alternative of a branching is refuted, the branching instance's
