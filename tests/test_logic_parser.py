@@ -393,3 +393,19 @@ def test_an_unwritable_cache_dir_still_parses(tmp_path, monkeypatch):
         assert parse("G a") == Always(a)
     finally:
         parser_module._parser.cache_clear()
+
+
+def test_no_home_directory_still_parses(monkeypatch):
+    from mtlmilp.logic import parser as parser_module
+
+    def no_home(cls):
+        raise RuntimeError("Could not determine home directory.")
+
+    monkeypatch.delenv("MTLMILP_CACHE_DIR", raising=False)
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+    monkeypatch.setattr(parser_module.Path, "home", classmethod(no_home))
+    parser_module._parser.cache_clear()
+    try:
+        assert parse("F[0,1] a") == Eventually(a, Interval(0, 1))
+    finally:
+        parser_module._parser.cache_clear()

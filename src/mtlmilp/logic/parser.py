@@ -127,10 +127,10 @@ def _build_parser(cache: Path | None) -> Lark:
 
 @functools.lru_cache(maxsize=1)
 def _parser() -> Lark:
-    cache = parser_cache_file()
     try:
+        cache = parser_cache_file()
         cache.parent.mkdir(parents=True, exist_ok=True)
-    except OSError:  # a read-only home: build the tables each time
+    except (OSError, RuntimeError):  # a read-only home, or none (Path.home() raises): build the tables each time
         return _build_parser(None)
     return _build_parser(cache)
 
