@@ -110,7 +110,7 @@ def test_lp_conflicts_are_infeasible_row_sets():
     search = _learned(problem)
     assert search.nogoods.empty and search.conflict_log
     dt = problem.dt
-    for sides, _ in search.conflict_log[:12]:
+    for sides, _, _ in search.conflict_log[:12]:
         assert _full_infeasible(problem, [_side_formula(search, s, dt) for s in sorted(sides)])
         # and the rows alone, without the formula: an LP (no formula) says the same
         p_lp = Problem.create(problem.system, problem.x0, parse("true"), problem.regions, rho_d=problem.rho_d,
@@ -141,3 +141,17 @@ def test_a_feasible_field_keeps_the_optimum_of_full():
         bnb = mtlmilp.solve(p, "bnb")
         assert bnb.status is full.status is Status.OPTIMAL
         assert bnb.cost == pytest.approx(full.cost, rel=1e-6, abs=1e-7)
+
+
+def test_farkas_certificates_need_the_conflicting_rows():
+    """A dual ray certifies its own row subset; without those rows (the base model alone, which has
+    solutions) the same check must fail."""
+    problem = CASES["cover2-FG-obs2-s1"].problem
+    search = _learned(problem)
+    rays = [(sides, ray) for sides, _, ray in search.conflict_log if ray is not None]
+    assert rays
+    lp = search.lp
+    assert any(lp.farkas_certifies(ray, sides) for sides, ray in rays)
+    for sides, ray in rays:
+        assert not lp.farkas_certifies(ray, frozenset())
+        assert not lp.farkas_certifies(np.zeros_like(ray), sides)

@@ -240,6 +240,9 @@ class Backend(abc.ABC):
     def close(self) -> None:
         """Free the solver's model now (idempotent); any later use raises ``SolverError``."""
 
+    def tune_for_resolves(self) -> None:
+        """Prefer options that make many small warm re-solves of one LP cheap (a no-op where none apply)."""
+
     def dual_ray(self):
         """After an LP solve that proved infeasibility: a Farkas ray over the rows (length ``n_rows``), or ``None``.
 

@@ -297,6 +297,13 @@ class HighsBackend(Backend):
             message=message,
         )
 
+    def tune_for_resolves(self) -> None:
+        """Devex pricing and no scaling: after each edit HiGHS would otherwise rescale the LP and rebuild
+        its dual steepest-edge weights, a fixed cost of every re-solve.  Measured on bnb's node LPs
+        (4-obstacle eventually family, N = 120, 821 LPs): 5.8 s -> 4.0 s of CPU, same nodes and optimum."""
+        _check(self._h.setOptionValue("simplex_dual_edge_weight_strategy", 1), "setOptionValue(devex)")
+        _check(self._h.setOptionValue("simplex_scale_strategy", 0), "setOptionValue(simplex_scale_strategy)")
+
     def dual_ray(self):
         """HiGHS's dual ray of the last LP solve (``getDualRay``), or ``None`` when it has none."""
         if self._integrality.any():

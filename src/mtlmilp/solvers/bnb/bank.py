@@ -213,6 +213,12 @@ class LiveLP:
                                    mip_gap=options.mip_gap, verbose=options.verbose)
         self.lp = make_backend("highs", model, lp_options, relax=True)
         self.lp.set_presolve(False)  # presolve would drop the basis each warm re-solve starts from
+        self.lp.tune_for_resolves()
+        # what a Farkas certificate is checked against (see farkas_certifies)
+        A = model.A  # CSC: entry e is in row indices[e] and column _entry_col[e]
+        self._A_T = (np.repeat(np.arange(A.shape[1]), np.diff(A.indptr)), np.asarray(A.indices), np.asarray(A.data))
+        self._row_lo, self._row_hi = np.asarray(model.row_lo, float), np.asarray(model.row_hi, float)
+        self._col_lo, self._col_hi = np.asarray(model.col_lo, float).copy(), np.asarray(model.col_hi, float).copy()
         if implied_steps:
             # the output box the formula implies at these steps (see bounds.implied_output_box)
             ks = np.asarray(implied_steps, dtype=np.int64)
@@ -220,9 +226,11 @@ class LiveLP:
             lo = np.maximum(model.col_lo[cols], y_lo[ks].reshape(-1) - 1e-9)
             hi = np.minimum(model.col_hi[cols], y_hi[ks].reshape(-1) + 1e-9)
             self.lp.change_col_bounds(cols, lo, hi)
+            self._col_lo[cols], self._col_hi[cols] = lo, hi
         self.active: frozenset = frozenset()   # the packed row sides now switched on
         self.solved: frozenset | None = None   # the row sides of the LP HiGHS solved last (its ray is theirs)
         self.owner: dict[int, int] = {}         # live LP row -> bank row (or packed side, with a robustness column)
+        self.last_ray: np.ndarray | None = None # the dual ray conflict_sides read last
         self.cache: OrderedDict = OrderedDict()   # rows -> (objective, x, signals), an LRU
         self.lps = 0
         self.iterations = 0
@@ -341,6 +349,7 @@ class LiveLP:
 
         A hint only (see :mod:`.conflict`): the caller re-solves the subset before trusting it.
         """
+        self.last_ray = None
         if self.solved != rows:  # the cache answered: solve it again to have its ray
             res = self._solve_live(rows)
             if res.status is not Status.INFEASIBLE:
@@ -361,7 +370,54 @@ class LiveLP:
                 out.add(o)
             else:
                 out.update(side for side in (2 * o, 2 * o + 1) if side in rows)
-        return frozenset(out & rows)
+        out = frozenset(out & rows)
+        self.last_ray = ray
+        return out
+
+    def farkas_certifies(self, ray: np.ndarray, sides: frozenset) -> bool:
+        """Whether ``ray`` proves the base model plus exactly ``sides`` infeasible (Farkas' lemma, checked here).
+
+        For multipliers :math:`w` on the rows :math:`L \\le Ax \\le U` (the base rows and the bank rows of
+        ``sides``, the others free) every feasible :math:`x` in the column box :math:`[l, u]` has
+        :math:`\\sum_i \\min(w_i L_i, w_i U_i) \\le w^\\top A x = (A^\\top w)^\\top x \\le
+        \\sum_j \\max(z_j l_j, z_j u_j)` with :math:`z = A^\\top w`; a left side above the right one
+        (by a relative margin) means there is no such :math:`x`.  Both signs of ``ray`` are tried.
+        Only without a robustness column (its rows carry ``r``); otherwise ``False`` (the caller re-solves).
+        """
+        if self.rho_col is not None or ray is None:
+            return False
+        bank, first = self.bank, self.bank.first_row
+        # round-off multipliers (on rows the ray does not use) would make the bound -inf: drop them; any
+        # multipliers give a valid inequality, so this changes which proofs are found, never their truth
+        ray = np.where(np.abs(ray) > 1e-9 * float(np.abs(ray).max(initial=0.0)), ray, 0.0)
+        n_live = ray.size
+        L = np.full(n_live, -np.inf)
+        U = np.full(n_live, np.inf)
+        L[:first], U[:first] = self._row_lo, self._row_hi
+        e_col, e_row, e_val = self._A_T
+        z = np.bincount(e_col, weights=e_val * ray[e_row], minlength=self._col_lo.size)
+        for r_live, b_row in self.owner.items():
+            if r_live >= n_live:
+                continue  # added after the ray's LP: free there
+            w = ray[r_live]
+            if b_row * 2 in sides:
+                L[r_live] = bank.thr_lo[b_row]
+            if b_row * 2 + 1 in sides:
+                U[r_live] = bank.thr_hi[b_row]
+            if w != 0.0:
+                lo_i, hi_i = bank.ptr[b_row - first], bank.ptr[b_row - first + 1]
+                np.add.at(z, bank.cols[lo_i:hi_i], w * bank.vals[lo_i:hi_i])
+        for sign in (1.0, -1.0):
+            w, zz = sign * ray, sign * z
+            with np.errstate(invalid="ignore"):
+                row_part = np.where(w > 0, w * L, np.where(w < 0, w * U, 0.0))
+                col_part = np.where(zz > 0, zz * self._col_hi, np.where(zz < 0, zz * self._col_lo, 0.0))
+            lower, upper = float(row_part.sum()), float(col_part.sum())
+            if np.isfinite(lower) and np.isfinite(upper):
+                scale = 1.0 + float(np.abs(row_part).sum() + np.abs(col_part).sum())
+                if upper < lower - 1e-9 * scale:
+                    return True
+        return False
 
     def solve(self, rows: frozenset):
         """The LP with exactly the row sides ``rows`` switched on (cached)."""

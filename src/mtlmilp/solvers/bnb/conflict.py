@@ -25,8 +25,12 @@ satisfying the dynamics, the bounds and :math:`\\varphi` (robustness
 
 1. *LP conflict.*  A node LP with row sides :math:`C` is infeasible.  HiGHS's
    dual (Farkas) ray names a subset :math:`S \\subseteq C` that is infeasible
-   on its own with the base model; :math:`S` is **re-solved as an LP and kept only
-   if that LP is infeasible** (else :math:`S = C`).  Then
+   on its own with the base model; :math:`S` is kept only once proven infeasible,
+   by the ray's Farkas certificate checked in our own arithmetic
+   (:meth:`.bank.LiveLP.farkas_certifies`: the multipliers :math:`w` give
+   :math:`\\min_{r \\in [L, U]} w^\\top r > \\max_{x \\in [l, u]} (A^\\top w)^\\top x`
+   over the base rows and :math:`S` alone), or else by **re-solving** :math:`S` as
+   an LP (if that LP is feasible, :math:`S = C`).  Then
    :math:`L = \\bigcup_{s \\in S} R(s)` is a nogood: every trajectory that
    satisfies :math:`\\varphi \\wedge L` satisfies every side of :math:`S`.  The
    implied output box bounding the LP's columns holds for every solution, so it

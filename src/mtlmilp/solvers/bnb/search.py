@@ -396,6 +396,7 @@ class Search:
         self.resolvents = 0            # nogoods learned by resolution
         self.pruned_by_nogood = 0      # nodes closed by a stored nogood, without an LP
         self.ray_rejected = 0          # dual-ray subsets whose LP was feasible after all (the node's rows kept)
+        self.ray_resolved = 0          # dual-ray subsets proven by their LP (no Farkas certificate checked here)
         self.conflict_log: list | None = None  # a list to record (infeasible sides, nogood) pairs in (tests)
         self.pruned_by_box = 0         # faces (or nodes) ruled out by the node's own boxes (.propagate)
         self.boxes = StepBoxes(self.bank, y_lo, y_hi, problem.rho_d, self.rho_col is not None) if learning else None
@@ -587,11 +588,15 @@ class Search:
         """The nogood of an infeasible node LP: the reasons of a verified infeasible subset of its sides."""
         lp = self.lp
         sides = lp.conflict_sides(rows)
-        if sides is not None and sides != rows:
-            obj, _, _ = lp.solve(sides)   # the ray is a hint: keep its rows only if their LP is infeasible
+        # the ray is a hint: its rows are kept once their infeasibility is proven, by the ray's own Farkas
+        # certificate checked here or else by their LP
+        if sides is not None and sides != rows and not lp.farkas_certifies(lp.last_ray, sides):
+            obj, _, _ = lp.solve(sides)
             if obj is not None:
                 self.ray_rejected += 1
                 sides = None
+            else:
+                self.ray_resolved += 1
         if sides is None:
             sides = rows
         out: set = set()
@@ -599,7 +604,7 @@ class Search:
             out |= self._reason(node, s)
         self.conflicts += 1
         if self.conflict_log is not None:
-            self.conflict_log.append((sides, frozenset(out)))
+            self.conflict_log.append((sides, frozenset(out), lp.last_ray))
         return frozenset(out)
 
     def refute(self, node: Node, nogood: frozenset) -> None:
