@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from . import (
-    EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_INTERRUPTED, EXIT_NOT_FOUND, EXIT_OK, EXIT_SOLVER_ERROR,
+    ANIMATION_SUFFIXES, EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_INTERRUPTED, EXIT_NOT_FOUND, EXIT_OK, EXIT_SOLVER_ERROR,
     EXIT_TIME_LIMIT, add_objective_option, atomic_output, check_output, error, plot_suffixes, with_objective,
     write_record,
 )
@@ -55,6 +55,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH|-", default=None,
                    help="write the result as JSON to PATH, or to stdout with '-' (the summary then goes to stderr)")
     p.add_argument("--plot", metavar="PATH.png", default=None, help="save a figure of the regions and trajectory")
+    p.add_argument("--animate", metavar="PATH.gif", default=None,
+                   help="write a GIF of the plan: the system (every agent of a team) moving along its path")
     p.add_argument("--write-model", metavar="PATH.mps|PATH.lp", default=None,
                    help="also write the full MILP (the --encoding's, for any other MILP solver) before solving")
     p.add_argument("--verbose", "-v", action="store_true",
@@ -78,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     problem = (check_output(args.json, "--json")
                or (check_output(args.plot, "--plot", plot_suffixes()) if args.plot is not None else None)
-               or check_output(args.write_model, "--write-model", MODEL_FORMATS))
+               or check_output(args.write_model, "--write-model", MODEL_FORMATS)
+               or check_output(args.animate, "--animate", ANIMATION_SUFFIXES))
     if problem:
         error(problem)
         return EXIT_BAD_INPUT
@@ -120,6 +123,15 @@ def run(args: argparse.Namespace) -> int:
         write_record(result.to_dict(), scenario, args.json)
     if args.plot is not None:
         save_plot(result, scenario, args.plot)
+    if args.animate is not None:
+        if result.y is None:
+            print(f"{scenario.name}: no trajectory to animate ({result.status}); {args.animate} not written",
+                  file=sys.stderr)
+        else:
+            from ..plotting.animation import animate_result
+
+            with atomic_output(args.animate) as tmp:
+                animate_result(result, scenario.problem, tmp, workspace=scenario.workspace)
     return STATUS_EXIT[result.status]
 
 
@@ -219,6 +231,10 @@ def summary(result, scenario, verbose: bool = False) -> str:
     return "\n".join(lines)
 
 
+#: A team's figure shows the inputs too when it has at most this many agents.
+TEAM_INPUTS_SHOWN = 3
+
+
 def save_plot(result, scenario, path: str) -> None:
     """The scenario's figure (:func:`~mtlmilp.plotting.plot_scenario`) beside (or above) the inputs."""
     import matplotlib
@@ -228,16 +244,25 @@ def save_plot(result, scenario, path: str) -> None:
 
     from ..plotting import plot_inputs, plot_layout, plot_scenario
 
-    layout = plot_layout(scenario.problem)
-    if layout == "space":  # three projections in a row, the inputs below
+    problem = scenario.problem
+    layout = plot_layout(problem)
+    team = problem.team
+    if team is not None:  # the map (agents' legend to its right) above the inputs of a small team
+        if len(team.agents) <= TEAM_INPUTS_SHOWN:
+            fig, (ax_y, ax_u) = plt.subplots(2, 1, figsize=(8, 9.5), gridspec_kw={"height_ratios": [1.4, 1]})
+        else:
+            fig, ax_y = plt.subplots(figsize=(8.5, 6))
+            ax_u = None
+    elif layout == "space":  # three projections in a row, the inputs below
         fig, (ax_y, ax_u) = plt.subplots(2, 1, figsize=(13, 8.5), gridspec_kw={"height_ratios": [1.3, 1]})
     else:
         fig, (ax_y, ax_u) = plt.subplots(1, 2, figsize=(11, 4.8), gridspec_kw={"width_ratios": [1.3, 1]})
     try:
-        # a team's workspace is one agent's output space: its stacked outputs are drawn against time for now
-        workspace = scenario.workspace if scenario.problem.team is None else None
-        plot_scenario(result, scenario.problem, ax=ax_y, workspace=workspace)
-        plot_inputs(result, ax=ax_u, problem=scenario.problem)
+        plot_scenario(result, problem, ax=ax_y, workspace=scenario.workspace)
+        if ax_u is not None:
+            names = None if team is None else [f"{a.name}.u{k}" for a in team.agents
+                                               for k in range(a.inputs[1] - a.inputs[0])]
+            plot_inputs(result, ax=ax_u, problem=problem, names=names)
         with atomic_output(path) as tmp:
             fig.savefig(tmp, dpi=120, bbox_inches="tight")
     finally:

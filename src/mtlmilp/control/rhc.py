@@ -46,6 +46,13 @@ result: ``critical`` uses its active set, ``bnb`` the previous plan as
 incumbent when it still satisfies the formula under the new regions and its
 commitments and decisions.
 
+Teams.  For a team problem (:attr:`Problem.team`) an event, an ``initial_regions`` entry or a
+measured region may name a *shared* region (``block``, in one agent's output space): it changes
+every agent's lifted copy ``r1.block, r2.block, ...`` at once, so every agent avoids a new
+obstacle from its appearance on; the step records and the JSON name the shared region.  The
+brake (:func:`~mtlmilp.control.brake.brake_input`) acts on the stacked system (every agent
+brakes), and the result carries the team's layout (:attr:`RecedingHorizonResult.agents`).
+
 Regions that are not there.  A region that has not appeared yet, or has
 vanished (an event with ``polytope=None``), is replaced by a tiny box far
 outside the output bounds (:func:`absent_region`): an unsafe region there is
@@ -253,6 +260,12 @@ class RecedingHorizonResult:
     robustness_continuous: float | None = None
     continuous_time: bool = False
     path: Any = field(default=None, repr=False, compare=False)  # the executed OutputPath, for plots
+    team: Any = field(default=None, repr=False, compare=False)  # a team problem's layout (mtlmilp.team.Team)
+
+    @property
+    def agents(self) -> dict:
+        """A team's executed trajectory per agent (:class:`mtlmilp.team.AgentTrajectory`); empty otherwise."""
+        return {} if self.team is None else self.team.split(self.t, self.x, self.u, self.y)
 
     @property
     def ok(self) -> bool:
@@ -272,18 +285,37 @@ class RecedingHorizonResult:
         counts: dict[str, int] = {}
         for s in self.steps:
             counts[str(s.status)] = counts.get(str(s.status), 0) + 1
-        return {
+        trajectory = {"t": self.t.tolist(), "x": self.x.tolist(), "u": self.u.tolist(), "y": self.y.tolist()}
+        changes = []
+        for k, name, _ in self.region_changes:  # a team's shared region once, not once per agent's copy
+            shown = shared_name(self.team, name)
+            if not changes or (changes[-1]["step"], changes[-1]["region"]) != (k, shown):
+                changes.append({"step": k, "time": k * self.dt, "region": shown})
+        if self.team is not None:
+            trajectory["agents"] = {k: v.to_dict() for k, v in self.agents.items()}
+        out = {
             "name": self.name, "status": str(self.status), "method": self.method, "plant": self.plant,
             "dt": self.dt, "rho_d": self.rho_d, "budget_s": self.budget_s,
             "robustness": _num(self.robustness),
             "robustness_continuous": _num(self.robustness_continuous), "continuous_time": self.continuous_time,
-            "trajectory": {"t": self.t.tolist(), "x": self.x.tolist(), "u": self.u.tolist(), "y": self.y.tolist()},
+            "trajectory": trajectory,
             "x_model": self.x_model.tolist(),
             "deviation": {k: _num(v) for k, v in self.deviation.items()},
             "latency": self.latency(), "step_status_counts": counts,
-            "region_changes": [{"step": k, "time": k * self.dt, "region": name} for k, name, _ in self.region_changes],
+            "region_changes": changes,
             "steps": [s.to_dict() for s in self.steps],
         }
+        if self.team is not None:
+            out["team"] = self.team.to_dict()
+        return out
+
+
+def shared_name(team, name: str) -> str:
+    """A team's lifted region ``r1.NAME`` as the shared region ``NAME`` it copies (other names as they are)."""
+    if team is None:
+        return name
+    head, dot, rest = name.partition(".")
+    return rest if dot and head in team.names and rest in team.regions else name
 
 
 def _num(v):
@@ -296,6 +328,7 @@ class _Event:
     step: int
     region: str
     polytope: Polytope | None
+    label: str = ""  # what the step records say changed (a team's shared region)
 
 
 #: Relative tolerance for an event time to count as a multiple of dt (the scenario loader's).
@@ -407,16 +440,42 @@ class RecedingHorizonController:
                 if e.step > 0 and e.polytope is not None:
                     regions[name] = absent_region(problem, name)
         else:
-            regions = {**problem.regions, **{k: self._check_polytope(k, v, "initial_regions")
-                                             for k, v in dict(initial_regions).items()}}
+            given = {}
+            for k, v in dict(initial_regions).items():
+                given.update(self._changes_of(k, v, "initial_regions", allow_none=False))
+            regions = {**problem.regions, **given}
         self.initial_regions = regions
         self._safe, self._unsafe = polarity(problem.formula)
         self.reset()
 
     # --- validation -------------------------------------------------------------
+    def _shared(self, name) -> bool:
+        """``name`` is a team's shared region (each agent has a lifted copy of it), not a region of its own."""
+        team = self.problem.team
+        return team is not None and isinstance(name, str) and name in team.regions and name not in self.problem.regions
+
+    def _changes_of(self, name, poly, where: str, allow_none: bool = True) -> dict:
+        """The problem regions that a change of ``name`` to ``poly`` changes: the region itself, or every
+        agent's copy of a team's shared region (``poly`` in one agent's output space, lifted)."""
+        if poly is None and allow_none:
+            if self._shared(name):
+                return {f"{a}.{name}": None for a in self.problem.team.names}
+            return {name: None}
+        if not self._shared(name):
+            return {name: self._check_polytope(name, poly, where)}
+        team = self.problem.team
+        if not isinstance(poly, Polytope):
+            raise ControllerError(f"{where}: region '{name}' must be a Polytope or None, got {type(poly).__name__}")
+        p = team.n_outputs_per_agent
+        if poly.dim != p:
+            raise ControllerError(f"{where}: region '{name}' is {poly.dim}-dimensional, each agent has {p} outputs "
+                                  "(a shared region lives in one agent's output space)")
+        return team.lift({name: poly if poly.name == name else poly.renamed(name)})
+
     def _check_polytope(self, name, poly, where: str) -> Polytope:
         if not isinstance(name, str) or name not in self.problem.regions:
-            known = ", ".join(sorted(self.problem.regions)) or "none"
+            team = self.problem.team
+            known = ", ".join(sorted(self.problem.regions if team is None else team.regions)) or "none"
             raise ControllerError(f"{where}: region {name!r} is not a region of the problem (regions: {known})")
         if not isinstance(poly, Polytope):
             raise ControllerError(f"{where}: region '{name}' must be a Polytope or None, got {type(poly).__name__}")
@@ -456,17 +515,15 @@ class RecedingHorizonController:
                     f"decision is at {(N - 1) * dt:g} s, so the change could never be acted on")
             if not isinstance(region, str):
                 raise ControllerError(f"{where}: the region must be a name, got {region!r:.40}")
-            if poly is None:
-                if region not in P.regions:
-                    raise ControllerError(f"{where}: at {t:g} s removes region '{region}', "
-                                          "which the problem does not have")
-            else:
-                poly = self._check_polytope(region, poly, where)
+            if poly is None and region not in P.regions and not self._shared(region):
+                raise ControllerError(f"{where}: at {t:g} s removes region '{region}', "
+                                      "which the problem does not have")
+            changes = self._changes_of(region, poly, where)
             if (region, k) in seen:
                 raise ControllerError(f"{where}: region '{region}' already has event {seen[region, k]} at {t:g} s; "
                                       "two changes of one region at one time are ambiguous")
             seen[region, k] = j
-            out.append(_Event(t, k, region, poly))
+            out += [_Event(t, k, name, lifted, region) for name, lifted in changes.items()]
         return tuple(sorted(out, key=lambda e: e.step))
 
     def _step_index(self, t) -> int:
@@ -510,14 +567,15 @@ class RecedingHorizonController:
         """The world as it was at every step so far, and as it is now from the last change on."""
         return RegionSchedule.from_changes(self.initial_regions, self._changes)
 
-    def _apply_change(self, i: int, name: str, poly: Polytope | None, changed: list[str]) -> None:
+    def _apply_change(self, i: int, name: str, poly: Polytope | None, changed: list[str], label: str = "") -> None:
         new = poly if poly is not None else absent_region(self.problem, name)
         if new == self._regions.get(name):
             return
         self._regions[name] = new
         self._changes.append((i, name, new))
-        if name not in changed:
-            changed.append(name)
+        label = label or name
+        if label not in changed:
+            changed.append(label)
 
     # --- one step -------------------------------------------------------------
     def step(self, t: float, x_measured, regions: Mapping[str, Polytope | None] | None = None) -> StepRecord:
@@ -562,7 +620,8 @@ class RecedingHorizonController:
             if not isinstance(regions, Mapping):
                 raise ControllerError(f"`regions` must be a mapping of names to Polytope or None, "
                                       f"got {type(regions).__name__}")
-            live = {k: (None if v is None else self._check_polytope(k, v, "regions")) for k, v in regions.items()}
+            for k, v in regions.items():
+                live.update({name: (k, poly) for name, poly in self._changes_of(k, v, "regions").items()})
         A, B = np.asarray(P.system.A), np.asarray(P.system.B)
         for j in range(self._next, i):  # skipped steps: the last input held, the model followed
             self._u[j] = self._u[j - 1] if j > 0 else 0.0
@@ -575,10 +634,10 @@ class RecedingHorizonController:
         changed: list[str] = []
         while self._ev_i < len(self.events) and self.events[self._ev_i].step <= i:
             e = self.events[self._ev_i]
-            self._apply_change(e.step, e.region, e.polytope, changed)  # it happened then, even if step e.step was skipped
+            self._apply_change(e.step, e.region, e.polytope, changed, e.label)  # then, even if e.step was skipped
             self._ev_i += 1
-        for name, poly in live.items():
-            self._apply_change(i, name, poly, changed)
+        for name, (label, poly) in live.items():
+            self._apply_change(i, name, poly, changed, label)
         rec, full_u, optimal = self._decide(i, i * P.dt, tuple(changed))
         self.records.append(rec)
         self._prev_u, self._prev_optimal = full_u, optimal
@@ -648,7 +707,8 @@ class RecedingHorizonController:
         )
         R = np.ones(m) if P.input_weights is None else P.input_weights
         # the disturbance inputs are jumps at the samples; between them the model's own path runs
-        P = replace(P, system=aug, input_weights=np.concatenate([R, np.zeros(n)]), path_system=sysm)
+        # (a team's layout does not tile the augmented inputs: the step's problem is solved without it)
+        P = replace(P, system=aug, input_weights=np.concatenate([R, np.zeros(n)]), path_system=sysm, team=None)
         return P.with_fixed_inputs(np.hstack([u_app[:i], w_past[:i]]))
 
     @staticmethod
@@ -952,7 +1012,7 @@ class RecedingHorizonController:
             budget_s=self.budget, t=np.arange(taken + 1) * P.dt, x=x_meas, u=u_app, y=y, robustness=rob,
             steps=tuple(self.records), regions=dict(self._regions), x_model=x_model, deviation=deviation,
             name=P.name, region_changes=tuple(self._changes), region_schedule=schedule,
-            robustness_continuous=dense, continuous_time=P.continuous_time, path=path,
+            robustness_continuous=dense, continuous_time=P.continuous_time, path=path, team=P.team,
         )
 
     def _executed_path(self, final: Problem, x_meas: np.ndarray, u_app: np.ndarray):

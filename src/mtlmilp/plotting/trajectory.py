@@ -12,6 +12,13 @@ calls ``plt.show()``.  What a figure shows follows what the outputs are
   linear atoms over that output drawn where the formula reads them, and regions as bands.
 
 The path drawn through the samples comes from one function, :func:`output_path`.
+
+A team (:attr:`Problem.team`, :mod:`mtlmilp.team`) is drawn in one agent's output space: the
+shared regions once (:func:`world_regions`: not every agent's lifted copy ``r1.goal``, nor the
+separation regions ``sep.i.j``), and each agent's own path in its own colour, labelled by its
+name (:func:`path_groups`); the pair that comes closest is marked with the ``d``-sided squares
+around both agents at that step (two such squares are disjoint exactly when the agents are at
+infinity-norm distance ``>= d``).
 """
 
 from __future__ import annotations
@@ -23,8 +30,9 @@ import numpy as np
 
 from ..geometry import Polytope
 
-__all__ = ["ScenarioPlot", "axis_specs", "output_path", "plot_inputs", "plot_layout", "plot_regions",
-           "plot_scenario", "plot_trajectory"]
+__all__ = ["PathGroup", "ScenarioPlot", "axis_specs", "closest_approach", "output_path", "path_groups",
+           "plot_inputs", "plot_layout", "plot_regions", "plot_scenario", "plot_trajectory", "world_polarity",
+           "world_regions"]
 
 SAFE_COLOR = "tab:green"
 UNSAFE_COLOR = "tab:red"
@@ -35,6 +43,114 @@ THRESHOLD_COLOR = "tab:purple"
 
 #: Projections drawn for three outputs: (horizontal output, vertical output).
 SPACE_PROJECTIONS = ((0, 1), (0, 2), (1, 2))
+
+#: Agents' colours (none of the regions' green, red and gray); a larger team samples AGENT_CMAP.
+AGENT_COLORS = ("tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "navy",
+                "goldenrod", "teal")
+AGENT_CMAP = "turbo"
+#: Step labels ("k") are written on the paths of teams of at most this many agents.
+LABELLED_TEAM = 3
+
+
+@dataclass(frozen=True)
+class PathGroup:
+    """One path to draw: an agent of a team (its output columns of the stacked ``y``), or the whole output."""
+
+    name: str | None
+    columns: slice
+    color: object
+
+
+def agent_colors(n: int) -> tuple:
+    """``n`` distinct colours for the agents of a team."""
+    if n <= len(AGENT_COLORS):
+        return AGENT_COLORS[:n]
+    import matplotlib
+
+    cmap = matplotlib.colormaps[AGENT_CMAP]
+    return tuple(cmap(v) for v in np.linspace(0.05, 0.95, n))
+
+
+def path_groups(problem) -> tuple[PathGroup, ...]:
+    """The paths a figure of ``problem`` draws: one per agent of a team (in stacking order), else one."""
+    team = getattr(problem, "team", None)
+    if team is None:
+        return (PathGroup(None, slice(None), TRAJECTORY_COLOR),)
+    return tuple(PathGroup(a.name, a.output_slice, c) for a, c in zip(team.agents, agent_colors(len(team.agents))))
+
+
+def world_regions(problem, regions: Mapping[str, Polytope] | None = None) -> dict[str, Polytope]:
+    """The regions to draw, in the space of the drawn outputs.
+
+    For a single system, ``regions`` (default ``problem.regions``) as they are.  For a team, each shared
+    region once, in one agent's output space: the first agent's lifted copy ``r1.NAME`` restricted to its
+    output columns (so a world changed by events, with every copy changed at once, is drawn as it is);
+    the other agents' copies and the separation regions are not drawn.
+    """
+    regions = problem.regions if regions is None else regions
+    team = getattr(problem, "team", None)
+    if team is None:
+        return dict(regions)
+    first = team.agents[0]
+    prefix = f"{first.name}."
+    out = {}
+    for name, poly in regions.items():
+        if not name.startswith(prefix):
+            continue
+        A = poly.A[:, first.output_slice]
+        rows = np.any(A != 0, axis=1)
+        if not rows.any() or np.any(poly.b[~rows] < 0):  # a row 0 <= b < 0: empty in this agent's space
+            continue
+        key = name[len(prefix):]
+        out[key] = Polytope(A[rows], poly.b[rows], key)
+    return out
+
+
+def world_polarity(problem) -> tuple[set, set]:
+    """:func:`mtlmilp.polarity` of the formula, by the names :func:`world_regions` draws.
+
+    A team's shared region is safe (unsafe) when any agent's copy of it is.
+    """
+    from ..logic import polarity
+
+    safe, unsafe = polarity(problem.formula)
+    team = getattr(problem, "team", None)
+    if team is None:
+        return set(safe), set(unsafe)
+    agents = set(team.names)
+
+    def shared(names):
+        out = set()
+        for n in names:
+            head, dot, rest = n.partition(".")
+            if dot and head in agents:
+                out.add(rest)
+        return out
+
+    return shared(safe), shared(unsafe)
+
+
+def drawn_output_names(problem) -> tuple[str, ...]:
+    """The names of the drawn outputs: a team's agent's own (``x``, ``y``), else the system's."""
+    team = getattr(problem, "team", None)
+    return tuple(team.agents[0].output_names) if team is not None else tuple(problem.output_names)
+
+
+def closest_approach(problem, y) -> tuple[str, str, int, float] | None:
+    """``(agent i, agent j, step k, distance)``: the pair of a team that comes closest, in the infinity norm,
+    at a sample of the stacked outputs ``y`` (numpy, not the monitor); ``None`` for fewer than two agents."""
+    team = getattr(problem, "team", None)
+    if team is None or len(team.agents) < 2 or y is None:
+        return None
+    Y = np.asarray(y, dtype=float)
+    parts = np.stack([Y[:, a.output_slice] for a in team.agents])  # (agents, steps, p)
+    best = None
+    for i in range(len(parts) - 1):
+        d = np.abs(parts[i][None] - parts[i + 1:]).max(axis=2)  # (agents after i, steps)
+        j, k = np.unravel_index(int(np.argmin(d)), d.shape)
+        if best is None or d[j, k] < best[3]:
+            best = (team.agents[i].name, team.agents[i + 1 + j].name, int(k), float(d[j, k]))
+    return best
 
 
 def _new_ax(ax):
@@ -142,6 +258,9 @@ class ScenarioPlot:
         ``"plane"``, ``"space"`` or ``"time"`` (see :func:`plot_layout`).
     artists : list
         Every artist drawn.
+    paths : dict
+        A team's figure: each agent's name -> its path line on every panel (a tuple, in the order of
+        ``axes``); empty for a single system.
     """
 
     figure: object
@@ -149,6 +268,7 @@ class ScenarioPlot:
     specs: tuple
     layout: str
     artists: list = field(default_factory=list)
+    paths: dict = field(default_factory=dict)
 
 
 def plot_layout(problem) -> str:
@@ -158,10 +278,15 @@ def plot_layout(problem) -> str:
     has positions; anything else (one output, only linear atoms such as ``T >= 21``, or more
     than three outputs) is drawn against time.
     """
-    p = problem.system.n_outputs
-    if problem.regions and p == 2:
+    team = getattr(problem, "team", None)
+    if team is not None:  # one agent's output space, shared by every agent
+        p = team.n_outputs_per_agent
+        located = bool(world_regions(problem)) or team.separation is not None
+    else:
+        p, located = problem.system.n_outputs, bool(problem.regions)
+    if located and p == 2:
         return "plane"
-    if problem.regions and p == 3:
+    if located and p == 3:
         return "space"
     return "time"
 
@@ -173,7 +298,7 @@ def axis_specs(problem) -> tuple:
         return ((0, 1),)
     if layout == "space":
         return SPACE_PROJECTIONS
-    return tuple(("t", j) for j in range(problem.system.n_outputs))
+    return tuple(("t", j) for j in range(len(drawn_output_names(problem))))
 
 
 def output_path(result, problem=None) -> tuple[np.ndarray, np.ndarray] | None:
@@ -352,6 +477,109 @@ def _critical_point(result):
     return crit, np.asarray(result.y)[crit.step]
 
 
+def _draw_path(ax, spec, t, Y, t_path, Y_path, *, color, label, label_every: int) -> list:
+    """One path on one panel: the line through ``(t_path, Y_path)``, a marker per sample, a square at the
+    start and ``k`` written at every ``label_every``-th sample (and the last)."""
+    px, py = _coords(spec, t, Y)
+    lx, ly = _coords(spec, t_path, Y_path)
+    artists = list(ax.plot(lx, ly, "-", color=color, lw=1.2, label=label))
+    artists += ax.plot(px, py, "o", color=color, ms=3)
+    artists += ax.plot(px[:1], py[:1], "s", color=color, ms=7)
+    if label_every:
+        ks = sorted(set(range(0, len(Y), label_every)) | {len(Y) - 1})
+        for k in ks:
+            artists.append(ax.annotate(str(k), (px[k], py[k]), xytext=(3, 3), textcoords="offset points",
+                                       fontsize=7, color=color))
+    return artists
+
+
+def _team_paths(ax, spec, result, problem, groups, *, label_every: int, separation: str | None) -> tuple[list, dict]:
+    """Every agent's path in its colour (label: its name), its critical point, and the separation mark.
+
+    Returns the artists and, per agent, its path line on this panel.
+    """
+    path = output_path(result, problem)
+    if path is None:
+        return [], {}
+    t_path, Y_path = path
+    Y = np.asarray(result.y, dtype=float)
+    t = np.asarray(result.t, dtype=float) if result.t is not None else np.arange(len(Y)) * result.dt
+    every = label_every if len(groups) <= LABELLED_TEAM else 0
+    artists, lines = [], {}
+    for g in groups:
+        drawn = _draw_path(ax, spec, t, Y[:, g.columns], t_path, Y_path[:, g.columns], color=g.color,
+                           label=g.name, label_every=every)
+        lines[g.name] = drawn[0]
+        artists += drawn
+    artists += _team_critical(ax, spec, result, problem, groups, t, Y)
+    if separation and spec[0] != "t":
+        artists += _separation_artists(ax, spec, result, problem, groups, separation)
+    return artists, lines
+
+
+def _team_critical(ax, spec, result, problem, groups, t, Y) -> list:
+    """The critical point on the path of the agent it belongs to (both agents for a separation)."""
+    crit = getattr(result, "critical", None)
+    if crit is None or not 0 <= crit.step < len(Y):
+        return []
+    by_name = {g.name: g for g in groups}
+    head, _dot, rest = crit.atom.partition(".")
+    if head == "sep":
+        owners = [by_name[n] for n in rest.split(".") if n in by_name]
+    else:
+        owners = [by_name[head]] if head in by_name else []
+    artists = []
+    for n, g in enumerate(owners):
+        y = Y[crit.step, g.columns]
+        a, b = spec
+        at = (t[crit.step] if a == "t" else y[a], y[b])
+        artists += ax.plot([at[0]], [at[1]], "*", color=CRITICAL_COLOR, ms=14, mec="black", mew=0.6,
+                           label="critical point" if n == 0 else None, zorder=5)
+        if n == 0:
+            text = f"{'' if crit.safe else '!'}{crit.atom} @ k={crit.step}\nrho={crit.value:.3g}"
+            artists.append(ax.annotate(text, at, xytext=(10, -18), textcoords="offset points", fontsize=8,
+                                       color=CRITICAL_COLOR, arrowprops=dict(arrowstyle="-", color=CRITICAL_COLOR)))
+    return artists
+
+
+def separation_squares(ax, spec, points, colors, d: float, *, ls="--", lw=1.0) -> list:
+    """A ``d``-sided square around each point (outputs ``spec``): two are disjoint iff the points are at
+    infinity-norm distance ``>= d``."""
+    from matplotlib.patches import Rectangle
+
+    a, b = spec
+    return [ax.add_patch(Rectangle((y[a] - d / 2, y[b] - d / 2), d, d, fill=False, edgecolor=c, ls=ls, lw=lw))
+            for y, c in zip(points, colors)]
+
+
+def _separation_artists(ax, spec, result, problem, groups, which: str) -> list:
+    """The pair to show (``"closest"``: the closest approach at the samples; ``"critical"``: the critical
+    separation when the witness is one, else the closest), with its squares and distance."""
+    team = problem.team
+    if team.separation is None or len(groups) < 2:
+        return []
+    Y = np.asarray(result.y, dtype=float)
+    crit = getattr(result, "critical", None)
+    pick = None
+    if which == "critical" and crit is not None and crit.atom.startswith("sep.") and 0 <= crit.step < len(Y):
+        i, j = crit.atom.split(".")[1:3]
+        ci, cj = team.agent(i).output_slice, team.agent(j).output_slice
+        pick = (i, j, crit.step, float(np.abs(Y[crit.step, ci] - Y[crit.step, cj]).max()))
+    if pick is None:
+        pick = closest_approach(problem, Y)
+    if pick is None:
+        return []
+    i, j, k, dist = pick
+    by_name = {g.name: g for g in groups}
+    gi, gj = by_name[i], by_name[j]
+    yi, yj = Y[k, gi.columns], Y[k, gj.columns]
+    a, b = spec
+    artists = separation_squares(ax, spec, (yi, yj), (gi.color, gj.color), team.separation)
+    artists += ax.plot([yi[a], yj[a]], [yi[b], yj[b]], ":", color="black", lw=1.0,
+                       label=f"closest: {i}-{j} at k={k}, {dist:.3g} (d = {team.separation:g})")
+    return artists
+
+
 def plot_trajectory(ax, result, *, label_every: int = 4, label: str | None = "trajectory",
                     color: str = TRAJECTORY_COLOR, spec=None, output_names: Sequence[str] | None = None,
                     problem=None) -> list:
@@ -377,25 +605,15 @@ def plot_trajectory(ax, result, *, label_every: int = 4, label: str | None = "tr
     -------
     list of matplotlib artists
     """
-    artists = []
     path = output_path(result, problem)
     if path is None:
-        return artists
+        return []
     t_path, Y_path = path
     Y = np.asarray(result.y)
     t = np.asarray(result.t) if result.t is not None else np.arange(len(Y)) * result.dt
     if spec is None:
         spec = ("t", 0) if Y.shape[1] == 1 else (0, 1)
-    px, py = _coords(spec, t, Y)
-    lx, ly = _coords(spec, t_path, Y_path)
-    artists += ax.plot(lx, ly, "-", color=color, lw=1.2, label=label)
-    artists += ax.plot(px, py, "o", color=color, ms=3)
-    artists += ax.plot(px[:1], py[:1], "s", color=color, ms=7)
-    if label_every:
-        ks = sorted(set(range(0, len(Y), label_every)) | {len(Y) - 1})
-        for k in ks:
-            artists.append(ax.annotate(str(k), (px[k], py[k]), xytext=(3, 3), textcoords="offset points",
-                                       fontsize=7, color=color))
+    artists = _draw_path(ax, spec, t, Y, t_path, Y_path, color=color, label=label, label_every=label_every)
     cp = _critical_point(result)
     if cp is not None and output_names is not None and spec[0] == "t":
         reads = getattr(cp[0].node, "names", None)  # a linear atom: the outputs it reads
@@ -446,7 +664,7 @@ def panel_axes(ax, specs, *, figsize=None) -> tuple:
 
 
 def plot_scenario(result_or_none, problem, ax=None, workspace=None, *, title: str | None = None,
-                  label_every: int = 4) -> ScenarioPlot:
+                  label_every: int = 4, separation: str | None = "closest") -> ScenarioPlot:
     """The regions with their shrunk/bloated outlines, the thresholds, and the trajectory if any.
 
     Parameters
@@ -457,37 +675,55 @@ def plot_scenario(result_or_none, problem, ax=None, workspace=None, *, title: st
         Where to draw: one Axes (split into the panels of :func:`plot_layout` when there are
         several), one Axes per panel, or none (a new figure).
     workspace : (lo, hi), optional
-        The plotted output box; default: the finite output bounds of the system, else
-        the extent of the regions and the trajectory.
+        The plotted output box (for a team: in one agent's output space); default: the finite
+        output bounds of the system (of every agent), else the extent of the regions and the trajectory.
+    separation : {"closest", "critical", None}
+        A team with a separation: mark the pair that comes closest at the samples (``"critical"``: the
+        critical witness's pair when it is a separation) with the ``d``-sided squares around both
+        agents at that step; ``None``: no mark.
 
     Returns
     -------
     ScenarioPlot
+        For a team, :attr:`ScenarioPlot.paths` holds each agent's path line.
     """
-    from ..logic import polarity
-
-    safe, unsafe = polarity(problem.formula)
+    if separation not in ("closest", "critical", None):
+        raise ValueError(f"separation must be 'closest', 'critical' or None, got {separation!r}")
+    safe, unsafe = world_polarity(problem)
     specs = axis_specs(problem)
     layout = plot_layout(problem)
     axes = panel_axes(ax, specs)
+    team = getattr(problem, "team", None)
+    groups = path_groups(problem)
     if workspace is None:
-        lo, hi = problem.system.output_bounds()
+        lo, hi = (np.asarray(v, dtype=float) for v in problem.system.output_bounds())
+        if team is not None:  # the box around every agent's bounds, in one agent's space
+            lo = np.min([lo[g.columns] for g in groups], axis=0)
+            hi = np.max([hi[g.columns] for g in groups], axis=0)
         if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
-            workspace = (np.asarray(lo), np.asarray(hi))
+            workspace = (lo, hi)
     clip = None if workspace is None else (np.asarray(workspace[0], float), np.asarray(workspace[1], float))
     shown = {}
-    for name, poly in problem.regions.items():
+    for name, poly in world_regions(problem).items():
         if clip is not None and _clip(poly, clip).is_empty():
             continue  # e.g. a placeholder for a region that appears later
         shown[name] = poly
-    names = problem.output_names
+    names = drawn_output_names(problem)
     artists: list = []
+    paths: dict = {}
     for k, (axk, spec) in enumerate(zip(axes, specs)):
         artists += _region_artists(axk, spec, shown, problem.rho_d, safe, unsafe, clip, labels=True)
-        if spec[0] == "t":
-            artists += _threshold_artists(axk, spec[1], problem)
-        artists += plot_trajectory(axk, result_or_none, label_every=label_every, spec=spec, output_names=names,
-                                   problem=problem)
+        if team is None:
+            if spec[0] == "t":
+                artists += _threshold_artists(axk, spec[1], problem)
+            artists += plot_trajectory(axk, result_or_none, label_every=label_every, spec=spec, output_names=names,
+                                       problem=problem)
+        elif result_or_none is not None and getattr(result_or_none, "y", None) is not None:
+            drawn, lines = _team_paths(axk, spec, result_or_none, problem, groups, label_every=label_every,
+                                       separation=separation)
+            artists += drawn
+            for name, line in lines.items():
+                paths.setdefault(name, []).append(line)
         _label_axes(axk, spec, names)
         a, b = spec
         if a == "t":
@@ -504,6 +740,9 @@ def plot_scenario(result_or_none, problem, ax=None, workspace=None, *, title: st
         if a != "t":
             axk.set_aspect("equal", adjustable="box")
         axk.grid(True, lw=0.3, alpha=0.5)
+    if team is not None and paths:  # the agents by name, outside the map
+        axes[0].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0,
+                       fontsize=7 if len(groups) > 8 else 8, ncol=1 + len(groups) // 17)
     if title is None:
         title = problem.name or ""
         if result_or_none is not None:
@@ -514,7 +753,8 @@ def plot_scenario(result_or_none, problem, ax=None, workspace=None, *, title: st
                 rob += f", between samples {r.robustness_continuous:.3g}"
             title = f"{title} ({r.status}{cost}{rob})".strip()
     axes[0].set_title(title, fontsize=10)
-    return ScenarioPlot(axes[0].figure, tuple(axes), specs, layout, artists)
+    return ScenarioPlot(axes[0].figure, tuple(axes), specs, layout, artists,
+                        {name: tuple(lines) for name, lines in paths.items()})
 
 
 def plot_inputs(result, ax=None, problem=None, *, names: Sequence[str] | None = None):

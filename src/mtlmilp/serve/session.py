@@ -93,6 +93,10 @@ class LiveSession:
     def __init__(self, scenario, *, simulate: bool = True, plant: str = "model", speed: float = 1.0,
                  method: str | None = None, budget: float | None = None, solver: str = "highs",
                  max_user_regions: int = 4) -> None:
+        if scenario.problem.team is not None:
+            # the page, the protocol's robot state and the drawn regions are one robot's; a team would be a big job
+            raise MtlMilpError(f"{scenario.name} is a team of {len(scenario.problem.team.agents)} agents: serve drives "
+                               f"one robot; run `mtlmilp rhc {scenario.name}` for the team")
         if not (isinstance(speed, (int, float)) and math.isfinite(speed) and 0 < speed <= 100):
             raise MtlMilpError(f"--speed must be in (0, 100], got {speed}")
         self.scenario = scenario
