@@ -196,3 +196,62 @@ def test_demo_exit_code_follows_verification(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(demo, "run_receding_horizon", fake_rhc(False))
     assert main(["demo", "--out", str(tmp_path / "d")]) == 5
     assert "demo FAILED" in capsys.readouterr().out
+
+
+# --- multiagent (issue 16) -------------------------------------------------------
+
+def test_multiagent_cases_are_seeded_and_interacting():
+    from mtlmilp.bench.multiagent import FAMILIES, conflicts, make_case
+
+    for family in FAMILIES:
+        for n in (2, 8):
+            a, b = make_case(family, n, 40), make_case(family, n, 40)
+            assert np.array_equal(a.starts, b.starts) and np.array_equal(a.goals, b.goals)
+            assert _same_problem(a.problem, b.problem)
+            assert a.conflicts >= 1, (family, n)  # straight paths would meet: the agents have to make room
+            assert len(a.problem.team.pairs) == n * (n - 1) // 2
+            d = a.separation  # the start is feasible and the goals can all be held
+            gaps = np.abs(a.starts[:, None] - a.starts[None]).max(axis=2)[np.triu_indices(n, 1)]
+            assert 0 < d <= 1.0 and gaps.min() > d
+    assert conflicts(np.array([[0.0, 0.0], [4.0, 0.0]]), np.array([[4.0, 0.0], [0.0, 0.0]]), 1.0) == 1
+    assert conflicts(np.array([[0.0, 0.0], [0.0, 4.0]]), np.array([[4.0, 0.0], [4.0, 4.0]]), 1.0) == 0
+
+
+@pytest.mark.parametrize("family", ["crossing", "doorway", "random"])
+def test_multiagent_bnb_and_full_agree_and_the_separation_is_rechecked(family):
+    from mtlmilp.bench.multiagent import agree, make_case, min_separation, run_alone, run_one
+
+    case = make_case(family, 2, 16)
+    results = {label: run_one(case, label, 60.0) for label in ("bnb", "full")}
+    assert agree(results) == "yes", results
+    for r in results.values():
+        assert r["verified"] is True and r["separation_ok"] is True
+        assert r["min_separation"] >= case.separation - 1e-6
+    # the independent check is not vacuous: the same agents without the separation come closer
+    from mtlmilp import solve
+
+    free = solve(make_case(family, 2, 16, separation=False).problem, "bnb")
+    assert free.ok and min_separation(case, free.y) < case.separation - 1e-3
+    assert free.cost < results["bnb"]["cost"] - 1e-6  # keeping apart costs something
+    assert run_alone(case, 60.0)["cost"] == pytest.approx(free.cost, rel=1e-6)  # the agents one by one
+
+
+def test_multiagent_suite_writes_its_table(tmp_path, monkeypatch):
+    from mtlmilp.bench import multiagent
+
+    monkeypatch.setattr(multiagent, "MULTIAGENT_QUICK", {"agents": (2,), "Ns": (16,)})
+    monkeypatch.setattr(multiagent, "FAMILIES", ("crossing",))
+    opts = BenchOptions(out=tmp_path, quick=True, methods=("bnb", "full"), time_limit=30)
+    result, paths = runner.run_suite("multiagent", opts, stream=io.StringIO())
+    assert {p.name for p in paths} == {"multiagent.md", "multiagent.csv"}
+    md = (tmp_path / "multiagent.md").read_text()
+    assert "| crossing-n2-N16-s0 | 2 | 16 |" in md and "| yes |" in md
+    assert {r["method"] for r in result.rows} == {"bnb", "full", "bnb-alone"}
+    assert any("agree on every case" in n for n in result.notes)
+    assert any("held at every sample" in n for n in result.notes)
+
+
+def test_bench_multiagent_refuses_a_scheduler(capsys):
+    assert main(["bench", "multiagent", "--scheduler", "serial"]) == 2
+    err = capsys.readouterr().err
+    assert "--scheduler applies to" in err and err.count("\n") == 1

@@ -45,6 +45,7 @@ DEFAULT_METHODS: dict[str, tuple[str, ...]] = {
     "table1": ("full-rob", "full", "critical", "bnb"),
     "scaling": ("bnb", "full", "full-rob", "critical"),
     "stlpy": ("bnb", "full"),
+    "multiagent": ("bnb", "full", "full-gurobi"),
 }
 
 
@@ -71,6 +72,11 @@ class BenchOptions:
         return {"executor": f"{where} (one task per solve, hard wall limit per task)"}
 
     def specs(self, suite: str) -> tuple[list[MethodSpec], list[str]]:
+        if self.methods is None and any("-" in label for label in DEFAULT_METHODS[suite]):
+            # a suite whose defaults name their solvers (multiagent: full-gurobi where the licence allows)
+            from .methods import spec_named
+
+            return available([spec_named(label) for label in DEFAULT_METHODS[suite]])
         return available(method_specs(self.methods or DEFAULT_METHODS[suite], self.solvers))
 
 
@@ -213,16 +219,17 @@ def render_markdown(result: SuiteResult, machine: str) -> str:
 # --- running -----------------------------------------------------------------
 
 def _suites() -> dict[str, Callable[[BenchOptions, Callable[[int, str], Progress]], SuiteResult]]:
+    from .multiagent import run_multiagent_suite
     from .scaling import run_scaling_suite
     from .stlpy_peer import run_stlpy_peer_suite
     from .stlpy_suite import run_stlpy_suite
     from .table1 import run_table1_suite
 
     return {"table1": run_table1_suite, "scaling": run_scaling_suite, "stlpy": run_stlpy_suite,
-            "stlpy_peer": run_stlpy_peer_suite}
+            "stlpy_peer": run_stlpy_peer_suite, "multiagent": run_multiagent_suite}
 
 
-SUITES = ("table1", "scaling", "stlpy")
+SUITES = ("table1", "scaling", "stlpy", "multiagent")
 #: Suites that run other tools too (``mtlmilp bench stlpy --peer``); not part of ``all``.
 PEER_SUITES = ("stlpy_peer",)
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from . import EXIT_BAD_INPUT, EXIT_OK, error
 
-SUITE_CHOICES = ("table1", "scaling", "stlpy", "all")
+SUITE_CHOICES = ("table1", "scaling", "stlpy", "multiagent", "all")
 
 _DESCRIPTION = """\
 Run a benchmark suite; every method runs on every case in the same run, under the same
@@ -20,7 +20,10 @@ suites:
   stlpy    stlpy's six benchmark scenarios (bundled stlpy_*.toml), bnb vs full to the same cost;
            with --peer: stlpy itself (its Gurobi MICP solver) vs bnb and full on stlpy's own
            objectives (max robustness, quadratic cost), values and robustness checked both ways
-  all      table1, scaling, stlpy
+  multiagent  teams (issue 16): agents that swap sides through a crossing or a doorway, random goal
+           assignments among obstacles; 2, 4, 8, 16, 32 agents, N 20 and 40 (--quick: 2-16 agents, N 40);
+           bnb vs full on HiGHS and on Gurobi where its licence allows; separation re-checked with numpy
+  all      table1, scaling, stlpy, multiagent
 
 methods (--methods, comma separated): bnb, full (Boolean), full-rob (BluSTL's robustness
 encoding), critical (Algorithm 1); each runs on every solver of --solvers (bnb and critical on
@@ -37,7 +40,7 @@ def _csv_list(text: str) -> tuple[str, ...]:
 def register(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "bench",
-        help="run a benchmark suite (table1, scaling, stlpy, all) and write tables and plots",
+        help="run a benchmark suite (table1, scaling, stlpy, multiagent, all) and write tables and plots",
         description=_DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -48,13 +51,15 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="runs per solve (default: table1 10, --quick 3; scaling and stlpy 1)")
     p.add_argument("--methods", type=_csv_list, default=None, metavar="M1,M2",
                    help="methods (default: table1 full-rob,full,critical,bnb; scaling bnb,full,full-rob,critical; "
-                        "stlpy bnb,full)")
+                        "stlpy bnb,full; multiagent bnb,full,full-gurobi)")
     p.add_argument("--solvers", type=_csv_list, default=("highs",), metavar="S1,S2",
                    help="MILP backends, highs and/or gurobi (default highs)")
     p.add_argument("--time-limit", type=float, default=None, metavar="S",
-                   help="seconds per solve (default: table1 60; scaling 60, --quick 20; stlpy 300, --quick 30)")
+                   help="seconds per solve (default: table1 60; scaling 60, --quick 20; stlpy 300, --quick 30; "
+                        "multiagent 60, --quick 20)")
     p.add_argument("--quick", action="store_true",
-                   help="a smaller run: table1 3 repeats, scaling N 20-80 and 1-8 obstacles, stlpy 30 s limit")
+                   help="a smaller run: table1 3 repeats, scaling N 20-80 and 1-8 obstacles, stlpy 30 s limit, "
+                        "multiagent 2-16 agents at N 40 with a 20 s limit")
     p.add_argument("--horizon", type=int, default=None, metavar="N",
                    help="stlpy only: horizon in steps (= seconds, dt = 1) for every scenario "
                         "(default: each scenario's own)")
@@ -91,6 +96,9 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     if args.peer and args.suite != "stlpy":
         error(f"--peer applies to suite stlpy only, not {args.suite!r}")
+        return EXIT_BAD_INPUT
+    if args.scheduler is not None and args.suite == "multiagent":
+        error("--scheduler applies to the table1, scaling and stlpy suites, not multiagent (its solves run here)")
         return EXIT_BAD_INPUT
     if args.workers is not None and args.scheduler is None:
         error("--workers needs --scheduler local")
