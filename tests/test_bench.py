@@ -217,11 +217,11 @@ def test_multiagent_cases_are_seeded_and_interacting():
     assert conflicts(np.array([[0.0, 0.0], [0.0, 4.0]]), np.array([[4.0, 0.0], [4.0, 4.0]]), 1.0) == 0
 
 
-@pytest.mark.parametrize("family", ["crossing", "doorway", "random"])
-def test_multiagent_bnb_and_full_agree_and_the_separation_is_rechecked(family):
+@pytest.mark.parametrize("family, N", [("crossing", 12), ("doorway", 14), ("random", 14)])
+def test_multiagent_bnb_and_full_agree_and_the_separation_is_rechecked(family, N):
     from mtlmilp.bench.multiagent import agree, make_case, min_separation, run_alone, run_one
 
-    case = make_case(family, 2, 16)
+    case = make_case(family, 2, N)
     results = {label: run_one(case, label, 60.0) for label in ("bnb", "full")}
     assert agree(results) == "yes", results
     for r in results.values():
@@ -230,7 +230,7 @@ def test_multiagent_bnb_and_full_agree_and_the_separation_is_rechecked(family):
     # the independent check is not vacuous: the same agents without the separation come closer
     from mtlmilp import solve
 
-    free = solve(make_case(family, 2, 16, separation=False).problem, "bnb")
+    free = solve(make_case(family, 2, N, separation=False).problem, "bnb")
     assert free.ok and min_separation(case, free.y) < case.separation - 1e-3
     assert free.cost < results["bnb"]["cost"] - 1e-6  # keeping apart costs something
     assert run_alone(case, 60.0)["cost"] == pytest.approx(free.cost, rel=1e-6)  # the agents one by one

@@ -135,6 +135,13 @@ def _frame(axes, specs, result, scenario, step: int):
                 label = f"plan at step {rec.step}" if g.name is None else None
                 drawn += ax.plot(*_coords(spec, plan[0], plan[1][:, cols]), ".--", color=color, ms=3, alpha=0.7,
                                  label=label)
+            if g.name is not None:  # where each agent is now, inside its separation square
+                here = samples_y[-1, cols]
+                drawn += ax.plot(*_coords(spec, samples_t[-1:], here[None]), "o", color=g.color, ms=8, mec="black",
+                                 mew=0.5)
+                d = problem.team.separation
+                if d is not None and spec[0] != "t":
+                    drawn += separation_squares(ax, spec, [here], [g.color], d, ls="-", lw=0.8)
         _limits(ax, spec, ws, problem)
     extra = f", {rec.fallback}" if rec.fallback else ""
     changed = f", new: {', '.join(rec.regions_changed)}" if rec.regions_changed else ""
