@@ -223,7 +223,7 @@ def test_multiagent_bnb_and_full_agree_and_the_separation_is_rechecked(family, N
 
     case = make_case(family, 2, N)
     results = {label: run_one(case, label, 60.0) for label in ("bnb", "full")}
-    assert agree(results) == "yes", results
+    assert agree(results) == "yes (full)", results
     for r in results.values():
         assert r["verified"] is True and r["separation_ok"] is True
         assert r["min_separation"] >= case.separation - 1e-6
@@ -245,7 +245,7 @@ def test_multiagent_suite_writes_its_table(tmp_path, monkeypatch):
     result, paths = runner.run_suite("multiagent", opts, stream=io.StringIO())
     assert {p.name for p in paths} == {"multiagent.md", "multiagent.csv"}
     md = (tmp_path / "multiagent.md").read_text()
-    assert "| crossing-n2-N16-s0 | 2 | 16 |" in md and "| yes |" in md
+    assert "| crossing-n2-N16-s0 | 2 | 16 |" in md and "| yes (full) |" in md
     assert {r["method"] for r in result.rows} == {"bnb", "full", "bnb-alone"}
     assert any("agree on every case" in n for n in result.notes)
     assert any("held at every sample" in n for n in result.notes)

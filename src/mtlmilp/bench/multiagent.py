@@ -269,13 +269,15 @@ def run_alone(case: MultiAgentCase, time_limit: float) -> dict:
 
 
 def agree(results: dict) -> str:
-    """``yes`` when bnb and full (HiGHS) both proved optimality at the same cost (relative 1e-6), ``NO`` when
-    they proved different optima, else ``—`` (not both optimal)."""
-    a, b = results.get("bnb"), results.get("full")
-    if not a or not b or a["status"] != "optimal" or b["status"] != "optimal":
+    """Whether bnb and the full MILPs that proved optimality found the same cost (relative 1e-6):
+    ``yes (full, full-gurobi)`` names them, ``NO (...)`` the ones that differ, ``—`` when bnb or every full
+    MILP did not prove its optimum."""
+    a = results.get("bnb")
+    proved = [(label, r) for label, r in results.items() if label.startswith("full") and r["status"] == "optimal"]
+    if not a or a["status"] != "optimal" or not proved:
         return "—"
-    ok = abs(a["cost"] - b["cost"]) <= 1e-6 * max(1.0, abs(b["cost"]))
-    return "yes" if ok else "NO"
+    bad = [label for label, r in proved if abs(a["cost"] - r["cost"]) > 1e-6 * max(1.0, abs(r["cost"]))]
+    return f"NO ({', '.join(bad)})" if bad else f"yes ({', '.join(label for label, _ in proved)})"
 
 
 def run_multiagent(cases, labels=DEFAULT_LABELS, time_limit: float = MULTIAGENT_TIME_LIMIT, progress=None,
@@ -325,7 +327,7 @@ def table(rows: list[dict], labels, limit: float) -> str:
     head = ["case", "agents", "N", "d", "pairs", "conflicts", "J w/o sep"]
     for lab in labels:
         head += [f"{lab} s", f"{lab} cost"]
-    head += ["bnb = full", "min distance (bnb)"]
+    head += ["bnb = full (proved)", "min distance (bnb)"]
     lines = []
     for row in rows:
         alone = row["alone"]
@@ -379,7 +381,7 @@ def run_multiagent_suite(options: BenchOptions, progress) -> SuiteResult:
                              "lps": r["lps"], "verified": r["verified"], "min_separation": r["min_separation"],
                              "separation_ok": r["separation_ok"], "reason": r["reason"],
                              "bnb_full_agree": agree(row["results"])})
-    disagree = [row["case"] for row in rows if agree(row["results"]) == "NO"]
+    disagree = [f"{row['case']} {agree(row['results'])}" for row in rows if agree(row["results"]).startswith("NO")]
     broken = [f"{row['case']} ({lab})" for row in rows for lab, r in row["results"].items()
               if r["separation_ok"] is False or r["verified"] is False]
     grid = MULTIAGENT_QUICK if options.quick else MULTIAGENT_FULL
