@@ -523,7 +523,8 @@ class RecedingHorizonController:
                 raise ControllerError(f"{where}: region '{region}' already has event {seen[region, k]} at {t:g} s; "
                                       "two changes of one region at one time are ambiguous")
             seen[region, k] = j
-            out += [_Event(t, k, name, lifted, region) for name, lifted in changes.items()]
+            label = shared_name(P.team, region)  # a team's lifted r1.block is shown as block
+            out += [_Event(t, k, name, lifted, label) for name, lifted in changes.items()]
         return tuple(sorted(out, key=lambda e: e.step))
 
     def _step_index(self, t) -> int:
@@ -621,7 +622,8 @@ class RecedingHorizonController:
                 raise ControllerError(f"`regions` must be a mapping of names to Polytope or None, "
                                       f"got {type(regions).__name__}")
             for k, v in regions.items():
-                live.update({name: (k, poly) for name, poly in self._changes_of(k, v, "regions").items()})
+                label = shared_name(P.team, k)
+                live.update({name: (label, poly) for name, poly in self._changes_of(k, v, "regions").items()})
         A, B = np.asarray(P.system.A), np.asarray(P.system.B)
         for j in range(self._next, i):  # skipped steps: the last input held, the model followed
             self._u[j] = self._u[j - 1] if j > 0 else 0.0
