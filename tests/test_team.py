@@ -347,3 +347,10 @@ def test_an_event_changes_a_shared_region_for_every_agent_and_rhc_avoids_it():
     data["agents"][0]["formula"] = "F[0,8] G[0,1] rock"  # only an event defines it: it may not be a goal
     with pytest.raises(Exception, match="occurs positively but only an event defines it"):
         parse_scenario(data)
+
+
+def test_separation_without_agents_is_refused():
+    data = tomllib.loads(scenario_text("phi1"))
+    data["spec"]["separation"] = 1.0
+    with pytest.raises(Exception, match=r"spec\.separation: needs a team"):
+        parse_scenario(data)

@@ -78,7 +78,8 @@ from .logic.ast import (
 )
 from .logic import horizon as formula_horizon
 
-__all__ = ["Agent", "AgentLayout", "AgentTrajectory", "Team", "multi_agent", "separation_name"]
+__all__ = ["Agent", "AgentLayout", "AgentTrajectory", "Team", "conjunction", "multi_agent", "rewrite_names",
+           "separation_name"]
 
 #: An agent's name: an identifier (it prefixes the agent's atoms, ``r1.goal``).
 _AGENT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
@@ -265,7 +266,7 @@ def _block_diag(blocks: Sequence[np.ndarray]) -> np.ndarray:
     return out
 
 
-def _rewrite(f: Formula, region, term) -> Formula:
+def rewrite_names(f: Formula, region, term) -> Formula:
     """``f`` with every region name mapped by ``region(name)`` and every linear-atom name by ``term(name)``."""
     if isinstance(f, Constant):
         return f
@@ -274,13 +275,13 @@ def _rewrite(f: Formula, region, term) -> Formula:
     if isinstance(f, LinearPredicate):
         return LinearPredicate(tuple((term(n), c) for n, c in f.terms), f.bound, f.strict, f.flipped)
     if isinstance(f, Not):
-        return Not(_rewrite(f.operand, region, term))
+        return Not(rewrite_names(f.operand, region, term))
     if isinstance(f, (And, Or, Implies)):
-        return type(f)(_rewrite(f.left, region, term), _rewrite(f.right, region, term))
+        return type(f)(rewrite_names(f.left, region, term), rewrite_names(f.right, region, term))
     if isinstance(f, (Always, Eventually)):
-        return type(f)(_rewrite(f.operand, region, term), f.interval)
+        return type(f)(rewrite_names(f.operand, region, term), f.interval)
     if isinstance(f, (Until, Release)):
-        return type(f)(_rewrite(f.left, region, term), _rewrite(f.right, region, term), f.interval)
+        return type(f)(rewrite_names(f.left, region, term), rewrite_names(f.right, region, term), f.interval)
     raise TypeError(f"the team rewrite has no case for formula node {type(f).__name__}")
 
 
@@ -476,24 +477,25 @@ def _qualify_own(f: Formula, agent: AgentLayout, shared: Mapping[str, Polytope],
     def region(name: str) -> str:
         if "." in name:
             raise _error(SpecError, where, f"'{name}' is qualified; an agent's own formula names the shared regions "
-                            "unqualified (use the joint [spec] formula for other agents' atoms)")
+                                           "unqualified (use the joint [spec] formula for other agents' atoms)")
         if name not in shared:
-            raise _error(SpecError, where, f"unknown region '{name}' (shared regions: {', '.join(sorted(shared)) or 'none'})")
+            known = ", ".join(sorted(shared)) or "none"
+            raise _error(SpecError, where, f"unknown region '{name}' (shared regions: {known})")
         return f"{agent.name}.{name}"
 
     def term(name: str) -> str:
         if "." in name:
-            raise _error(SpecError, where, f"'{name}' is qualified; an agent's own formula names its outputs unqualified "
-                            "(use the joint [spec] formula for other agents' outputs)")
+            raise _error(SpecError, where, f"'{name}' is qualified; an agent's own formula names its outputs "
+                                           "unqualified (use the joint [spec] formula for other agents' outputs)")
         if name in agent.output_names:
             return f"{agent.name}.{name}"
         k = _input_index(name)
         if k is not None and k < n_in:
             return f"u{agent.inputs[0] + k}"
         raise _error(SpecError, where, f"unknown output '{name}' (outputs: {', '.join(agent.output_names)}; inputs: "
-                        f"{', '.join(f'u{i}' for i in range(n_in))})")
+                                       f"{', '.join(f'u{i}' for i in range(n_in))})")
 
-    return _rewrite(f, region, term)
+    return rewrite_names(f, region, term)
 
 
 def _qualify_joint(f: Formula, team: Team, shared: Mapping[str, Polytope]) -> Formula:
@@ -506,7 +508,7 @@ def _qualify_joint(f: Formula, team: Team, shared: Mapping[str, Polytope]) -> Fo
         if not dot:
             example = f"{names[0]}.{name}"
             raise _error(SpecError, "formula", f"{what} '{name}' must name its agent, e.g. '{example}' (agents: "
-                            f"{', '.join(names)})")
+                                               f"{', '.join(names)})")
         if head not in names:
             raise _error(SpecError, "formula", f"unknown agent '{head}' in '{name}' (agents: {', '.join(names)})")
         return team.agent(head), rest
@@ -517,7 +519,7 @@ def _qualify_joint(f: Formula, team: Team, shared: Mapping[str, Polytope]) -> Fo
         agent, rest = split(name, "region")
         if rest not in shared:
             raise _error(SpecError, "formula", f"unknown region '{rest}' in '{name}' (shared regions: "
-                            f"{', '.join(sorted(shared)) or 'none'})")
+                                               f"{', '.join(sorted(shared)) or 'none'})")
         return name
 
     def term(name: str) -> str:
@@ -528,6 +530,6 @@ def _qualify_joint(f: Formula, team: Team, shared: Mapping[str, Polytope]) -> Fo
         if k is not None and k < agent.inputs[1] - agent.inputs[0]:
             return f"u{agent.inputs[0] + k}"
         raise _error(SpecError, "formula", f"unknown output '{rest}' of agent '{agent.name}' in '{name}' (outputs: "
-                        f"{', '.join(agent.output_names)})")
+                                           f"{', '.join(agent.output_names)})")
 
-    return _rewrite(f, region, term)
+    return rewrite_names(f, region, term)

@@ -736,7 +736,8 @@ class _Parser:
         if not isinstance(value, Mapping):
             raise self.fail(path, f"must be a table, got {_type(value)}")
         kind = self.string(value.get("kind", "double_integrator"), f"{path}.kind", tuple(_SYSTEM_KEYS))
-        t = self.table(value, path, _SYSTEM_KEYS[kind] if need_x0 else tuple(k for k in _SYSTEM_KEYS[kind] if k != "x0"))
+        allowed = _SYSTEM_KEYS[kind] if need_x0 else tuple(k for k in _SYSTEM_KEYS[kind] if k != "x0")
+        t = self.table(value, path, allowed)
         if need_x0 and "x0" not in t:
             raise self.fail(f"{path}.x0", "is missing (the initial state)")
         names = t.get("output_names")

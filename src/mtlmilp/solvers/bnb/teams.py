@@ -44,13 +44,11 @@ from ...geometry import Polytope
 from ...encoding.instances import window
 from ...logic import Monitor, nnf
 from ...logic.transform import interval_steps
-from ...logic.ast import (
-    Always, And, Constant, Eventually, Implies, LinearPredicate, Not, Or, Region, Release, Until,
-)
+from ...logic.ast import Always, And, LinearPredicate, Not, Region
 from ...problem import Problem
 from ...status import Status
 from ...systems import LinearSystem
-from ...team import SEPARATION_PREFIX, AgentLayout, Team, conjunction
+from ...team import SEPARATION_PREFIX, AgentLayout, Team, conjunction, rewrite_names
 from ..backends import SolverOptions
 from ..result import Counts, Timings, WarmStart, verified_result
 
@@ -118,25 +116,6 @@ class _Owners:
         return frozenset(out)
 
 
-def _rename_inputs(f, mapping: dict[str, str]):
-    """``f`` with the input names of linear atoms renamed (a group's inputs are numbered from ``u0``)."""
-    if not mapping:
-        return f
-    if isinstance(f, (Constant, Region)):
-        return f
-    if isinstance(f, LinearPredicate):
-        return LinearPredicate(tuple((mapping.get(n, n), c) for n, c in f.terms), f.bound, f.strict, f.flipped)
-    if isinstance(f, Not):
-        return Not(_rename_inputs(f.operand, mapping))
-    if isinstance(f, (And, Or, Implies)):
-        return type(f)(_rename_inputs(f.left, mapping), _rename_inputs(f.right, mapping))
-    if isinstance(f, (Always, Eventually)):
-        return type(f)(_rename_inputs(f.operand, mapping), f.interval)
-    if isinstance(f, (Until, Release)):
-        return type(f)(_rename_inputs(f.left, mapping), _rename_inputs(f.right, mapping), f.interval)
-    raise TypeError(f"no case for formula node {type(f).__name__}")  # pragma: no cover
-
-
 def _index(parts, field_name: str) -> np.ndarray:
     return np.concatenate([np.arange(*getattr(a, field_name)) for a in parts]).astype(np.int64)
 
@@ -160,7 +139,9 @@ def group_problem(problem: Problem, members: tuple[int, ...], conjuncts, owners:
     keep = set(members)
     chosen = [c for c in conjuncts if owners.of(c) <= keep]
     mapping = {f"u{j}": f"u{k}" for k, j in enumerate(us.tolist()) if j != k}
-    formula = _rename_inputs(conjunction(chosen), mapping)
+    formula = conjunction(chosen)
+    if mapping:  # a group's inputs are numbered from u0
+        formula = rewrite_names(formula, lambda name: name, lambda name: mapping.get(name, name))
     from ...logic import regions as formula_regions
 
     names = formula_regions(formula)
