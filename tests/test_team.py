@@ -354,3 +354,15 @@ def test_separation_without_agents_is_refused():
     data["spec"]["separation"] = 1.0
     with pytest.raises(Exception, match=r"spec\.separation: needs a team"):
         parse_scenario(data)
+
+
+def test_full_on_gurobi_agrees_where_the_licence_allows():
+    pytest.importorskip("gurobipy")
+    from mtlmilp.errors import SolverLicenseError
+
+    problem = crossing(2)
+    try:
+        r = solve(problem, "full", solver="gurobi")
+    except SolverLicenseError as exc:  # the pip licence's size limit
+        pytest.skip(str(exc))
+    assert r.status is Status.OPTIMAL and r.cost == pytest.approx(solve(problem, "bnb").cost, rel=1e-6)
