@@ -220,6 +220,7 @@ def _interrupt(tmp_path, scenario, *args, after_s=2.0):
     ("stlpy_door_puzzle", ("--method", "full")),
     ("stlpy_door_puzzle", ("--method", "full", "--solver", "gurobi")),
     ("stlpy_door_puzzle", ("--method", "bnb")),
+    ("stlpy_door_puzzle", ("--method", "auto")),  # the portfolio: bnb here, full in a thread
     ("m3pi_static", ("--method", "critical")),
 ])
 def test_ctrl_c_reports_interrupted_writes_nothing_exits_130(tmp_path, scenario, args):

@@ -199,9 +199,12 @@ def summary(result, scenario, verbose: bool = False) -> str:
         lines[0] += f"  objective {r.objective}"
     if r.message:
         lines.append(f"  {r.message}")
+    if r.portfolio is not None:
+        lines.append(f"  {r.portfolio.describe()}")
     if r.cost is not None:
         gap = "" if r.gap is None else f", gap {r.gap:.2g}"
-        lines.append(f"  cost J = {r.cost:.6g}{gap}")
+        bound = "" if r.bound is None or r.status is Status.OPTIMAL else f", bound {r.bound:.6g}"
+        lines.append(f"  cost J = {r.cost:.6g}{bound}{gap}")
     if r.robustness is not None:
         eu = "" if r.robustness_euclidean is None else f"; euclidean {r.robustness_euclidean:.4g}"
         lines.append(f"  robustness = {r.robustness:.6g} (required rho_d = {r.rho_d:g}{eu})")

@@ -8,7 +8,7 @@ from dataclasses import replace
 from ..errors import SpecError
 from ..problem import Problem
 from ..status import Status
-from . import interrupt, registry
+from . import interrupt, portfolio, registry
 from .backends import SolverOptions
 from .result import SynthesisResult
 from .scaling import solve_scaled
@@ -20,12 +20,19 @@ METHODS = {"auto": "mtlmilp.solvers.api:solve_auto", **{m.name: m.target for m i
 
 def solve_auto(problem: Problem, *, encoding: str | None = None, solver: str = "highs",
                options: SolverOptions | None = None, **method_options) -> SynthesisResult:
-    """The first method of :data:`~mtlmilp.solvers.registry.AUTO_ORDER` that accepts the request.
+    """``bnb`` and ``full`` side by side when both can run, else the first of ``AUTO_ORDER`` that accepts.
 
-    Today: ``bnb`` for a linear system on HiGHS with the Boolean (or default) encoding, else ``full``
-    (an explicit ``encoding="robustness"`` means the full MILP in BluSTL's encoding).  The result's
-    ``method`` says which method ran.
+    The portfolio (:mod:`mtlmilp.solvers.portfolio`) runs when this process has more than one
+    core, both methods accept the request and no option of one method only is given; it
+    returns the first proven answer and says who won in ``result.portfolio``.  Otherwise:
+    the first method of :data:`~mtlmilp.solvers.registry.AUTO_ORDER` that accepts (``bnb``
+    for a linear system on HiGHS with the Boolean or default encoding, else ``full``).
+    Either way the result's ``method`` is the method whose answer it is.
     """
+    options = options or SolverOptions()
+    if portfolio.portfolio_refusal(problem, solver, encoding, options, method_options) is None:
+        return portfolio.solve_portfolio(problem, encoding=encoding, solver=solver, options=options,
+                                         **method_options)
     info = registry.select(problem, solver, encoding)
     return info.function()(problem, encoding=encoding, solver=solver, options=options, **method_options)
 
@@ -52,9 +59,11 @@ def solve(
     problem : Problem
         The synthesis problem (:meth:`Problem.create`).
     method : {"auto", "full", "critical", "bnb"}
-        ``auto`` (default): the first of ``bnb``, ``full`` that accepts the
-        problem, solver and encoding (``bnb`` for a linear system on HiGHS with
-        the Boolean encoding, else ``full``).
+        ``auto`` (default): ``bnb`` and ``full`` side by side on two cores when
+        both accept the problem (the first proof wins; ``result.portfolio``
+        names the winner; :mod:`mtlmilp.solvers.portfolio`), else the first of
+        ``bnb``, ``full`` that accepts the problem, solver and encoding (``bnb``
+        for a linear system on HiGHS with the Boolean encoding, else ``full``).
         ``full``: one MILP of the whole formula (exact); ``critical``: the
         paper's Algorithm 1 (lazy, exact only for ``G``/``&`` formulas);
         ``bnb``: critical-point branch-and-bound over LPs (exact, no big-M).
@@ -102,10 +111,10 @@ def solve(
         warnings.warn("`verbose=` of solve() is the solver's log: use `solver_log=`", DeprecationWarning,
                       stacklevel=2)
         solver_log = solver_log or bool(verbose)
-    info = registry.check(method, problem, solver, encoding)
+    info = registry.check(method, problem, solver, encoding)  # "auto": what it runs alone (a typed refusal if none)
     options = SolverOptions(time_limit=time_limit, threads=threads, seed=seed, mip_gap=mip_gap, verbose=solver_log,
                             progress=progress)
-    fn = info.function()
+    fn = solve_auto if method == "auto" else info.function()
 
     def run(p, **opts):
         return fn(p, encoding=encoding, solver=solver, options=options, **opts)
@@ -114,7 +123,7 @@ def solve(
     # Ctrl-C stops the method, which returns what it has (solvers/interrupt.py)
     with interrupt.catching_sigint():
         result = solve_scaled(problem, run, method_options, info.name)
-        hit = interrupt.requested()
+        hit = interrupt.user_requested()
     return interrupted_result(result) if hit else result
 
 

@@ -9,6 +9,11 @@ HiGHS's interrupt callbacks (the MIP stops with its incumbent), Gurobi's callbac
 method returns what it has, verified as always, and :func:`mtlmilp.solve` marks it
 ``Status.INTERRUPTED``.  A second Ctrl-C raises ``KeyboardInterrupt`` at once (a way out
 of a step that does not poll).
+
+**Stopping one method of several** (the ``auto`` portfolio, :mod:`mtlmilp.solvers.portfolio`): a
+thread can run a method inside :func:`stoppable` with a :class:`threading.Event` of its own.
+:func:`requested` is then also true once that event is set, so the same polls stop that method
+alone, as a time limit would; the Ctrl-C flag still stops every method at once.
 """
 
 from __future__ import annotations
@@ -17,14 +22,46 @@ import signal
 import threading
 from contextlib import contextmanager
 
-__all__ = ["catching_sigint", "note", "requested"]
+__all__ = ["catching_sigint", "note", "requested", "stop_check", "stoppable", "user_requested"]
 
 _flag = {"requested": False, "depth": 0}
+_thread = threading.local()  # .stop: the Event of the method this thread runs (stoppable), or None
 
 
 def requested() -> bool:
-    """Whether Ctrl-C was pressed during the current :func:`catching_sigint` block."""
+    """Whether this thread's method should stop: Ctrl-C was pressed, or its :func:`stoppable` event is set."""
+    if _flag["requested"]:
+        return True
+    stop = getattr(_thread, "stop", None)
+    return stop is not None and stop.is_set()
+
+
+def user_requested() -> bool:
+    """Whether Ctrl-C was pressed during the current :func:`catching_sigint` block (any thread's event aside)."""
     return _flag["requested"]
+
+
+def stop_check():
+    """:func:`requested` for the calling thread, as a function another thread may call.
+
+    HiGHS runs its interrupt callback wherever its scheduler runs it; the backend takes this
+    check when it arms the callback, in the thread that called ``solve``.
+    """
+    stop = getattr(_thread, "stop", None)
+    if stop is None:
+        return user_requested
+    return lambda: _flag["requested"] or stop.is_set()
+
+
+@contextmanager
+def stoppable(event: threading.Event):
+    """Run the block so that setting ``event`` (from any thread) stops the method it runs, as a time limit does."""
+    previous = getattr(_thread, "stop", None)
+    _thread.stop = event
+    try:
+        yield
+    finally:
+        _thread.stop = previous
 
 
 def note() -> None:

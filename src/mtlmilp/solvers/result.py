@@ -181,6 +181,9 @@ class SynthesisResult:
     team : Team, optional
         A team problem's layout (:attr:`Problem.team`): :meth:`agent` and :attr:`agents` split the
         stacked trajectory per agent; ``None`` for a single system.
+    portfolio : PortfolioReport, optional
+        ``method="auto"`` run as a portfolio (:mod:`mtlmilp.solvers.portfolio`): which entrant won and
+        what each did; ``None`` when one method ran alone.
     """
 
     status: Status
@@ -213,6 +216,7 @@ class SynthesisResult:
     warm_start: WarmStart | None = field(default=None, compare=False)
     objective: str = "l1"
     team: Team | None = field(default=None, repr=False, compare=False)
+    portfolio: Any = field(default=None, compare=False)
 
     @property
     def agents(self) -> dict[str, AgentTrajectory]:
@@ -287,6 +291,7 @@ class SynthesisResult:
             "iterations": [it.to_dict() for it in self.iterations],
             "extra_stats": {k: num(v) for k, v in self.extra_stats.items()},
             "trajectory": trajectory,
+            "portfolio": None if self.portfolio is None else self.portfolio.to_dict(),
         }
         if self.team is not None:
             out["team"] = self.team.to_dict()

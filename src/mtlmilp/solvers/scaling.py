@@ -283,5 +283,5 @@ def solve_scaled(problem: Problem, run, method_options: dict, method: str = ""):
         out = replace(out, warm_start=_scale_warm_start(warm, s))
     note = "; ".join(([f"solved with lengths divided by 2^{int(math.log2(s))}"] if s != 1.0 else [])
                      + (["linear atoms of extreme norm normalised"] if atoms else []))
-    return replace(out, bound=bound, iterations=iterations,
+    return replace(out, bound=bound, iterations=iterations, portfolio=getattr(res, "portfolio", None),
                    message=f"{out.message}; {note}" if out.message else note)

@@ -89,9 +89,9 @@ def _check(status, what: str) -> None:
 
 
 def _guard_callback(callback_type, message, data_out, data_in, state):
-    """Our deadline (``state[0]``) and, for a MIP, progress reports to ``state[1]`` (a Ticker or None)."""
-    deadline, ticker = state
-    if data_in is not None and (time.perf_counter() > deadline[0] or interrupt.requested()):
+    """Our deadline (``state[0]``), for a MIP progress reports to ``state[1]`` (a Ticker or None), and the stop check."""
+    deadline, ticker, stop = state
+    if data_in is not None and (time.perf_counter() > deadline[0] or stop()):
         data_in.user_interrupt = True  # our deadline, or Ctrl-C (solvers/interrupt.py)
     if ticker is None or data_out is None:
         return
@@ -229,7 +229,7 @@ class HighsBackend(Backend):
             cb = highspy.cb.HighsCallbackType
             ticker = Ticker(progress, "full") if progress is not None else None
             # highspy keeps no reference to the user data: hold it here, or the callback reads freed memory
-            self._callback_state = (self._deadline, ticker)
+            self._callback_state = (self._deadline, ticker, interrupt.stop_check())
             _check(self._h.setCallback(_guard_callback, self._callback_state), "setCallback")
             kinds = [cb.kCallbackSimplexInterrupt, cb.kCallbackIpmInterrupt, cb.kCallbackMipInterrupt]
             if ticker is not None:
