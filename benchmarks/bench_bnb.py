@@ -9,6 +9,10 @@ time limit, and prints a Markdown table of wall times, nodes, costs and
     python benchmarks/bench_bnb.py                 # full family, 60 s per solve
     python benchmarks/bench_bnb.py --quick         # N in {20, 40}, 2 and 4 obstacles, 20 s per solve
     python benchmarks/bench_bnb.py --time-limit 30 --methods bnb full full-gurobi
+    python benchmarks/bench_bnb.py --methods bnb full auto --extra      # + stlpy scenarios and the warehouse
+
+Every method's column has its time to the first incumbent ("1st plan s"); an ``auto`` row says which
+method of the portfolio won.
 """
 
 from __future__ import annotations
@@ -31,6 +35,21 @@ def paper_cases() -> list[ScalingCase]:
     for name, f in [("phi1", "G !unsafe & G[8.5,10] goal"), ("phi2", "G !unsafe & F[5.5,7.5] G[0,1.5] goal")]:
         p = Problem.create(system, [0.5, 4, 0, 0], f, regions, rho_d=0.5, horizon=10, name=name)
         out.append(ScalingCase(name, 20, 1, name, 0, p))
+    return out
+
+
+#: Bundled scenarios run with --extra: disjunction-heavy formulas (issue 17).
+EXTRA_SCENARIOS = ("stlpy_reach_avoid", "stlpy_either_or", "stlpy_narrow_passage", "stlpy_multitarget",
+                   "stlpy_door_puzzle", "stlpy_stepping_stones", "warehouse")
+
+
+def extra_cases() -> list[ScalingCase]:
+    from mtlmilp.scenarios import load_scenario
+
+    out = []
+    for name in EXTRA_SCENARIOS:
+        p = load_scenario(name).problem
+        out.append(ScalingCase(name, p.horizon_steps, 0, "scenario", 0, p))
     return out
 
 
@@ -58,6 +77,28 @@ def targets(rows) -> list[str]:
             if b and f and b["time"] and f["time"]:
                 lines.append(f"- {row['case']}: bnb {b['time']:.2f} s vs full {f['time']:.2f} s "
                              f"({'met' if b['time'] <= f['time'] else 'MISSED'}, {f['time'] / b['time']:.1f}x)")
+    # issue 17, anytime: a first verified plan within 1 s, or within 10 % of the time to optimal
+    late = []
+    for row in rows:
+        b = t(row, "bnb")
+        if b and b["status"] != "infeasible":  # no plan exists for an infeasible case
+            first = b.get("first")
+            allowed = max(1.0, 0.1 * b["time"]) if b["status"] == "optimal" and b["time"] else 1.0
+            if first is None or first > allowed:
+                late.append(f"{row['case']} ({'none' if first is None else f'{first:.2f} s'})")
+    lines.append(f"- bnb's first plan within 1 s or 10 % of its time to optimal: "
+                 f"{'met' if not late else 'MISSED on ' + ', '.join(late)}")
+    # issue 17, portfolio: auto no slower than the better of bnb and full (plus its overhead)
+    over = []
+    for row in rows:
+        a, b, f = t(row, "auto"), t(row, "bnb"), t(row, "full")
+        if a and b and f and a["time"] and b["time"] and f["time"]:
+            best = min(b["time"], f["time"])
+            over.append((a["time"] - best, a["time"] / best, row["case"]))
+    if over:
+        worst = max(over)
+        lines.append(f"- auto vs the better of bnb and full: worst {worst[0]:+.2f} s ({worst[1]:.2f}x) on {worst[2]}; "
+                     f"median {np.median([o[0] for o in over]):+.3f} s")
     g = [row for row in rows if row["N"] == 40 and row["obstacles"] == 4 and row["kind"] in ("reach", "eventually")]
     for row in g:
         b, f = t(row, "bnb"), t(row, "full-gurobi")
@@ -77,11 +118,15 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0])
     ap.add_argument("--N", type=int, nargs="+", default=None)
     ap.add_argument("--obstacles", type=int, nargs="+", default=None)
+    ap.add_argument("--extra", action="store_true",
+                    help="also the bundled scenarios where bnb's search is hardest: the stlpy suite and the warehouse")
     args = ap.parse_args(argv)
     limit = args.time_limit or (20.0 if args.quick else 60.0)
     Ns = args.N or ([20, 40] if args.quick else [20, 40, 60, 80])
     obs = args.obstacles or ([2, 4] if args.quick else [1, 2, 4, 8])
     cases = paper_cases() + scaling_cases(Ns, obs, seeds=tuple(args.seeds))
+    if args.extra:
+        cases += extra_cases()
 
     def progress(row):
         print(f"  {row['case']}: " + ", ".join(

@@ -36,7 +36,7 @@ import numpy as np
 
 from ..geometry import Polytope
 from ..problem import Problem
-from .methods import ALL_SPECS, available, is_exact_label, spec_named, time_limited
+from .methods import ALL_SPECS, available, first_plan_recorder, is_exact_label, portfolio_winner, spec_named, time_limited
 from .runner import BenchOptions, SuiteResult
 from .runner import markdown_table as pipe_table
 
@@ -138,9 +138,10 @@ def run_one(case: ScalingCase, label: str, time_limit: float, solve_progress=Non
     from ..errors import SolverLicenseError
 
     method, kw = METHODS[label]
+    recorder, first = first_plan_recorder(solve_progress)
     t0 = time.perf_counter()
     try:
-        r = solve(case.problem, method=method, time_limit=time_limit, progress=solve_progress, **kw)
+        r = solve(case.problem, method=method, time_limit=time_limit, progress=recorder, **kw)
     except SolverLicenseError:
         return {"label": label, "status": "licence", "time": None, "nodes": None, "cost": None}
     except Exception as exc:  # noqa: BLE001 - a benchmark reports, it does not stop
@@ -148,7 +149,8 @@ def run_one(case: ScalingCase, label: str, time_limit: float, solve_progress=Non
                 "cost": None}
     wall = time.perf_counter() - t0
     return {"label": label, "status": r.status.value, "time": wall, "nodes": r.counts.nodes,
-            "lps": r.counts.lps, "cost": r.cost, "gap": r.gap,
+            "lps": r.counts.lps, "cost": r.cost, "gap": r.gap, "first": first[0] if first else None,
+            "winner": portfolio_winner(r) if r.portfolio is not None else (r.method if method == "auto" else None),
             # Algorithm 1 also says "feasible" when it stops unproven before the limit
             "timed_out": time_limited(r.status.value, wall, time_limit)}
 
@@ -243,7 +245,8 @@ def markdown_table(rows: list[dict], time_limit: float) -> str:
     labels = [r["label"] for r in rows[0]["results"]]
     head = ["case"]
     for lab in labels:
-        head += [f"{lab} s", f"{lab} nodes", f"{lab} cost"] + ([] if lab == "bnb" else [f"{lab}/bnb"])
+        head += [f"{lab} s", f"{lab} 1st plan s", f"{lab} nodes", f"{lab} cost"] + \
+            ([] if lab == "bnb" else [f"{lab}/bnb"])
     lines = []
     for row in rows:
         res = {r["label"]: r for r in row["results"]}
@@ -252,7 +255,9 @@ def markdown_table(rows: list[dict], time_limit: float) -> str:
         for lab in labels:
             r = res[lab]
             cost = "" if r.get("cost") is None else f"{r['cost']:.4f}"
-            cells += [_fmt_time(r, time_limit), "" if r.get("nodes") is None else str(r["nodes"]), cost]
+            time_cell = _fmt_time(r, time_limit) + (f" ({r['winner']} won)" if r.get("winner") else "")
+            first = "" if r.get("first") is None else f"{r['first']:.2f}"
+            cells += [time_cell, first, "" if r.get("nodes") is None else str(r["nodes"]), cost]
             if lab != "bnb":
                 if r["time"] is None or not tb:
                     cells.append("")
@@ -319,7 +324,7 @@ def run_scaling_suite(options: BenchOptions, progress) -> SuiteResult:
                              "method": res["label"], "status": res["status"], "time_s": res.get("time"),
                              "time_std_s": res.get("time_std"), "time_limited": bool(res.get("timed_out")),
                              "nodes": res.get("nodes"), "lps": res.get("lps"), "cost": res.get("cost"),
-                             "gap": res.get("gap")})
+                             "gap": res.get("gap"), "first_plan_s": res.get("first"), "winner": res.get("winner")})
     agree = _scaling_agreement(rows)
     grid = SCALING_QUICK if options.quick else SCALING_FULL
     notes = [

@@ -46,7 +46,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .methods import is_exact_label, time_limited
+from .methods import first_plan_recorder, is_exact_label, portfolio_winner, time_limited
 
 #: The bundled scenario names, in the order the suite runs them.
 SCENARIOS = (
@@ -389,23 +389,28 @@ def _solve_row(problem, spec, time_limit: float, repeats: int):
     """Solve ``problem`` ``repeats`` times with one method: ``(row, last result or None)``; never raises."""
     from ..solvers.api import solve
 
-    times, res = [], None
+    times, firsts, res = [], [], None
     for _ in range(repeats):
+        recorder, first = first_plan_recorder()
         t0 = time.perf_counter()
         try:
-            res = solve(problem, spec.method, time_limit=time_limit, **spec.solve_kwargs)
+            res = solve(problem, spec.method, time_limit=time_limit, progress=recorder, **spec.solve_kwargs)
         except Exception as exc:  # noqa: BLE001 - a benchmark reports, it does not stop
             return {"status": f"error: {type(exc).__name__}: {exc}", "time_s": None, "time_std_s": None,
                     "time_limited": False, "cost": None, "robustness": None, "binaries": None, "nodes": None,
                     "lps": None}, None
         times.append(time.perf_counter() - t0)
+        firsts.extend(first[:1])
     mean = statistics.fmean(times)
     std = statistics.stdev(times) if len(times) > 1 else 0.0
     status = res.status.value
     limited = time_limited(status, max(times), time_limit)
     return {"status": status, "time_s": mean, "time_std_s": std, "time_limited": limited, "cost": res.cost,
             "robustness": res.robustness, "binaries": res.counts.binaries, "nodes": res.counts.nodes,
-            "lps": res.counts.lps, "gap": res.gap, "message": res.message}, res
+            "lps": res.counts.lps, "gap": res.gap, "message": res.message,
+            "first_plan_s": statistics.median(firsts) if len(firsts) == len(times) else None,
+            "winner": portfolio_winner(res) if res.portfolio is not None else
+            (res.method if spec.method == "auto" else None)}, res
 
 
 def agreement(results: dict[str, dict]) -> str:
@@ -484,12 +489,15 @@ def run_stlpy_suite(options, progress):
             lines.append([sc.name, problem.horizon_steps, f"{problem.rho_d:g}", label,
                           fmt_time(r["time_s"], r["time_std_s"] if repeats > 1 else None,
                                    limited=r["time_limited"], limit=limit),
-                          r["status"], fmt_num(r["cost"]), fmt_num(r["robustness"], ".3f"),
+                          fmt_num(r.get("first_plan_s"), ".2f"),
+                          r["status"] + (f" ({r['winner']} won)" if r.get("winner") else ""),
+                          fmt_num(r["cost"]), fmt_num(r["robustness"], ".3f"),
                           "—" if r["binaries"] is None else r["binaries"],
                           "—" if r["nodes"] is None else r["nodes"], verdict])
         solved[sc.name] = (problem, shown)
     bar.close()
-    header = ["scenario", "N", "rho_d", "method", "time (s)", "status", "cost J", "robustness", "binaries",
+    header = ["scenario", "N", "rho_d", "method", "time (s)", "1st plan (s)", "status", "cost J", "robustness",
+              "binaries",
               "nodes", "bnb vs full"]
     notes = [
         "Scenarios: stlpy's benchmarks (Kurtz & Lin 2022) from their published geometry, bundled as "

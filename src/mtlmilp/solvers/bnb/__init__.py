@@ -162,12 +162,13 @@ from __future__ import annotations
 import math
 import time
 
-from ...errors import SolverOptionsError
+from ...errors import SolverError, SolverOptionsError
 from ...problem import Problem
 from ...status import Status
 from ..backends import SolverOptions
 from ..registry import check
 from ..result import Counts, SynthesisResult, Timings, WarmStart, verified_result
+from .heuristic import latest_step_dive
 from .search import NODE_SELECTIONS, Search
 from .teams import decomposes, solve_team
 from .warmstart import describe_state, external_incumbent, hint_node
@@ -186,6 +187,7 @@ def solve_bnb(
     reachability: bool = True,
     implied_bounds: bool = True,
     learning: bool = True,
+    heuristics: bool = True,
     warm_start: WarmStart | None = None,
     decompose: bool = True,
 ) -> SynthesisResult:
@@ -221,6 +223,10 @@ def solve_bnb(
     learning : bool
         Conflict learning (:mod:`.conflict`): nogoods from infeasible node LPs, resolved up the
         tree; a node containing one is closed without an LP, the empty one proves infeasibility.
+    heuristics : bool
+        Before the exact search, a depth-first dive with a node budget that tries later steps of
+        time windows first among equally robust alternatives, for a first plan early
+        (:mod:`.heuristic`; the search stays exact).
     warm_start : WarmStart, optional
         ``incumbent``: a known trajectory; when it satisfies the formula and
         the dynamics its cost is the first upper bound (and it is returned if
@@ -265,7 +271,16 @@ def solve_bnb(
     hint = hint_node(search, warm_start)
     if hint is not None:
         search.dive(hint, deadline)
-    # 2. the exact search from the root
+    # 2. a first plan early: the root dive, later window steps first among ties (heuristic.py)
+    if heuristics and search.best_x is None:
+        try:
+            found = latest_step_dive(search, deadline)
+        except SolverError:
+            found = False  # a node LP HiGHS could not finish: the exact search meets it again and reports it
+        if not found and node_selection == "hybrid":
+            # the budgeted dive was hybrid's depth-first part: a longer one risks the trap it avoids
+            search.node_selection = "best"
+    # 3. the exact search from the root
     search.run(deadline)
 
     best_cost, best_x, failure = search.best_cost, search.best_x, search.failure

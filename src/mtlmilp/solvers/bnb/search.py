@@ -69,6 +69,8 @@ class Node:
     frozenset of literals; the others are its ancestors'), and, once it branches, its
     :class:`~.conflict.Branch`.  ``learn`` is false on a warm-start dive, whose rows have no
     reasons.  A processed node drops ``rows`` and ``D`` (its children have their own).
+    ``made_by`` is ``(instance key, choice, value at the parent's LP point)`` of the decision that
+    made it (``()`` at the root), for the primal heuristics of :mod:`.heuristic`.
     """
 
     key: tuple
@@ -81,10 +83,14 @@ class Node:
     delta: dict = field(default_factory=dict, compare=False)
     learn: bool = field(default=False, compare=False)
     branch: Branch | None = field(default=None, compare=False)
+    made_by: tuple = field(default=(), compare=False)
 
 
 class Walk:
     """The NNF formula as integer-indexed tables and the walk through required instances."""
+
+    #: node kinds whose alternatives are steps of a time window (F: the step; U, R: the release point)
+    timed_kinds = frozenset((_K_F, _K_U, _K_R))
 
     def __init__(self, problem: Problem, f, monitor, bank, possible_fn=None):
         self.N = problem.horizon_steps
@@ -489,7 +495,8 @@ class Search:
                     D2 = dict(D)
                     D2[key] = choice
                     r2 = rows | {extra} if extra is not None else rows
-                    kids.append(Node((obj, -(node.depth + 1), next(counter)), r2, D2, obj, node.depth + 1))
+                    kids.append(Node((obj, -(node.depth + 1), next(counter)), r2, D2, obj, node.depth + 1,
+                                     made_by=(key, choice, val)))
                 return kids, obj
             node.branch = branch = Branch(why, len(alts))
             lits = walk.literals(D) if len(self.nogoods) else None
@@ -520,7 +527,8 @@ class Search:
                     r2 = rows | {extra}
                     delta[extra] = frozenset((lit,))
                 kids.append(Node((obj, -(node.depth + 1), next(counter)), r2, D2, obj, node.depth + 1,
-                                 parent=node, lit=lit, delta=delta, learn=True))
+                                 parent=node, lit=lit, delta=delta, learn=True,
+                                 made_by=(key, choice, val)))
             if not alts:  # no alternative can hold: the instance's reason is a nogood
                 self.refute(node, why)
             return kids, obj
@@ -682,9 +690,13 @@ class Search:
             kids, _ = self.process(stack.pop())
             stack.extend(reversed(kids[:1]))
 
+    def root_node(self, learn: bool = False) -> Node:
+        """The root: nothing committed, nothing decided (``learn``: with conflict learning, see :class:`Node`)."""
+        return Node((-math.inf, 0, next(self._counter)), frozenset(), {}, -math.inf, 0, learn=learn)
+
     def run(self, deadline: float) -> None:
         """The exact search from the root until it is exhausted, proven optimal or the deadline."""
-        self.stack = [Node((-math.inf, 0, next(self._counter)), frozenset(), {}, -math.inf, 0, learn=True)]
+        self.stack = [self.root_node(learn=True)]
         self.heap = []
         try:
             self._select(deadline)
