@@ -21,7 +21,7 @@ def test_the_dive_finds_a_verified_plan_where_depth_first_finds_none(name):
     search = Search(p, SolverOptions(), "hybrid", True, True, True)
     try:
         assert latest_step_dive(search, math.inf)
-        assert search.nodes <= DIVE_NODES
+        assert 0 < search.heuristic_nodes <= DIVE_NODES and search.nodes == 0
         x, u, _ = search.traj.extract(search.best_x)
         assert p.monitor().evaluate(p.outputs(x)).value >= p.rho_d - 1e-6
     finally:

@@ -83,7 +83,7 @@ def test_bnb_keeps_counters_out_of_raw_status_and_prints_no_encoding(capsys):
     result = solve(_unproven_problem(), "bnb")
     assert result.raw_status == "" and result.encoding is None
     assert set(result.extra_stats) == {"lp_s", "monitor_s", "conflicts", "resolvents", "nogoods", "pruned_by_nogood",
-                                       "pruned_by_box"}
+                                       "pruned_by_box", "heuristic_nodes"}
     assert result.to_dict()["extra_stats"]["lp_s"] >= 0
     assert main(["solve", "phi1", "--method", "bnb"]) == 0
     assert "encoding None" not in capsys.readouterr().out

@@ -172,7 +172,7 @@ class SynthesisResult:
     name : str
         The problem's name.
     extra_stats : mapping of str to float
-        Method-specific measurements (``bnb``: ``lp_s``, ``monitor_s`` seconds).
+        Method-specific measurements (``bnb``: ``lp_s``, ``monitor_s`` seconds, ``heuristic_nodes``).
     objective : str
         The objective kind (``l1``, ``quadratic``, ``max_robustness``).
     warm_start : WarmStart, optional

@@ -326,6 +326,7 @@ def solve_bnb(
         bound=bound, gap=gap, extra_stats={"lp_s": float(lp.lp_s), "monitor_s": float(lp.monitor_s),
                      "conflicts": search.conflicts, "resolvents": search.resolvents,
                      "nogoods": len(search.nogoods) + int(search.nogoods.empty),
-                     "pruned_by_nogood": search.pruned_by_nogood, "pruned_by_box": search.pruned_by_box},
+                     "pruned_by_nogood": search.pruned_by_nogood, "pruned_by_box": search.pruned_by_box,
+                     "heuristic_nodes": search.heuristic_nodes},
         message=message, warm_start=describe_state(search, search.best_state),
     )

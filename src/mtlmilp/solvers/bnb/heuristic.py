@@ -61,12 +61,16 @@ def latest_step_dive(search, deadline: float, budget: int = DIVE_NODES) -> bool:
     Node limits of the exact search do not apply; prunes by the incumbent do (there is none yet,
     unless a warm start gave one).
     """
-    root = search.root_node()
-    stack = [root]
+    stack = [search.root_node()]
     start = search.nodes
-    while stack and search.best_x is None:
-        if search.nodes - start >= budget or time.perf_counter() >= deadline or interrupt.requested():
-            return False
-        kids, _ = search.process(stack.pop())
-        stack.extend(reversed(_latest_first(search, kids)))
-    return search.best_x is not None
+    try:
+        while stack and search.best_x is None:
+            if search.nodes - start >= budget or time.perf_counter() >= deadline or interrupt.requested():
+                return False
+            kids, _ = search.process(stack.pop())
+            stack.extend(reversed(_latest_first(search, kids)))
+        return search.best_x is not None
+    finally:
+        # the dive's nodes are counted apart: the exact search processes its own (their LPs may be cached)
+        search.heuristic_nodes += search.nodes - start
+        search.nodes = start

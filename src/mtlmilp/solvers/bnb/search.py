@@ -381,6 +381,7 @@ class Search:
         self.encode_s = time.perf_counter() - t0
         self.tol_rel = 0.1 * options.mip_gap
         self.nodes = 0
+        self.heuristic_nodes = 0       # nodes processed by the primal heuristics (heuristic.py)
         self.ticker = Ticker(options.progress, "bnb")
         self._active_bound = None      # bound of the node being processed (for progress reports)
         # the incumbent
