@@ -82,6 +82,7 @@ def test_sequential_rule_where_the_portfolio_does_not_apply(monkeypatch):
     assert portfolio.portfolio_refusal(p, "highs", "robustness", opts, {}) is not None  # bnb has no such encoding
     assert "node_selection" in portfolio.portfolio_refusal(p, "highs", None, opts, {"node_selection": "best"})
     assert portfolio.portfolio_refusal(p, "highs", None, SolverOptions(threads=2), {}) is not None
+    assert solve(p, parallel=False).portfolio is None  # asked for the sequential rule (a campaign worker)
     monkeypatch.setattr(portfolio, "available_cores", lambda: 1)
     assert portfolio.portfolio_refusal(p, "highs", None, opts, {}) == "one core"
     res = solve(p)

@@ -85,7 +85,10 @@ def _solve(scenario, time_limit: float) -> dict[str, Any]:
 
     d = scenario.solver
     t0 = time.perf_counter()
-    r = solve(scenario.problem, d.method, encoding=d.encoding, solver=d.solver, time_limit=time_limit, threads=1)
+    # auto runs sequentially here: the campaign already runs one case per worker core
+    extra = {"parallel": False} if d.method == "auto" else {}
+    r = solve(scenario.problem, d.method, encoding=d.encoding, solver=d.solver, time_limit=time_limit, threads=1,
+              **extra)
     wall = time.perf_counter() - t0
     n = r.counts
     return {

@@ -19,7 +19,7 @@ METHODS = {"auto": "mtlmilp.solvers.api:solve_auto", **{m.name: m.target for m i
 
 
 def solve_auto(problem: Problem, *, encoding: str | None = None, solver: str = "highs",
-               options: SolverOptions | None = None, **method_options) -> SynthesisResult:
+               options: SolverOptions | None = None, parallel: bool = True, **method_options) -> SynthesisResult:
     """``bnb`` and ``full`` side by side when both can run, else the first of ``AUTO_ORDER`` that accepts.
 
     The portfolio (:mod:`mtlmilp.solvers.portfolio`) runs when this process has more than one
@@ -27,10 +27,12 @@ def solve_auto(problem: Problem, *, encoding: str | None = None, solver: str = "
     returns the first proven answer and says who won in ``result.portfolio``.  Otherwise:
     the first method of :data:`~mtlmilp.solvers.registry.AUTO_ORDER` that accepts (``bnb``
     for a linear system on HiGHS with the Boolean or default encoding, else ``full``).
-    Either way the result's ``method`` is the method whose answer it is.
+    Either way the result's ``method`` is the method whose answer it is.  ``parallel=False`` asks
+    for the sequential rule (a caller that runs many solves side by side already, such as a
+    campaign worker, should not double its cores).
     """
     options = options or SolverOptions()
-    if portfolio.portfolio_refusal(problem, solver, encoding, options, method_options) is None:
+    if parallel and portfolio.portfolio_refusal(problem, solver, encoding, options, method_options) is None:
         return portfolio.solve_portfolio(problem, encoding=encoding, solver=solver, options=options,
                                          **method_options)
     info = registry.select(problem, solver, encoding)

@@ -100,3 +100,4 @@ def catching_sigint():
     finally:
         signal.signal(signal.SIGINT, previous)
         _flag["depth"] = 0
+        _flag["requested"] = False  # a Ctrl-C belongs to its block: code that polls outside one never sees it
