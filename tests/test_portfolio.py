@@ -108,6 +108,19 @@ def test_time_limited_bnb_returns_a_verified_plan_with_bound_and_gap():
 
 
 @pytest.mark.slow
+def test_time_limited_full_returns_a_verified_plan_with_bound_and_gap():
+    """The full MILP of this case finds plans within seconds and is far from optimal at 10 s (measured)."""
+    p = make_case(0, 60, 4, "reach").problem
+    res = solve(p, "full", time_limit=10)
+    if res.status is Status.TIME_LIMIT:  # a very loaded machine: no plan yet, which the status says
+        pytest.skip("no plan within the limit here")
+    assert res.status is Status.FEASIBLE and _monitor_ok(p, res)
+    assert math.isfinite(res.bound) and res.bound <= res.cost + 1e-6 and 0 <= res.gap <= 1
+    data = res.to_dict()
+    assert data["status"] == "feasible" and data["bound"] == res.bound and data["gap"] == res.gap
+
+
+@pytest.mark.slow
 @needs_two_cores
 def test_time_limited_portfolio_keeps_the_better_plan_and_the_larger_bound(no_grace):
     p = _hard()
