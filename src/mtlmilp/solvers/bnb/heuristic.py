@@ -19,8 +19,10 @@ finds is a node LP whose trajectory the search's monitor found satisfying (``Sea
 the final result is re-checked by the monitor as always (:func:`~mtlmilp.solvers.result.verified_result`).
 
 **Exactness.**  The dive only offers an incumbent (an upper bound on the optimum, from a
-trajectory that satisfies the formula); the exact search then starts from the root with it, so
-nothing it proves depends on the dive.  Its nodes are not reused: the cost of a dive that finds
+trajectory that satisfies the formula) and, with conflict learning (:mod:`.conflict`), nogoods:
+each is derived from an infeasible node LP and the decisions on its path, so it holds in any tree
+(an infeasible problem's empty nogood may come from the dive itself).  The exact search then
+starts from the root with both, so nothing it proves depends on the dive's order.  Its nodes are not reused: the cost of a dive that finds
 nothing is its budget.
 
 Measured (``benchmarks/bench_bnb.py --first``, 2 cores under load; README): the warehouse's first
@@ -61,10 +63,10 @@ def latest_step_dive(search, deadline: float, budget: int = DIVE_NODES) -> bool:
     Node limits of the exact search do not apply; prunes by the incumbent do (there is none yet,
     unless a warm start gave one).
     """
-    stack = [search.root_node()]
+    stack = [search.root_node(learn=True)]  # its nogoods are sound for the exact search too
     start = search.nodes
     try:
-        while stack and search.best_x is None:
+        while stack and search.best_x is None and not search.nogoods.empty:
             if search.nodes - start >= budget or time.perf_counter() >= deadline or interrupt.requested():
                 return False
             kids, _ = search.process(stack.pop())
