@@ -32,6 +32,12 @@ def _monitor_ok(problem, res):
     return rob >= problem.rho_d - 1e-6
 
 
+@pytest.fixture(autouse=True)
+def idle_machine(monkeypatch):
+    """The portfolio's rule sees an idle core whatever the load of the machine running the tests."""
+    monkeypatch.setattr(portfolio, "idle_cores", lambda: 1.0)
+
+
 @pytest.fixture
 def no_grace(monkeypatch):
     """full starts at once beside bnb, so that both really run (whichever wins)."""
@@ -83,6 +89,10 @@ def test_sequential_rule_where_the_portfolio_does_not_apply(monkeypatch):
     assert "node_selection" in portfolio.portfolio_refusal(p, "highs", None, opts, {"node_selection": "best"})
     assert portfolio.portfolio_refusal(p, "highs", None, SolverOptions(threads=2), {}) is not None
     assert solve(p, parallel=False).portfolio is None  # asked for the sequential rule (a campaign worker)
+    monkeypatch.setattr(portfolio, "idle_cores", lambda: 0.2)  # a busy machine: sequential unless asked
+    assert "no idle core" in portfolio.portfolio_refusal(p, "highs", None, opts, {})
+    assert portfolio.portfolio_refusal(p, "highs", None, opts, {}, busy_ok=True) is None
+    assert solve(p).portfolio is None and solve(p, parallel=True).portfolio is not None
     monkeypatch.setattr(portfolio, "available_cores", lambda: 1)
     assert portfolio.portfolio_refusal(p, "highs", None, opts, {}) == "one core"
     res = solve(p)

@@ -19,20 +19,24 @@ METHODS = {"auto": "mtlmilp.solvers.api:solve_auto", **{m.name: m.target for m i
 
 
 def solve_auto(problem: Problem, *, encoding: str | None = None, solver: str = "highs",
-               options: SolverOptions | None = None, parallel: bool = True, **method_options) -> SynthesisResult:
+               options: SolverOptions | None = None, parallel: bool | None = None,
+               **method_options) -> SynthesisResult:
     """``bnb`` and ``full`` side by side when both can run, else the first of ``AUTO_ORDER`` that accepts.
 
     The portfolio (:mod:`mtlmilp.solvers.portfolio`) runs when this process has more than one
-    core, both methods accept the request and no option of one method only is given; it
-    returns the first proven answer and says who won in ``result.portfolio``.  Otherwise:
+    core and the machine has an idle one, both methods accept the request and no option of one
+    method only is given; it returns the first proven answer and says who won in
+    ``result.portfolio``.  Otherwise:
     the first method of :data:`~mtlmilp.solvers.registry.AUTO_ORDER` that accepts (``bnb``
     for a linear system on HiGHS with the Boolean or default encoding, else ``full``).
     Either way the result's ``method`` is the method whose answer it is.  ``parallel=False`` asks
     for the sequential rule (a caller that runs many solves side by side already, such as a
-    campaign worker, should not double its cores).
+    campaign worker, should not double its cores); ``parallel=True`` for the portfolio even on a
+    busy machine; ``None`` (default): the rule above.
     """
     options = options or SolverOptions()
-    if parallel and portfolio.portfolio_refusal(problem, solver, encoding, options, method_options) is None:
+    if parallel is not False and portfolio.portfolio_refusal(problem, solver, encoding, options, method_options,
+                                                             busy_ok=bool(parallel)) is None:
         return portfolio.solve_portfolio(problem, encoding=encoding, solver=solver, options=options,
                                          **method_options)
     info = registry.select(problem, solver, encoding)

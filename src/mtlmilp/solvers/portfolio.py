@@ -12,10 +12,16 @@ Both prove what they return, so running both and keeping the first *proof* (``op
 where :math:`g` is the grace period below.
 
 **When.**  :func:`portfolio_refusal` says why not, or ``None``: more than one core in this
-process's affinity mask, both methods accept the request (:mod:`.registry`), no option that only
-one of them has (``node_selection=`` goes to ``bnb`` alone, sequentially) and one solver thread
-(``threads=1``, the default: one core each).  Otherwise ``auto`` is the sequential rule, the first
-of :data:`~.registry.AUTO_ORDER` that accepts.
+process's affinity mask, and half a core idle on average (:func:`idle_cores`: the cores minus
+the 1-minute load average, which counts this solve's own thread), both methods accept the request
+(:mod:`.registry`), no option that only one of them has (``node_selection=`` goes to ``bnb``
+alone, sequentially) and one solver thread (``threads=1``, the default: one core each).
+Otherwise ``auto`` is the sequential rule, the first of :data:`~.registry.AUTO_ORDER` that
+accepts.  Why the idle core: Linux shares a busy machine's CPU fairly between sessions
+(autogroups), not threads, so on a machine whose cores are all in use the second thread takes
+its time from the first -- measured on this 2-core machine at load 6-9, ``auto`` took up to 2.4x
+``bnb``'s time where ``bnb`` won.  ``solve(..., parallel=True)`` runs the portfolio anyway,
+``parallel=False`` never.
 
 **Small problems pay nothing.**  ``bnb`` starts at once in the calling thread; ``full`` waits
 :data:`GRACE_S` seconds in its thread before it builds anything.  A problem that ``bnb`` solves
@@ -68,6 +74,9 @@ __all__ = ["GRACE_S", "PortfolioEntry", "PortfolioReport", "available_cores", "p
 #: Seconds ``bnb`` runs alone before ``full`` starts beside it (see the module docstring).
 GRACE_S = 0.3
 
+#: Idle cores (:func:`idle_cores`) the portfolio needs: on a busy machine its second thread halves the first's share.
+MIN_IDLE_CORES = 0.5
+
 #: The entrants, in the order they start.
 ENTRANTS = ("bnb", "full")
 
@@ -119,11 +128,30 @@ def available_cores() -> int:
         return os.cpu_count() or 1
 
 
+def idle_cores() -> float:
+    """Cores not in use on average over the last minute: ``available_cores() - load average``.
+
+    The load average counts this process's own running thread, so an otherwise idle 2-core
+    machine has about 1 idle core while a solve runs.  Where the OS has no load average,
+    every available core counts as idle.
+    """
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):  # pragma: no cover - Windows
+        return float(available_cores())
+    return available_cores() - load
+
+
 def portfolio_refusal(problem: Problem, solver: str, encoding: str | None, options: SolverOptions,
-                      method_options: dict) -> str | None:
-    """Why ``auto`` runs sequentially for this request, or ``None`` when it runs the portfolio."""
+                      method_options: dict, busy_ok: bool = False) -> str | None:
+    """Why ``auto`` runs sequentially for this request, or ``None`` when it runs the portfolio.
+
+    ``busy_ok``: run it even when the machine has no idle core (``solve(..., parallel=True)``).
+    """
     if available_cores() < 2:
         return "one core"
+    if not busy_ok and idle_cores() < MIN_IDLE_CORES:
+        return f"no idle core (load average {os.getloadavg()[0]:.1f} on {available_cores()} cores)"
     if options.threads != 1:
         return "more than one solver thread asked for"
     extra = set(method_options) - {"warm_start"}

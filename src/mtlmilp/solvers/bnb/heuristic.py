@@ -22,11 +22,15 @@ the final result is re-checked by the monitor as always (:func:`~mtlmilp.solvers
 trajectory that satisfies the formula) and, with conflict learning (:mod:`.conflict`), nogoods:
 each is derived from an infeasible node LP and the decisions on its path, so it holds in any tree
 (an infeasible problem's empty nogood may come from the dive itself).  The exact search then
-starts from the root with both, so nothing it proves depends on the dive's order.  Its nodes are not reused: the cost of a dive that finds
-nothing is its budget.
+starts from the root with both, so nothing it proves depends on the dive's order.  Its nodes are
+not reused (the cost of a dive that finds nothing is its budget); ``counts.nodes`` counts the
+dive's nodes and the exact search's, ``extra_stats["heuristic_nodes"]`` the dive's alone.
 
-Measured (``benchmarks/bench_bnb.py --first``, 2 cores under load; README): the warehouse's first
-plan after 21 nodes instead of none in 45 s, the door puzzle's after 25 nodes.
+Measured (``benchmarks/bench_bnb.py --extra``, 2 cores under load; README): the warehouse's first
+plan after 21 nodes instead of none in 45 s, the door puzzle's after 20 instead of none in 30 s,
+stepping stones' after 120 (with the nogoods the dive learns) instead of after 19 s; on the
+infeasible-root family the dive itself derives the empty nogood, in the node count the exact
+search needed.
 """
 
 from __future__ import annotations
@@ -73,6 +77,6 @@ def latest_step_dive(search, deadline: float, budget: int = DIVE_NODES) -> bool:
             stack.extend(reversed(_latest_first(search, kids)))
         return search.best_x is not None
     finally:
-        # the dive's nodes are counted apart: the exact search processes its own (their LPs may be cached)
+        # the dive's nodes are counted apart (the result's counts add both up)
         search.heuristic_nodes += search.nodes - start
         search.nodes = start
