@@ -310,7 +310,7 @@ def solve_bnb(
     t_end = time.perf_counter()
     lp = search.lp
     counts = Counts(binaries=0, rows=lp.n_rows, columns=lp.n_cols, iterations=lp.iterations,
-                    nodes=search.nodes + search.heuristic_nodes, lps=lp.lps)
+                    nodes=search.nodes, lps=lp.lps)
     lp.close()  # the search is over: free the HiGHS model now
     timings = Timings(encode_s=search.encode_s, solve_s=t_end - t_start - search.encode_s, total_s=t_end - t_start)
     if failure:

@@ -24,7 +24,8 @@ each is derived from an infeasible node LP and the decisions on its path, so it 
 (an infeasible problem's empty nogood may come from the dive itself).  The exact search then
 starts from the root with both, so nothing it proves depends on the dive's order.  Its nodes are
 not reused (the cost of a dive that finds nothing is its budget); ``counts.nodes`` counts the
-dive's nodes and the exact search's, ``extra_stats["heuristic_nodes"]`` the dive's alone.
+exact search's nodes (those it meets again cost no LP: they are cached), and
+``extra_stats["heuristic_nodes"]`` the dive's.
 
 Measured (``benchmarks/bench_bnb.py --extra``, 2 cores under load; README): the warehouse's first
 plan after 21 nodes instead of none in 45 s, the door puzzle's after 20 instead of none in 30 s,
@@ -77,6 +78,6 @@ def latest_step_dive(search, deadline: float, budget: int = DIVE_NODES) -> bool:
             stack.extend(reversed(_latest_first(search, kids)))
         return search.best_x is not None
     finally:
-        # the dive's nodes are counted apart (the result's counts add both up)
+        # the dive's nodes are counted apart (extra_stats), the exact search counts its own
         search.heuristic_nodes += search.nodes - start
         search.nodes = start
