@@ -19,7 +19,7 @@ alone, sequentially) and one solver thread (``threads=1``, the default: one core
 Otherwise ``auto`` is the sequential rule, the first of :data:`~.registry.AUTO_ORDER` that
 accepts.  Why the idle core: Linux shares a busy machine's CPU fairly between sessions
 (autogroups), not threads, so on a machine whose cores are all in use the second thread takes
-its time from the first -- measured on this 2-core machine at load 6-9, ``auto`` took up to 2.4x
+its time from the first -- measured on this 2-core machine at load 7-9, ``auto`` took up to 4.0x
 ``bnb``'s time where ``bnb`` won.  ``solve(..., parallel=True)`` runs the portfolio anyway,
 ``parallel=False`` never.
 
