@@ -366,3 +366,17 @@ def test_full_on_gurobi_agrees_where_the_licence_allows():
     except SolverLicenseError as exc:  # the pip licence's size limit
         pytest.skip(str(exc))
     assert r.status is Status.OPTIMAL and r.cost == pytest.approx(solve(problem, "bnb").cost, rel=1e-6)
+
+
+@pytest.mark.parametrize("time_limit", [0.3, 1.0])
+def test_a_team_under_a_time_limit_keeps_its_answer_honest(time_limit):
+    """Independence detection gets half the limit, then one search over the stack (anytime) the rest."""
+    problem = crossing(3)
+    r = solve(problem, "bnb", time_limit=time_limit)
+    assert r.status in (Status.OPTIMAL, Status.FEASIBLE, Status.TIME_LIMIT), (r.status, r.message)
+    if r.ok:
+        assert min_distance_at_samples(r) >= 1.0 - 1e-6
+    if not r.status.proven:
+        assert "then one search over the stack" in r.message
+    if r.status is Status.OPTIMAL:
+        assert r.cost == pytest.approx(solve(problem, "bnb").cost, rel=1e-6)

@@ -161,6 +161,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 
 from ...errors import SolverError, SolverOptionsError
 from ...problem import Problem
@@ -174,6 +175,9 @@ from .teams import decomposes, solve_team
 from .warmstart import describe_state, external_incumbent, hint_node
 
 __all__ = ["solve_bnb", "NODE_SELECTIONS"]
+
+#: With a time limit, the share of it a team's independence detection gets before one search over the stack.
+TEAM_SHARE = 0.5
 
 
 def solve_bnb(
@@ -238,8 +242,11 @@ def solve_bnb(
     decompose : bool
         A team (:attr:`Problem.team`, cost a sum over the agents): solve groups of agents
         separately and merge two groups only when the plans of both violate a separation
-        conjunct between them (independence detection, :mod:`.teams`; exact).  ``False``: one
-        search over the whole stack, separation lazy as every unsafe region.
+        conjunct between them (independence detection, :mod:`.teams`; exact).  With a
+        ``time_limit`` it gets :data:`TEAM_SHARE` of it; unproven by then, one search over the
+        stack, warm-started from it, takes the rest (so a verified plan is still returned when
+        one is found).  ``False``: one search over the whole stack, separation lazy as every
+        unsafe region.
 
     Returns
     -------
@@ -258,7 +265,26 @@ def solve_bnb(
                              reachability=reachability, implied_bounds=implied_bounds, learning=learning,
                              warm_start=hint, decompose=False)
 
-        return solve_team(problem, options, group, warm_start)
+        if options.time_limit is None:
+            return solve_team(problem, options, group, warm_start)
+        # with a time limit: independence detection gets half of it; unproven by then, one search over the
+        # stack (anytime: it returns the best verified plan it has) takes the rest, warm-started from it
+        t0 = time.perf_counter()
+        first = solve_team(problem, replace(options, time_limit=TEAM_SHARE * options.time_limit), group, warm_start)
+        if first.status.proven:
+            return first
+        hint = first.warm_start or WarmStart()
+        if first.ok:
+            hint = replace(hint, incumbent=(first.x, first.u))
+        elif warm_start is not None and warm_start.incumbent is not None:
+            hint = replace(hint, incumbent=warm_start.incumbent)
+        rest = max(options.time_limit - (time.perf_counter() - t0), 1e-3)
+        out = solve_bnb(problem, solver=solver, options=replace(options, time_limit=rest),
+                        node_selection=node_selection, plunge=plunge, reachability=reachability,
+                        implied_bounds=implied_bounds, learning=learning, warm_start=hint, decompose=False)
+        note = (f"independence detection was unproven after {TEAM_SHARE * options.time_limit:g} s "
+                f"({first.extra_stats.get('merges', 0):.0f} merges); then one search over the stack")
+        return replace(out, message=f"{note}; {out.message}" if out.message else note)
     t_start = time.perf_counter()
     deadline = math.inf if options.time_limit is None else t_start + options.time_limit
     search = Search(problem, options, node_selection, plunge, reachability, implied_bounds, learning)
