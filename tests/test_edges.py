@@ -246,3 +246,19 @@ def test_interrupted_status_and_exit_code():
 
     assert Status("interrupted") is Status.INTERRUPTED and not Status.INTERRUPTED.has_solution
     assert STATUS_EXIT[Status.INTERRUPTED] == EXIT_INTERRUPTED == 130
+
+
+def test_written_files_get_the_mode_of_a_plain_write(tmp_path, capsys):
+    """The atomic write's temporary file is private (mkstemp: 0600); the result must not stay so: a new
+    file gets 0666 less the umask, as ``open(path, "w")`` gives, and a rewritten file keeps its mode."""
+    old = os.umask(0o022)
+    try:
+        out, png = tmp_path / "r.json", tmp_path / "r.png"
+        assert main(["solve", "phi1", "--json", str(out), "--plot", str(png)]) == 0
+        assert {p.name: p.stat().st_mode & 0o777 for p in (out, png)} == {"r.json": 0o644, "r.png": 0o644}
+        out.chmod(0o640)
+        assert main(["solve", "phi1", "--json", str(out)]) == 0
+        assert out.stat().st_mode & 0o777 == 0o640
+    finally:
+        os.umask(old)
+    capsys.readouterr()

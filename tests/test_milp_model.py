@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -181,15 +179,11 @@ def test_encode_mld_adds_aux_columns_and_inequalities():
     assert m.max_violation(v) < 1e-12
 
 
-def test_assembly_is_fast():
+def test_assembly_of_the_dynamics_at_n40():
+    # how fast assembly is belongs to the benchmarks: a timed assertion fails under load, not on a bug
     sys = double_integrator(2, 0.5, position_bounds=10, velocity_bounds=2, input_bounds=1)
-    best = np.inf
-    for _ in range(5):
-        t0 = time.perf_counter()
-        b = MilpBuilder()
-        encode_dynamics(b, sys, np.zeros(4), 40)
-        m = b.build()
-        best = min(best, time.perf_counter() - t0)
-    print(f"N=40 double integrator: {m.n_rows} rows, {m.n_cols} cols, assembled in {best * 1e3:.3f} ms")
-    assert m.n_rows > 400 - 10
-    assert best < 0.01
+    b = MilpBuilder()
+    encode_dynamics(b, sys, np.zeros(4), 40)
+    m = b.build()
+    # 160 dynamics rows (4 states x 40 steps), 82 outputs (2 x 41), 160 for the L1 cost (|u| <= s, 2 sides)
+    assert (m.n_rows, m.n_cols) == (402, 406)

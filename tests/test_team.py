@@ -176,6 +176,9 @@ def _edit(change):
      r"agents\[1\]\.system: has 3 outputs, agents\[0\] has 2"),
     (lambda d: d["agents"][0].update(formula="F[0,8] nowhere"), r"agents\[0\]\.formula: .*unknown region 'nowhere'"),
     (lambda d: d["agents"][0].update(colour="red"), r"agents\[0\]\.colour: unknown key"),
+    (lambda d: d.update(events=[{"time": 1.0, "region": "wall_north", "remove": True},
+                                {"time": 2.0, "region": "r1.wall_north", "remove": True}]),
+     r"events\[1\]\.region: .*shared region.*'r1.wall_north'"),
 ])
 def test_bad_team_keys_give_one_line_errors_from_the_cli(tmp_path, capsys, change, pattern):
     import re

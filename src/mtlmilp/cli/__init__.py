@@ -10,6 +10,7 @@ import argparse
 import contextlib
 import importlib
 import os
+import stat
 import sys
 import tempfile
 from typing import Sequence
@@ -92,11 +93,23 @@ def write_record(record: dict, scenario, destination: str) -> None:
                 fh.write(text + "\n")
 
 
+def _plain_write_mode(destination: str) -> int:
+    """The permission bits ``open(destination, "w")`` would leave: the existing file's, else 0666 less the umask."""
+    try:
+        return stat.S_IMODE(os.stat(destination).st_mode)
+    except OSError:
+        umask = os.umask(0o022)  # reading the umask means setting it: put it back at once
+        os.umask(umask)
+        return 0o666 & ~umask
+
+
 @contextlib.contextmanager
 def atomic_output(destination: str):
     """A temporary path next to ``destination``, renamed onto it when the block ends without an error.
 
     An interrupted write (Ctrl-C, SIGTERM, a full disk) leaves the old file or none, never half a file.
+    The file gets the mode a plain ``open(destination, "w")`` gives (the old file's, else 0666 less the
+    umask), not the temporary file's private 0600.
     """
     folder, name = os.path.split(os.path.abspath(destination))
     base, suffix = os.path.splitext(name)
@@ -104,6 +117,7 @@ def atomic_output(destination: str):
     os.close(fd)
     try:
         yield tmp
+        os.chmod(tmp, _plain_write_mode(destination))
         os.replace(tmp, destination)
     except BaseException:
         with contextlib.suppress(OSError):

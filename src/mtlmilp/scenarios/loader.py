@@ -83,6 +83,7 @@ most once at a time.
 from __future__ import annotations
 
 import math
+import re
 import sys
 from dataclasses import dataclass, field
 from importlib import resources
@@ -125,6 +126,8 @@ _SYSTEM_KEYS = {
     "thruster": ("kind", "dim", "max_accel", "x0", "state_lower", "state_upper", "output_names"),
 }
 _REGION_KEYS = ("box", "A", "b")
+#: A shared region's name in a team (it is qualified per agent: ``r1.NAME``).
+_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 _SPEC_KEYS = ("formula", "robustness", "horizon", "continuous_time", "separation")
 _AGENT_KEYS = ("name", "x0", "system", "formula")
 #: A team problem's argument -> its TOML key; else the first key whose words occur in the message.
@@ -590,7 +593,7 @@ class _Parser:
             separation = self.number(spec["separation"], "spec.separation", positive=True)
         rho_d, horizon, continuous_time = self.spec_numbers(spec)
         # events change a shared region for every agent: in one agent's output space here, lifted below
-        events = self.events(data.get("events", []), dt, p)
+        events = self.events(data.get("events", []), dt, p, team=True)
         placeholders: dict[str, Polytope] = {}
         if events:
             y0s = np.array([np.asarray(a.system.C) @ np.asarray(a.x0, float) for a in agents])
@@ -694,7 +697,8 @@ class _Parser:
             kw["time_limit"] = self.number(t["time_limit"], "solver.time_limit", positive=True)
         return SolverDefaults(**{**out.__dict__, **kw})
 
-    def events(self, value, dt: float, p: int) -> tuple[RegionEvent, ...]:
+    def events(self, value, dt: float, p: int, team: bool = False) -> tuple[RegionEvent, ...]:
+        """``[[events]]`` sorted by time; in a team (``team``) each names a shared region, unqualified."""
         if not isinstance(value, list):
             raise self.fail("events", f"must be an array of tables ([[events]]), got {_type(value)}")
         out = []
@@ -711,6 +715,9 @@ class _Parser:
             if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
                 raise self.fail(f"{path}.time", f"{time:g} s is not a multiple of dt = {dt:g} s")
             region = self.string(t["region"], f"{path}.region")
+            if team and not _IDENTIFIER.match(region):
+                raise self.fail(f"{path}.region", f"a team's event names a shared region, an identifier (it changes "
+                                                  f"every agent's copy, r1.NAME, r2.NAME, ...), got {region!r:.40}")
             remove = t.get("remove", False)
             if not isinstance(remove, bool):
                 raise self.fail(f"{path}.remove", f"must be true or false, got {_type(remove)}")
