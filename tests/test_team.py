@@ -145,14 +145,18 @@ def test_the_stacked_problem_and_its_names():
     (dict(separation=float("nan")), SpecError, "`separation` must be a positive"),
     (dict(agents=[Agent("r1", [1, 3, 0])]), SystemModelError, r"agents\[0\].x0.*4 states"),
     (dict(agents=[Agent("1r", [1, 3, 0, 0])]), SpecError, "identifier"),
+    (dict(regions=[Polytope.box([4, 4], [5, 5])]), SpecError, "`regions` must be a mapping"),
+    (dict(regions={1: Polytope.box([4, 4], [5, 5])}), SpecError, "region names must be strings"),
+    (dict(horizon=float("nan")), SpecError, "`horizon` must be a positive finite time"),
+    (dict(horizon=-1.0), SpecError, "`horizon` must be a positive finite time"),
     (dict(agents=[Agent("r1", [1, 3, 0, 0]), Agent("r2", [1, 3, 0, 0, 0, 0], double_integrator(3, dt=0.5))]),
      SystemModelError, "3 outputs, agents\\[0\\] has 2"),
 ])
 def test_bad_team_arguments_name_the_argument(kwargs, error, pattern):
-    args = dict(agents=SWAPPERS[:2], formula=None, separation=1.0)
+    args = dict(agents=SWAPPERS[:2], regions=LANES, formula=None, separation=1.0, horizon=5.0)
     args.update(kwargs)
     with pytest.raises(error, match=pattern):
-        Problem.multi_agent(args.pop("agents"), LANES, system=ROBOT, horizon=5.0, **args)
+        Problem.multi_agent(args.pop("agents"), args.pop("regions"), system=ROBOT, **args)
 
 
 def _swap2() -> dict:
@@ -296,7 +300,17 @@ def test_a_joint_formula_keeps_its_agents_in_one_group():
 def test_a_group_that_cannot_meet_its_own_formula_makes_the_team_infeasible():
     agents = [SWAPPERS[0], Agent("r2", [5, 3, 0, 0], formula="F[0,1] west")]  # too far to reach in 1 s
     r = solve(Problem.multi_agent(agents, LANES, separation=1.0, system=ROBOT), "bnb")
-    assert r.status is Status.INFEASIBLE and "r2" in r.message
+    assert r.status is Status.INFEASIBLE and "agent r2 cannot meet its part of the formula even on its own" in r.message
+
+
+def test_a_merged_group_that_cannot_keep_apart_is_not_blamed_on_its_agents_alone():
+    # both robots start at the same point: each can meet its formula alone, the pair cannot be kept apart
+    data = _swap2()
+    for agent in data["agents"]:
+        agent["x0"] = [1.0, 5.0, 0.0, 0.0]
+    r = solve(parse_scenario(data).problem, "bnb")
+    assert r.status is Status.INFEASIBLE
+    assert "cannot meet their part of the formula together (kept apart)" in r.message and "on its own" not in r.message
 
 
 def random_team(seed: int) -> Problem:

@@ -391,7 +391,11 @@ def multi_agent(agents: Sequence[Agent], regions: Mapping[str, Polytope] | None 
         x0s.append(x0)
     p = systems[0].n_outputs
     shared = {}
+    if regions is not None and not isinstance(regions, Mapping):
+        raise SpecError(f"`regions` must be a mapping of names to Polytopes, got {type(regions).__name__}")
     for key, poly in dict(regions or {}).items():
+        if not isinstance(key, str):
+            raise SpecError(f"region names must be strings, got {key!r:.40} ({type(key).__name__})")
         if not isinstance(poly, Polytope):
             raise SpecError(f"region '{key}' must be a Polytope, got {type(poly).__name__}")
         if poly.dim != p:
@@ -443,6 +447,9 @@ def multi_agent(agents: Sequence[Agent], regions: Mapping[str, Polytope] | None 
             why = "no formula bounds it" if not parts else "the formula has an unbounded operator"
             raise SpecError(f"give the team's horizon in seconds: {why}")
         horizon = own_h
+    if isinstance(horizon, bool) or not isinstance(horizon, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(horizon) or horizon <= 0:
+        raise _error(SpecError, "horizon", f"must be a positive finite time in seconds, got {horizon!r:.40}")
     all_regions = team.lift(shared)
     if separation is not None and len(layout) > 1:
         T = float(horizon)

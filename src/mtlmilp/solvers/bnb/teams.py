@@ -323,8 +323,12 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
         names = "" if bad is None or bad.team is None else ", ".join(bad.team.names)
         if failed in (Status.INFEASIBLE, Status.ERROR):
             status = failed
-            message = (f"the agents {names} cannot meet their part of the formula even on their own"
-                       if failed is Status.INFEASIBLE else f"the group of agents {names}: {bad.message}")
+            if failed is Status.INFEASIBLE and bad is not None and bad.team is not None and len(bad.team.names) == 1:
+                message = f"agent {names} cannot meet its part of the formula even on its own"
+            elif failed is Status.INFEASIBLE:
+                message = f"the agents {names} cannot meet their part of the formula together (kept apart)"
+            else:
+                message = f"the group of agents {names}: {bad.message}"
         else:
             status = Status.TIME_LIMIT
             message = "the time limit was reached before every group of agents was solved"
