@@ -100,14 +100,16 @@ def test_sequential_rule_where_the_portfolio_does_not_apply(monkeypatch):
 
 
 def _hard():
-    """bnb finds a plan within tens of ms and needs seconds to prove it optimal (measured 0.17 s / 7 s)."""
-    return make_case(0, 40, 8, "eventually").problem
+    """bnb's dive finds a plan within about 0.3 s and the proof takes over 15 s of CPU (stlpy's door puzzle;
+    the 8-obstacle eventually case it replaced is proved within 1.5 s since conflict learning, which made
+    the time-limit tests below skip on an idle machine)."""
+    return load_scenario("stlpy_door_puzzle").problem
 
 
 @pytest.mark.slow
 def test_time_limited_bnb_returns_a_verified_plan_with_bound_and_gap():
     p = _hard()
-    res = solve(p, "bnb", time_limit=1.5)
+    res = solve(p, "bnb", time_limit=3)
     if res.status is Status.OPTIMAL:  # a fast machine proved it: nothing left to check
         pytest.skip("proved optimal within the limit")
     assert res.status is Status.FEASIBLE and _monitor_ok(p, res)
@@ -134,7 +136,7 @@ def test_time_limited_full_returns_a_verified_plan_with_bound_and_gap():
 @needs_two_cores
 def test_time_limited_portfolio_keeps_the_better_plan_and_the_larger_bound(no_grace):
     p = _hard()
-    res = solve(p, time_limit=1.5)
+    res = solve(p, time_limit=3)
     if res.status is Status.OPTIMAL:
         pytest.skip("proved optimal within the limit")
     assert res.status is Status.FEASIBLE and res.portfolio.winner is None and _monitor_ok(p, res)
