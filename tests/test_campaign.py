@@ -198,8 +198,9 @@ def test_random_worlds_are_what_they_claim():
         inside = [k for k in range(k_e + 1, P.horizon_steps + 1) if ev.polytope.contains(plan.y[k])]
         assert inside and not ev.polytope.contains(plan.y[k_e])
         # a controller that knew the box from the start has a solution (checked with another method)
-        clairvoyant = solve(P.with_regions({**known, "e1": ev.polytope}), "full")
-        assert clairvoyant.ok
+        # (a verified plan is the proof; the full MILP's optimality proof alone takes ~30 s here)
+        clairvoyant = solve(P.with_regions({**known, "e1": ev.polytope}), "full", time_limit=10)
+        assert clairvoyant.ok and clairvoyant.x is not None
 
 
 # --- on a 2-worker LocalCluster ---------------------------------------------------------------------
