@@ -211,6 +211,11 @@ class Team:
                 return a
         raise SpecError(f"no agent is called {name!r} (agents: {', '.join(self.names)})")
 
+    def shared_of(self, name: str) -> str | None:
+        """The shared region a lifted name copies (``r1.goal`` -> ``goal``); ``None`` for any other name."""
+        head, dot, rest = name.partition(".")
+        return rest if dot and head in self.names and any(k == rest for k, _ in self.shared_regions) else None
+
     def lift(self, regions: Mapping[str, Polytope]) -> dict[str, Polytope]:
         """Shared regions -> the stacked regions ``agent.name`` of every agent (e.g. for a world that changes)."""
         out: dict[str, Polytope] = {}

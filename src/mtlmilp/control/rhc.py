@@ -312,10 +312,8 @@ class RecedingHorizonResult:
 
 def shared_name(team, name: str) -> str:
     """A team's lifted region ``r1.NAME`` as the shared region ``NAME`` it copies (other names as they are)."""
-    if team is None:
-        return name
-    head, dot, rest = name.partition(".")
-    return rest if dot and head in team.names and rest in team.regions else name
+    shared = None if team is None else team.shared_of(name)
+    return name if shared is None else shared
 
 
 def _num(v):

@@ -117,15 +117,9 @@ def world_polarity(problem) -> tuple[set, set]:
     team = getattr(problem, "team", None)
     if team is None:
         return set(safe), set(unsafe)
-    agents = set(team.names)
 
     def shared(names):
-        out = set()
-        for n in names:
-            head, dot, rest = n.partition(".")
-            if dot and head in agents:
-                out.add(rest)
-        return out
+        return {s for s in map(team.shared_of, names) if s is not None}
 
     return shared(safe), shared(unsafe)
 
