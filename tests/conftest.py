@@ -1,19 +1,45 @@
-"""Shared test set-up: make ``tests/strategies.py`` importable as ``strategies``
-whether or not ``tests`` is a package, and a hypothesis profile for CI."""
+"""Shared test set-up: the oracles importable by name (``import strategies``), a headless matplotlib, a
+hypothesis profile for CI, and the two lanes.
+
+The lanes (after scipy's ``conftest.py`` and its ``xslow``): a plain ``pytest`` runs the fast lane and
+deselects the tests marked ``slow`` (each takes over about a second on an idle core: full-MILP oracle
+solves, subprocesses, Dask, browsers, GIFs); ``pytest -m slow`` runs the slow lane alone, ``pytest
+--run-slow`` both. A test named explicitly (``path::test``) always runs. ``.ci/run`` runs both lanes.
+"""
 
 from __future__ import annotations
 
 import os
 import sys
 
-import pytest
-from hypothesis import HealthCheck, settings
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "oracles"))
+sys.path.insert(0, HERE)
+os.environ.setdefault("MPLBACKEND", "Agg")  # before any test imports pyplot; subprocesses inherit it
+# The controller's per-step budgets (dt of wall-clock time by default) x 20: the suite checks what the
+# controller does, on a shared machine at any load; its real-time claims live in benchmarks/bench_rhc.py.
+os.environ.setdefault("MTLMILP_BUDGET_SCALE", "20")
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import pytest  # noqa: E402
+from hypothesis import HealthCheck, settings  # noqa: E402
 
 # Strategies build nested formulas; generation can be slow on a cold start.
 settings.register_profile("mtlmilp", suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("mtlmilp")
+
+
+def pytest_addoption(parser):
+    parser.addoption("--run-slow", action="store_true", help="run the slow lane as well as the fast one")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Deselect the slow lane unless it was asked for (``-m``, ``--run-slow``) or a test was named."""
+    if config.getoption("--run-slow") or config.getoption("markexpr") or any("::" in a for a in config.args):
+        return
+    slow = [item for item in items if item.get_closest_marker("slow")]
+    if slow:
+        config.hook.pytest_deselected(items=slow)
+        items[:] = [item for item in items if not item.get_closest_marker("slow")]
 
 
 @pytest.fixture(autouse=True, scope="session")

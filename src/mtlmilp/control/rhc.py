@@ -76,6 +76,7 @@ The verdict (:meth:`RecedingHorizonController.result`) is the monitor's robustne
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Mapping, Sequence
@@ -103,6 +104,25 @@ MATCH_TOLERANCE = 1e-9
 
 #: Share of the remaining budget given to the method as its time limit (the rest covers model build and checks).
 BUDGET_SHARE = 0.85
+
+#: Environment variable that multiplies every per-step budget: for a machine far slower than the one the
+#: budgets were chosen for, and for the test suite, whose correctness checks must not depend on the load of
+#: a shared machine (real-time claims are measured in ``benchmarks/bench_rhc.py`` instead).
+BUDGET_SCALE_VARIABLE = "MTLMILP_BUDGET_SCALE"
+
+
+def budget_scale() -> float:
+    """The factor of :data:`BUDGET_SCALE_VARIABLE` (1 when unset); a bad value is a :class:`ControllerError`."""
+    text = os.environ.get(BUDGET_SCALE_VARIABLE, "").strip()
+    if not text:
+        return 1.0
+    try:
+        scale = float(text)
+    except ValueError:
+        scale = math.nan
+    if not (math.isfinite(scale) and scale > 0):
+        raise ControllerError(f"{BUDGET_SCALE_VARIABLE} must be a positive number, got {text!r}")
+    return scale
 
 
 
@@ -370,7 +390,7 @@ class RecedingHorizonController:
         (:mod:`mtlmilp.solvers.registry`).
     budget : float, optional
         Seconds of compute per step (default ``dt``); the method gets ``0.85`` of what is left as its
-        ``time_limit``.
+        ``time_limit``.  Both budgets are multiplied by ``$MTLMILP_BUDGET_SCALE`` when it is set.
     initial_budget : float, optional
         Budget of step 0.  Default ``None``: unlimited, because Algorithm 2 line 1 computes the first
         plan before the robot starts.
@@ -409,6 +429,7 @@ class RecedingHorizonController:
         self.budget = float(problem.dt if budget is None else budget)
         if not self.budget > 0:
             raise SpecError(f"`budget` must be positive seconds, got {budget}")
+        self.budget *= budget_scale()
         self.events = self._check_events(events)
         self.plant = make_plant(plant, problem.system) if isinstance(plant, str) else plant
         #: Warnings about the run, given before it starts (also issued with :func:`warnings.warn`).
@@ -428,7 +449,7 @@ class RecedingHorizonController:
         self.method_options = dict(method_options or {})
         self.progress = progress
         self.replan_tolerance = float(replan_tolerance)
-        self.initial_budget = None if initial_budget is None else float(initial_budget)
+        self.initial_budget = None if initial_budget is None else float(initial_budget) * budget_scale()
         if initial_regions is None:
             regions = dict(problem.regions)
             first: dict[str, _Event] = {}

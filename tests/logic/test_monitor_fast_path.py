@@ -98,6 +98,7 @@ def test_window_is_the_old_window_bit_for_bit(data, bounds, op):
     assert new.shape == old.shape and np.array_equal(new, old)
 
 
+@pytest.mark.slow
 @settings(max_examples=250, deadline=None)
 @given(st.data(), _bounds)
 def test_until_is_the_old_until_bit_for_bit(data, bounds):

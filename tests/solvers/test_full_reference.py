@@ -261,6 +261,7 @@ def _check_dynamics(problem, res):
     assert np.all(u >= sysm.input_lower - 1e-7) and np.all(u <= sysm.input_upper + 1e-7)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", BUNDLED)
 def test_bundled_encodings_agree(name):
     a, b = bundled_result(name, "boolean"), bundled_result(name, "robustness")

@@ -90,6 +90,7 @@ def test_either_or_dwell_must_end_inside_the_horizon():
     assert mon.evaluate(y2).value < 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_full_and_bnb_reach_the_same_cost_at_a_small_horizon(name):
     horizon, cost = SMALL[name]

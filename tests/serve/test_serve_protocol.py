@@ -14,7 +14,6 @@ import sys
 import time
 import urllib.error
 import urllib.request
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,7 +26,7 @@ from mtlmilp.control.plants import make_plant
 from mtlmilp.scenarios import load_scenario
 from mtlmilp.serve.protocol import MAX_MESSAGE_BYTES, ProtocolError, parse_client_message, validate
 
-ROOT = Path(__file__).resolve().parent.parent
+from repo_paths import ROOT  # noqa: E402
 PHI2 = load_scenario("phi2")
 X0 = PHI2.problem.x0.tolist()
 
@@ -116,6 +115,7 @@ BAD_MESSAGES = [
 ]
 
 
+@pytest.mark.slow
 def test_every_bad_message_gets_one_error_line_and_the_run_goes_on(robot_server):
     with _open(robot_server) as (ws, world):
         _reset(ws)
@@ -154,6 +154,7 @@ def test_every_bad_message_gets_one_error_line_and_the_run_goes_on(robot_server)
         assert len(run["executed"]) == PHI2.problem.horizon_steps + 1
 
 
+@pytest.mark.slow
 def test_regions_appear_move_and_go_and_slots_run_out(robot_server):
     with _open(robot_server) as (ws, world):
         _reset(ws)
@@ -218,6 +219,7 @@ def test_a_robot_may_start_off_x0_and_skip_a_sample(robot_server):
         assert reply["robustness"] >= PHI2.problem.rho_d - 1e-6 and np.allclose(reply["plan"][0], x2)
 
 
+@pytest.mark.slow
 def test_a_10_megabyte_message_and_a_burst_of_1000_each_get_an_error(robot_server):
     with _open(robot_server) as (ws, _):
         _reset(ws)
@@ -266,6 +268,7 @@ def test_parse_client_message_checks_before_decoding_and_the_schema_agrees_with_
     assert not any(check.is_valid(m) for m in bad)
 
 
+@pytest.mark.slow
 def test_token_and_origin_guard_the_socket_and_the_page():
     with serve("phi2", "--no-simulate", "--token", "s3cret-token") as (address, proc):
         with pytest.raises(InvalidStatus):
@@ -300,6 +303,7 @@ def test_any_other_host_warns_and_needs_a_token(capsys):
         assert err.count("\n") == 1 and text in err, err
 
 
+@pytest.mark.slow
 def test_simulate_mode_pushes_frames_pauses_resumes_and_resets():
     with serve("phi2", "--speed", "10") as (address, _):
         with _open(address) as (ws, world):
@@ -330,6 +334,7 @@ def test_simulate_mode_pushes_frames_pauses_resumes_and_resets():
             assert world["phase"] == "finished" and world["verdict"]["status"] == "satisfied"
 
 
+@pytest.mark.slow
 def test_the_robot_client_example_drives_the_plant_over_the_socket(robot_server):
     with _open(robot_server) as (ws, _):
         _reset(ws)

@@ -62,6 +62,7 @@ def _inside(poly: Polytope, points) -> np.ndarray:
     return np.all(np.asarray(points) @ poly.A.T <= poly.b + 1e-9, axis=1)
 
 
+@pytest.mark.slow
 def test_the_page_shows_the_robot_and_a_drawn_obstacle_is_avoided(tmp_path):
     from playwright.sync_api import sync_playwright
 

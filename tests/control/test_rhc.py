@@ -29,9 +29,10 @@ def _check_dynamic_run(r, sc):
     assert all(not s.regions_changed for k, s in enumerate(r.steps) if k != 15)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", [m for m in ("bnb", "full") if m in available_methods()])
 def test_dynamic_scenario_replans_at_7_5s(scenario, method):
-    budget = 0.5 if method == "bnb" else 30.0  # full needs seconds per solve here
+    budget = 30.0  # correctness, not real time (benchmarks/bench_rhc.py measures that): generous under load
     r = controller_for_scenario(scenario, method=method, budget=budget).run()
     _check_dynamic_run(r, scenario)
     # the plan made before unsafe2 appeared went through it: the re-planning was needed
@@ -58,6 +59,7 @@ def _short_problem(sc, seconds=6.0):
     return replace(sc.problem, horizon_steps=int(seconds / sc.problem.dt))
 
 
+@pytest.mark.slow
 def test_tiny_budget_falls_back_without_crashing(scenario):
     c = controller_for_scenario(scenario, method="full", budget=1e-4, initial_budget=1e-4)
     r = c.run()
@@ -67,6 +69,7 @@ def test_tiny_budget_falls_back_without_crashing(scenario):
     assert np.all(np.isfinite(r.u))
 
 
+@pytest.mark.slow
 def test_region_on_top_of_robot_reports_infeasible(scenario):
     on_top = Polytope.box([0.4, -0.5], [0.9, 0.1])  # covers the robot's position at 2.5 s
     r = RecedingHorizonController(scenario.problem, [(2.5, "unsafe2", on_top)], method="bnb").run()
@@ -78,6 +81,7 @@ def test_region_on_top_of_robot_reports_infeasible(scenario):
     assert np.all(np.isfinite(r.u)) and len(r.u) == scenario.problem.horizon_steps
 
 
+@pytest.mark.slow
 def test_goal_vanishes_infeasible_remainder(scenario):
     r = RecedingHorizonController(scenario.problem, [(5.0, "goal", None)], method="bnb").run()
     assert r.steps[10].status == "infeasible"

@@ -131,6 +131,7 @@ def test_learned_nogoods_have_no_solution(name):
         assert _full_infeasible(problem, [_literal_formula(search, lit, dt) for lit in sorted(ng)])
 
 
+@pytest.mark.slow
 def test_a_feasible_field_keeps_the_optimum_of_full():
     """The obstacle family with learning: bnb's optimum is full's (learning prunes only infeasible sets)."""
     from mtlmilp.bench.scaling import make_case

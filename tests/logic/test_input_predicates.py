@@ -19,6 +19,7 @@ def _phi1(formula: str, rho_d: float = 0.5, system=None) -> Problem:
     return Problem.create(system or base.system, base.x0, formula, base.regions, rho_d=rho_d, horizon=10)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method,encoding", [("full", None), ("full", "robustness"), ("critical", None)])
 def test_always_on_an_input_equals_tighter_input_bounds(method, encoding):
     """An independent oracle: G |u0| <= 0.9 with rho_d = 0.5 is the input bound |u0| <= 0.4 at every step."""

@@ -1,11 +1,10 @@
 """The README's Python example and quick-start commands stay true."""
 
-import pathlib
 import re
 
 import mtlmilp
 
-README = pathlib.Path(__file__).resolve().parent.parent / "README.md"
+from repo_paths import README
 
 
 def test_python_example_runs_and_solves(capsys):

@@ -1,85 +1,28 @@
-"""Teams (issue 16) beyond the solve: figures and animations per agent, the receding-horizon controller
-for a team (events of shared regions), and ``serve`` refusing a team.  Separation and obstacle
-avoidance are checked with numpy on the executed trajectories, not with the monitor."""
+"""The receding-horizon controller for a team: events on shared regions, the new obstacle avoided with the
+separation kept, its figures."""
 
 from __future__ import annotations
 
 import json
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-from matplotlib.patches import Polygon  # noqa: E402
-from PIL import Image  # noqa: E402
-
-from mtlmilp import ControllerError, Polytope, Status, solve  # noqa: E402
-from mtlmilp.errors import ScenarioError  # noqa: E402
-from mtlmilp.cli import main  # noqa: E402
-from mtlmilp.control import RecedingHorizonController, controller_for_scenario  # noqa: E402
-from mtlmilp.plotting import closest_approach, plot_layout, plot_scenario, world_regions  # noqa: E402
-from mtlmilp.plotting.animation import _frame, plot_rhc  # noqa: E402
-from mtlmilp.scenarios import load_scenario, parse_scenario  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from matplotlib.patches import Polygon
+from mtlmilp import ControllerError, Polytope
+from mtlmilp.control import RecedingHorizonController, controller_for_scenario
+from mtlmilp.errors import ScenarioError
+from mtlmilp.plotting import world_regions
+from mtlmilp.plotting.animation import _frame, plot_rhc
+from mtlmilp.scenarios import load_scenario, parse_scenario
 
 BLOCK = (np.array([4.5, 4.3]), np.array([5.5, 5.7]))  # swap2_dynamic's block, appearing at 2 s (step 4)
-
-
-@pytest.fixture(scope="module")
-def swap2():
-    sc = load_scenario("swap2")
-    return sc, solve(sc.problem, "bnb")
 
 
 def min_separation(agents) -> float:
     """The least infinity-norm distance between two agents at any sample (numpy)."""
     ys = [np.asarray(a.y) for a in agents.values()]
     return min(float(np.abs(ys[i] - ys[j]).max(axis=1).min()) for i in range(len(ys)) for j in range(i + 1, len(ys)))
-
-
-def test_the_figure_has_one_path_per_agent_and_each_shared_region_once(swap2):
-    sc, r = swap2
-    assert r.status is Status.OPTIMAL
-    fig, ax = plt.subplots()
-    try:
-        drawn = plot_scenario(r, sc.problem, ax=ax, workspace=sc.workspace)
-        assert drawn.layout == plot_layout(sc.problem) == "plane"
-        assert set(drawn.paths) == {"r1", "r2"}
-        lines = [line for line in ax.get_lines() if line.get_label() in ("r1", "r2")]
-        assert sorted(line.get_label() for line in lines) == ["r1", "r2"]  # one path artist per agent
-        assert lines[0].get_color() != lines[1].get_color()
-        for name, (line,) in drawn.paths.items():  # each line is that agent's own path (the dense one)
-            y = r.agent(name).y
-            assert np.allclose(line.get_xydata()[[0, -1]], y[[0, -1]])
-        polygons = sorted(p.get_label() for p in ax.patches if isinstance(p, Polygon))
-        assert polygons == sorted(sc.problem.team.regions)  # once each: no r1.east, no sep.r1.r2
-        legend = [t.get_text() for t in ax.get_legend().get_texts()]
-        assert "r1" in legend and "r2" in legend
-        assert any(t.startswith("closest: r1-r2") for t in legend)  # the separation mark
-    finally:
-        plt.close(fig)
-    pair = closest_approach(sc.problem, r.y)
-    assert pair[:2] == ("r1", "r2") and pair[3] == pytest.approx(min_separation(r.agents))
-    assert pair[3] >= 1.0 - 1e-6
-
-
-def test_world_regions_unlift_a_changed_world(swap2):
-    sc, _ = swap2
-    team = sc.problem.team
-    world = world_regions(sc.problem, {**sc.problem.regions, **team.lift({"east": Polytope.box([1, 1], [2, 2])})})
-    assert set(world) == set(team.regions)
-    assert np.allclose(world["east"].bounding_box(), ([1, 1], [2, 2]))
-
-
-def test_solve_writes_the_plot_and_an_animation_of_every_agent(tmp_path, capsys):
-    png, gif = tmp_path / "out.png", tmp_path / "out.gif"
-    assert main(["solve", "swap2", "--method", "bnb", "--plot", str(png), "--animate", str(gif)]) == 0
-    assert png.stat().st_size > 0
-    with Image.open(gif) as im:
-        assert im.n_frames == load_scenario("swap2").problem.horizon_steps + 1
-    assert main(["solve", "swap2", "--animate", str(tmp_path / "out.txt")]) == 2  # refused before solving
-    assert "--animate" in capsys.readouterr().err
 
 
 @pytest.fixture(scope="module")
@@ -150,7 +93,6 @@ def test_team_events_name_shared_regions_and_are_checked():
 
 def test_a_team_event_only_region_must_be_unsafe():
     import tomllib
-
     from mtlmilp.scenarios import scenario_text
 
     data = tomllib.loads(scenario_text("swap2_dynamic"))
@@ -161,9 +103,3 @@ def test_a_team_event_only_region_must_be_unsafe():
     data["events"][0]["time"] = 9.0
     with pytest.raises(ScenarioError, match="events.*not before the horizon"):
         parse_scenario(data)
-
-
-def test_serve_refuses_a_team_in_one_line(capsys):
-    assert main(["serve", "swap2", "--port", "0"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "team of 2 agents" in err[0] and "mtlmilp rhc swap2" in err[0]

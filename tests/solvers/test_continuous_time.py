@@ -28,6 +28,7 @@ from mtlmilp.systems import LinearSystem, double_integrator
 from mtlmilp.systems.intersample import chord_deviation_bound, output_path
 
 from strategies import formulas
+from repo_paths import BENCHMARKS
 
 REGIONS = {"a": Polytope.box([1.0, 1.0], [3.0, 2.5]), "b": Polytope.box([-1.0, 0.0], [0.5, 4.0]),
            "c": Polytope.box([2.0, -1.0], [4.0, 1.5])}
@@ -195,6 +196,7 @@ def test_reach_avoid_continuous_mode_removes_the_collision():
     assert json.loads(json.dumps(res.to_dict()))["robustness_continuous"] == pytest.approx(res.robustness_continuous)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["phi1", "stlpy_reach_avoid"])
 def test_methods_agree_in_continuous_mode(name):
     P = _scenario_problem(name, True)
@@ -290,7 +292,7 @@ def test_receding_horizon_keeps_the_guarantee_on_the_executed_path():
     from mtlmilp.control import controller_for_scenario
 
     sc = load_scenario("m3pi_dynamic")
-    res = controller_for_scenario(sc, method="bnb", continuous_time=True, budget=5.0).run()
+    res = controller_for_scenario(sc, method="bnb", continuous_time=True, budget=30.0).run()
     assert res.status == "satisfied" and res.continuous_time
     assert res.robustness_continuous >= sc.problem.rho_d - 1e-6
     fine = di_fine(res.x, res.u, sc.problem.dt, 50)  # independent closed-form re-sampling
@@ -317,10 +319,9 @@ def test_unicycle_path_is_checked_densely():
 
 def _stress_module():
     import importlib.util
-    import pathlib
     import sys
 
-    path = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "stress_exactness.py"
+    path = BENCHMARKS / "stress_exactness.py"
     if "stress_exactness" in sys.modules:
         return sys.modules["stress_exactness"]
     spec = importlib.util.spec_from_file_location("stress_exactness", path)

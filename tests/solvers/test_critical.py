@@ -211,6 +211,7 @@ def test_repeat_within_tolerance_is_accepted(monkeypatch, phi1):
     assert crit.cost == pytest.approx(full.cost, rel=1e-6)
 
 
+@pytest.mark.slow
 def test_warm_start_from_active_set(phi1):
     p, full, _ = phi1
     first = solve_critical(p)

@@ -118,6 +118,7 @@ def test_bench_bad_options_exit_2_with_one_line(argv, message, capsys):
 
 # --- suites write their files ---------------------------------------------------
 
+@pytest.mark.slow
 def test_bench_table1_quick_writes_markdown_and_csv(tmp_path, capsys):
     out = tmp_path / "bench"
     assert main(["bench", "table1", "--repeats", "1", "--quick", "--methods", "bnb,full", "--out", str(out)]) == 0
@@ -136,6 +137,7 @@ def test_bench_table1_quick_writes_markdown_and_csv(tmp_path, capsys):
     assert all(float(r["rhc_mean"]) > 0 for r in rows)
 
 
+@pytest.mark.slow
 def test_scaling_suite_writes_table_csv_and_both_plots(tmp_path, monkeypatch, capsys):
     # one tiny case per sweep keeps this fast; the real grids are checked above
     monkeypatch.setattr(scaling, "SCALING_QUICK", {"Ns": (20,), "N_obstacles": 1, "obstacles": (1, 2),

@@ -103,6 +103,7 @@ def random_problem(seed):
     return Problem.create(di(), [*start, 0, 0], formula, used, rho_d=rho, horizon=T)
 
 
+@pytest.mark.slow
 def test_random_instances_match_full():
     statuses = []
     for seed in range(80):

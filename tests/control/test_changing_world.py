@@ -96,7 +96,7 @@ def test_every_method_uses_the_region_of_each_step(method, encoding):
 def test_obstacle_over_the_passed_start_is_no_violation():
     """A covers the start (passed long ago) when it appears at 3 s with B: the run still avoids B."""
     sc = _scenario([B_AT_3, A_ON_START_AT_3])
-    r = controller_for_scenario(sc, method="bnb", budget=2.0).run()
+    r = controller_for_scenario(sc, method="bnb", budget=30.0).run()
     B = next(e.polytope for e in sc.events if e.region == "B")
     assert r.status == "satisfied" and r.robustness >= RHO - 1e-6
     assert np.all(B.margin(r.y[6:]) <= -RHO + 1e-6)
@@ -105,6 +105,7 @@ def test_obstacle_over_the_passed_start_is_no_violation():
     assert {name for _, name, _ in r.region_changes} == {"A", "B"}
 
 
+@pytest.mark.slow
 def test_fallback_never_replays_a_plan_into_a_known_obstacle():
     """The goal vanishes at 3 s (nothing satisfies the rest) while B appears across the stale plan."""
     sc = _scenario([B_AT_3, {"time": 3.0, "region": "goal", "remove": True},
@@ -115,7 +116,7 @@ def test_fallback_never_replays_a_plan_into_a_known_obstacle():
                                      method="bnb").run()
     assert np.any(B.margin(before.y) > 0)  # the plan made without B goes through it
     for method in ("bnb", "full"):
-        r = controller_for_scenario(sc, method=method, budget=2.0).run()
+        r = controller_for_scenario(sc, method=method, budget=30.0).run()
         assert r.status == "violated"
         assert r.steps[6].status == "infeasible" and r.steps[6].fallback is not None
         assert np.all(B.margin(r.y[6:]) <= -RHO + 1e-6), method
@@ -132,6 +133,7 @@ def test_event_at_the_horizon_is_rejected_at_load_time():
         RecedingHorizonController(sc.problem, [(10.0, "goal", None)])
 
 
+@pytest.mark.slow
 def test_obstacle_on_the_robot_at_0_removed_at_0_5_is_a_violation():
     sc = _scenario([{"time": 0.0, "region": "B", "box": [[0.5, 1.5], [4.5, 5.5]]},
                     {"time": 0.5, "region": "B", "remove": True}], formula="G !B & G[8,10] goal")
@@ -256,6 +258,7 @@ def _respects(y, world_at, unsafe, goal, goal_steps, rho):
     return True, ""
 
 
+@pytest.mark.slow
 def test_fuzz_satisfied_runs_respect_the_world_as_it_was():
     rng = np.random.default_rng(14)
     dt, N = 0.5, 16
@@ -289,7 +292,7 @@ def test_fuzz_satisfied_runs_respect_the_world_as_it_was():
             sc = _scenario(toml_events, formula=formula, horizon=8.0)
         except ScenarioError:
             continue  # e.g. a removal of a region before any polytope
-        r = controller_for_scenario(sc, method="bnb", budget=2.0).run()
+        r = controller_for_scenario(sc, method="bnb", budget=30.0).run()
         ok, why = _respects(r.y, lambda k: _region_at({}, events, k, dt), ("A", "B"), goal, range(12, 17), RHO)
         if r.status == "satisfied":
             satisfied += 1

@@ -47,6 +47,7 @@ def min_distance_between_samples(result, dt: float, points: int = 400) -> float:
                for i in range(len(paths)) for j in range(i + 1, len(paths)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [2, 3])
 def test_bnb_and_full_agree_and_the_agents_stay_apart(n):
     problem = crossing(n)
@@ -93,6 +94,7 @@ def test_a_doorway_too_narrow_for_both_before_the_deadline_is_infeasible():
     assert solve(parse_scenario(alone).problem, "bnb").status is Status.OPTIMAL
 
 
+@pytest.mark.slow
 def test_bnb_commits_separation_rows_only_for_pairs_that_come_close():
     """Two swaps in lanes far apart: the pairs across the lanes never get a row in bnb's LP."""
     robot = double_integrator(2, dt=0.5, position_bounds=(0, 10), velocity_bounds=2.0, input_bounds=1.0)
@@ -345,6 +347,7 @@ def test_random_teams_bnb_groups_stack_and_full_agree(seed):
             assert min_distance_at_samples(r) >= problem.team.separation + np.sqrt(2) * problem.rho_d - 1e-6
 
 
+@pytest.mark.slow
 def test_an_event_changes_a_shared_region_for_every_agent_and_rhc_avoids_it():
     from mtlmilp.control.rhc import controller_for_scenario
 

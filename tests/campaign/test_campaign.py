@@ -150,6 +150,7 @@ def test_results_file_drops_a_cut_line_and_refuses_another_campaign(tmp_path):
         ResultStore(tmp_path, ["case_id", "status"], resume=True)
 
 
+@pytest.mark.slow
 def test_the_wall_limit_kills_a_hanging_task_and_the_runner_goes_on():
     runner = CaseRunner()
     try:
@@ -226,6 +227,7 @@ def serial_rows(small, tmp_path_factory):
     return _rows(out / "results.csv")
 
 
+@pytest.mark.slow
 def test_a_campaign_on_the_cluster_matches_the_same_cases_run_serially(cluster, small, serial_rows, tmp_path):
     statuses = {r["status"] for r in serial_rows}
     assert statuses == {"optimal", "infeasible"}  # both kinds of answer are compared
@@ -240,6 +242,7 @@ def test_a_campaign_on_the_cluster_matches_the_same_cases_run_serially(cluster, 
     assert all((tmp_path / f).is_file() for f in ("success_rate.png", "time_per_method.png", "cost_ratio.png"))
 
 
+@pytest.mark.slow
 def test_resume_after_an_interrupt_completes_the_campaign(cluster, small, serial_rows, tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "mtlmilp", "sweep", small.source, "--scheduler", cluster.address,
@@ -263,6 +266,7 @@ def test_resume_after_an_interrupt_completes_the_campaign(cluster, small, serial
     _same_results(_rows(results), serial_rows)
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_campaign_loses_no_case_and_counts_none_twice(cluster, small, serial_rows, tmp_path):
     pids = cluster.worker_pids()
     victim = sorted(pids.values())[0]

@@ -11,7 +11,6 @@ from __future__ import annotations
 import itertools
 import json
 import math
-import pathlib
 import re
 
 import numpy as np
@@ -23,6 +22,7 @@ from mtlmilp import Polytope, Problem, SolverError, SpecError, Status, solve
 from mtlmilp.logic import Always, And, Eventually, Not, Or, Region
 from mtlmilp.logic.transform import interval_steps
 from mtlmilp.systems import double_integrator
+from repo_paths import README
 
 try:
     import gurobipy  # noqa: F401
@@ -375,7 +375,7 @@ def test_receding_horizon_takes_every_kind(tmp_path):
 
 
 def test_readme_example_with_max_robustness(capsys):
-    text = (pathlib.Path(__file__).resolve().parent.parent / "README.md").read_text()
+    text = README.read_text()
     block = re.search(r"```python\n(.*?)```", text, re.S).group(1)
     block = block.replace("rho_d=0.5, horizon=10)", 'rho_d=0.5, horizon=10, objective="max_robustness")')
     assert 'objective="max_robustness"' in block

@@ -4,7 +4,6 @@ against an independent brute force (own DNF over half-space literals, one scipy 
 from __future__ import annotations
 
 import importlib.util
-import pathlib
 import sys
 
 import numpy as np
@@ -12,8 +11,9 @@ import pytest
 
 import mtlmilp
 from mtlmilp import Status
+from repo_paths import BENCHMARKS
 
-_PATH = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "stress_exactness.py"
+_PATH = BENCHMARKS / "stress_exactness.py"
 _spec = importlib.util.spec_from_file_location("stress_exactness", _PATH)
 stress = importlib.util.module_from_spec(_spec)
 sys.modules.setdefault("stress_exactness", stress)  # dataclasses look their module up there
