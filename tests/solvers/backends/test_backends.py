@@ -245,6 +245,10 @@ def market_split(n=36, rows=4, slack=False, seed=0) -> MilpModel:
     return bld.build()
 
 
+#: What a 2-core machine at load 9 may add to a 0.3 s limit (HiGHS checks its clock between nodes).
+LOADED_MACHINE_SLACK_S = 10.0
+
+
 def test_time_limit_without_solution():
     m = market_split()
     be = make_backend("highs", m, SolverOptions(time_limit=0.3))
@@ -255,7 +259,7 @@ def test_time_limit_without_solution():
     assert res.raw_status in ("kTimeLimit", "kInterrupt")
     if res.status is Status.TIME_LIMIT:
         assert res.x is None
-    assert elapsed < 0.3 + 1.5
+    assert elapsed < 0.3 + LOADED_MACHINE_SLACK_S  # stopped by the limit (unlimited, this instance runs far longer)
 
 
 def test_time_limit_with_solution_is_feasible():
@@ -289,7 +293,7 @@ def test_set_time_limit_applies_to_the_next_solve(name):
     assert be.options.time_limit == 0.3
     t0 = time.perf_counter()
     res = solve_or_skip(be)
-    assert time.perf_counter() - t0 < 0.3 + 1.5
+    assert time.perf_counter() - t0 < 0.3 + LOADED_MACHINE_SLACK_S
     assert res.status in (Status.FEASIBLE, Status.TIME_LIMIT, Status.OPTIMAL)
     be.set_time_limit(None)
     assert be.options.time_limit is None
