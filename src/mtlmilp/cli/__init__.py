@@ -182,6 +182,12 @@ def plot_suffixes() -> tuple[str, ...]:
     return ("", *sorted(f".{ext}" for ext in Figure().canvas.get_supported_filetypes()))
 
 
+def warn_unused_regions(scenario) -> None:
+    """One warning line on stderr per region of the scenario that no formula reads."""
+    for name in scenario.unused_regions:
+        print(f"mtlmilp: warning: region '{name}' is not used by the formula of {scenario.name}", file=sys.stderr)
+
+
 def error(message: str) -> None:
     """Print the one-line error the CLI uses for every failure."""
     print(f"mtlmilp: error: {' '.join(str(message).split())}", file=sys.stderr)

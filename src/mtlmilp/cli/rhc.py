@@ -7,7 +7,7 @@ import sys
 
 from . import (
     ANIMATION_SUFFIXES, EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_OK, add_objective_option,
-    atomic_output, check_output, error, plot_suffixes, with_objective, write_record,
+    atomic_output, check_output, error, plot_suffixes, warn_unused_regions, with_objective, write_record,
 )
 
 RHC_EXIT_HELP = EXIT_CODES_HELP + """
@@ -68,6 +68,7 @@ def run(args: argparse.Namespace) -> int:
     from ..scenarios import load_scenario
 
     scenario = with_objective(load_scenario(args.scenario), args.objective)
+    warn_unused_regions(scenario)
     if args.budget is not None and not args.budget > 0:
         error(f"--budget must be positive seconds, got {args.budget:g}")
         return EXIT_BAD_INPUT

@@ -7,7 +7,7 @@ import ipaddress
 import socket
 import sys
 
-from . import EXIT_BAD_INPUT, EXIT_OK, error
+from . import EXIT_BAD_INPUT, EXIT_OK, error, warn_unused_regions
 
 #: Ctrl-C, as everywhere in the CLI.
 EXIT_INTERRUPTED = 130
@@ -85,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
             error(f"--host {args.host} is not this machine only: give --token T (clients then add ?token=T)")
             return EXIT_BAD_INPUT
     scenario = load_scenario(args.scenario)
+    warn_unused_regions(scenario)
     session = LiveSession(scenario, simulate=args.simulate, plant=args.plant, speed=args.speed, method=args.method,
                           budget=args.budget, max_user_regions=args.user_regions)
     if session.problem.system.n_outputs != 2:

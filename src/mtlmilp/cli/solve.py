@@ -7,8 +7,8 @@ import sys
 
 from . import (
     ANIMATION_SUFFIXES, EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_INTERRUPTED, EXIT_NOT_FOUND, EXIT_OK, EXIT_SOLVER_ERROR,
-    EXIT_TIME_LIMIT, add_objective_option, atomic_output, check_output, error, plot_suffixes, with_objective,
-    write_record,
+    EXIT_TIME_LIMIT, add_objective_option, atomic_output, check_output, error, plot_suffixes, warn_unused_regions,
+    with_objective, write_record,
 )
 from ..status import Status
 
@@ -75,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
     from ..solvers.progress import ProgressPrinter
 
     scenario = with_objective(load_scenario(args.scenario), args.objective)
+    warn_unused_regions(scenario)
     if args.time_limit is not None and not args.time_limit > 0:
         error(f"--time-limit must be positive, got {args.time_limit:g}")
         return EXIT_BAD_INPUT

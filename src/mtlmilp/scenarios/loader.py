@@ -210,6 +210,16 @@ class Scenario:
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
     description: str = ""
 
+    @property
+    def unused_regions(self) -> tuple[str, ...]:
+        """The names under ``[regions]`` that no formula reads (a typo in the formula, or a forgotten
+        requirement): the solve ignores them, so the command line warns about each."""
+        named = formula_regions(self.problem.formula)
+        declared = self.raw.get("regions", {}) if isinstance(self.raw, Mapping) else {}
+        # a team's shared region R is read as its lifted copies 'agent.R'
+        return tuple(sorted(name for name in declared
+                            if name not in named and not any(n.endswith("." + name) for n in named)))
+
     def regions_at(self, time: float) -> dict[str, Polytope]:
         """The regions after every event with ``event.time <= time`` (removed ones are placeholders again)."""
         regions = dict(self.problem.regions)
