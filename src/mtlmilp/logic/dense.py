@@ -169,6 +169,11 @@ class _Dense:
                 p, i = self._region_signals(f, node.name, poly)
                 point[start:stop] = p[start:stop]
                 interval[start:min(stop, N)] = i[start:min(stop, N)]
+            # the closed piece [k dt, (k+1) dt] holds its end point, which a change at step k+1 judges against
+            # the new polytope: the piece's bound is at most that sample's value (without this, a G window
+            # ending at the change would never see the new polytope, and the bound could exceed the sampled value)
+            if N:
+                interval = np.minimum(interval, point[1:])
             return point, interval
         return self._region_signals(f, node.name, self.regions[node.name])
 
