@@ -132,3 +132,22 @@ def test_a_result_below_rho_d_at_small_scale_is_no_success():
     assert bad.status is Status.ERROR and "robustness" in bad.message
     ok = verified_result(p, Status.OPTIMAL, good.x, good.u, method="bnb", solver="highs")
     assert ok.status is Status.OPTIMAL
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("s", [1e9, 1e-6])
+def test_continuous_time_is_unit_free(s):
+    """The rescaled problem keeps the continuous-time model (Ac, Bc): the arcs, not the chords, are
+    bounded, so phi1 in nanometres-like units has the continuous-time optimum of phi1 scaled (issue 24: x 1e9
+    gave 8.68e9 'optimal' instead of 1e9 x 9.09, a strengthening with straight chords)."""
+    from dataclasses import replace
+
+    from mtlmilp.solvers.scaling import scaled_problem
+
+    plain = replace(_phi1_scaled(1.0), continuous_time=True)
+    scaled = replace(_phi1_scaled(s), continuous_time=True)
+    assert scaled_problem(scaled, scaled.length_scale).system.Ac is not None
+    ref, res = solve(plain, "bnb"), solve(scaled, "bnb")
+    assert ref.status is Status.OPTIMAL and res.status is Status.OPTIMAL, res.message
+    assert res.cost == pytest.approx(ref.cost * s, rel=1e-6)
+    assert res.robustness_continuous >= scaled.rho_d * (1 - 1e-6)

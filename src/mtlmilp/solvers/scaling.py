@@ -131,10 +131,12 @@ def _scale_formula(f: Formula, s: float, rho: float, normalise: bool) -> Formula
 def _scale_system(system, s: float):
     from ..systems import LinearSystem
 
+    # x/s and u/s obey the same dynamics, discrete and continuous: A, B, C and (Ac, Bc) are unchanged.  The
+    # continuous-time model must come along, or the path between samples would be taken as the chords.
     return LinearSystem(system.A, system.B, system.C, system.dt,
                         np.asarray(system.state_lower, float) / s, np.asarray(system.state_upper, float) / s,
                         np.asarray(system.input_lower, float) / s, np.asarray(system.input_upper, float) / s,
-                        output_names=system.output_names)
+                        output_names=system.output_names, Ac=system.Ac, Bc=system.Bc)
 
 
 def _poly(p: Polytope, s: float) -> Polytope:
