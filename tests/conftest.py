@@ -20,8 +20,15 @@ os.environ.setdefault("MPLBACKEND", "Agg")  # before any test imports pyplot; su
 # controller does, on a shared machine at any load; its real-time claims live in benchmarks/bench_rhc.py.
 os.environ.setdefault("MTLMILP_BUDGET_SCALE", "20")
 
+import signal  # noqa: E402
+
 import pytest  # noqa: E402
 from hypothesis import HealthCheck, settings  # noqa: E402
+
+# A suite started in the background by a non-interactive shell inherits SIGINT ignored (POSIX), and so would
+# every CLI it starts: the Ctrl-C tests would then test nothing but that.  They simulate a terminal's Ctrl-C.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 # Strategies build nested formulas; generation can be slow on a cold start.
 settings.register_profile("mtlmilp", suppress_health_check=[HealthCheck.too_slow])

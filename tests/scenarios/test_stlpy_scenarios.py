@@ -90,16 +90,20 @@ def test_either_or_dwell_must_end_inside_the_horizon():
     assert mon.evaluate(y2).value < 0
 
 
+#: Only a guard against a hang: at load 10 the full MILP of the door puzzle took over 60 s to prove its optimum.
+HANG_GUARD_S = 900
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_full_and_bnb_reach_the_same_cost_at_a_small_horizon(name):
     horizon, cost = SMALL[name]
     p = stlpy_problem(name, horizon)
-    full = solve(p, "full", time_limit=60)
+    full = solve(p, "full", time_limit=HANG_GUARD_S)
     assert full.status.value == "optimal", full.message
     assert full.robustness >= p.rho_d - 1e-6
     assert full.cost == pytest.approx(cost, rel=1e-8)
     if HAVE_BNB:
-        bnb = solve(p, "bnb", time_limit=60)
+        bnb = solve(p, "bnb", time_limit=HANG_GUARD_S)
         assert bnb.status.value == "optimal"
         assert abs(bnb.cost - full.cost) <= 1e-6 * max(1.0, full.cost)
