@@ -5,6 +5,7 @@ Synthesis with Metric Temporal Logic Specifications" (ACC 2016), and goes
 beyond it with an exact lazy branch-and-bound.
 """
 
+from . import _moved
 from .errors import (
     ControllerError, EncodingError, MtlMilpError, ParseError, RegionError, ScenarioError, SolverError, SpecError,
     SystemModelError, TrajectoryError, UnknownRegionError,
@@ -14,9 +15,11 @@ from .logic import Monitor, RobustnessResult, horizon, nnf, parse, polarity
 from .problem import Problem
 from .continuous import robustness
 from .solvers.api import solve
-from .solvers.result import SynthesisResult
+from .result import SynthesisResult
 from .status import Status
 from .systems import LinearSystem, MLDSystem, double_integrator
+
+_moved.install()  # old import paths of moved modules (mtlmilp.solvers.result, ...) for one release
 
 # The receding-horizon controller is imported on first use (PEP 562): a one-shot
 # `mtlmilp solve` does not need it, and it costs start-up time.

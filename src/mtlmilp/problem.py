@@ -645,7 +645,7 @@ class Problem:
 
     def robustness_cap(self) -> float:
         """``max_robustness``: the upper end of the maximised robustness (see :mod:`mtlmilp.encoding.bounds`)."""
-        from .encoding.bounds import robustness_cap
+        from .logic.bounds import robustness_cap
 
         return robustness_cap(self)
 

@@ -101,7 +101,7 @@ def _solve(scenario, time_limit: float) -> dict[str, Any]:
 
 def _rhc(scenario, options: Mapping[str, Any], time_limit: float) -> dict[str, Any]:
     from ..control import controller_for_scenario
-    from ..solvers.result import problem_cost
+    from ..result import problem_cost
 
     d = scenario.solver
     t0 = time.perf_counter()

@@ -87,7 +87,7 @@ from ..geometry import Polytope, RegionSchedule
 from ..logic import polarity
 from ..problem import Problem
 from ..solvers.api import solve
-from ..solvers.result import WarmStart
+from ..result import WarmStart
 from ..solvers.registry import check, method_names, select
 from ..status import Status, StrEnum
 from .brake import brake_input

@@ -33,7 +33,7 @@ import numpy as np
 from ..errors import EncodingError
 from ..logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
 from ..logic.transform import interval_steps
-from .instances import window
+from ..logic.instances import window
 from .model import MilpBuilder
 from .predicates import AtomEncoder
 

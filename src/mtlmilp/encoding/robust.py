@@ -35,7 +35,7 @@ from ..errors import EncodingError
 from ..geometry import RegionSchedule
 from ..logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
 from ..logic.transform import interval_steps
-from .instances import window
+from ..logic.instances import window
 from .model import MilpBuilder
 from .predicates import RowSink, atom_halfspaces, box_extremes
 

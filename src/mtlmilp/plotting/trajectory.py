@@ -409,7 +409,7 @@ def atom_steps(problem) -> dict:
     From :func:`mtlmilp.encoding.instances.reachable_atom_steps`; used to draw a threshold only where
     it is required.
     """
-    from ..encoding.instances import reachable_atom_steps
+    from ..logic.instances import reachable_atom_steps
 
     N = problem.horizon_steps
     out = {}

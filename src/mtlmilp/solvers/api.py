@@ -10,8 +10,8 @@ from ..problem import Problem
 from ..status import Status
 from . import interrupt, portfolio, registry
 from .backends import SolverOptions
-from .result import SynthesisResult
-from .scaling import solve_scaled
+from ..result import SynthesisResult
+from ..reductions.scaling import solve_scaled
 
 #: Method name -> ``"module:function"`` (derived from :data:`~mtlmilp.solvers.registry.REGISTRY`; kept for
 #: callers that used it).

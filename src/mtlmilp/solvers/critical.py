@@ -76,7 +76,7 @@ from typing import Callable, Hashable
 
 import numpy as np
 
-from ..encoding.instances import reachable_atom_steps
+from ..logic.instances import reachable_atom_steps
 from ..encoding.predicates import AtomEncoder
 from ..errors import SpecError
 from ..logic import Always, And, Constant, LinearPredicate, Not, Region
@@ -88,8 +88,8 @@ from .backends import SolverOptions, make_backend
 from .progress import Ticker
 from .full import base_model
 from . import interrupt
-from .scaling import big_m_box
-from .result import Counts, IterationRecord, SynthesisResult, Timings, WarmStart, verified_result
+from ..reductions.scaling import big_m_box
+from ..result import Counts, IterationRecord, SynthesisResult, Timings, WarmStart, verified_result
 
 __all__ = ["solve_critical", "candidate_steps", "in_theorem1_fragment", "LOOP_TOLERANCE"]
 

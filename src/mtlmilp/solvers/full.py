@@ -32,7 +32,7 @@ import time
 import numpy as np
 
 from ..encoding.boolean import BooleanEncoder
-from ..encoding.bounds import robustness_cap
+from ..logic.bounds import robustness_cap
 from ..encoding.dynamics import TrajectoryVars, encode_dynamics
 from ..encoding.model import MilpBuilder, MilpModel
 from ..encoding.predicates import AtomEncoder
@@ -43,8 +43,8 @@ from ..status import Status
 from ..systems.kind import is_mld
 from .registry import check, method_info
 from .backends import SolverOptions, make_backend
-from .scaling import big_m_box
-from .result import Counts, SynthesisResult, Timings, WarmStart, verified_result
+from ..reductions.scaling import big_m_box
+from ..result import Counts, SynthesisResult, Timings, WarmStart, verified_result
 
 ENCODINGS = ("boolean", "robustness")
 

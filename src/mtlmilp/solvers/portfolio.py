@@ -66,8 +66,8 @@ from ..problem import Problem
 from ..status import Status
 from . import interrupt, registry
 from .backends import SolverOptions
-from .result import SynthesisResult
-from .scaling import check_conditioning
+from ..result import SynthesisResult
+from ..reductions.scaling import check_conditioning
 
 __all__ = ["GRACE_S", "PortfolioEntry", "PortfolioReport", "available_cores", "portfolio_refusal", "solve_portfolio"]
 

@@ -168,7 +168,7 @@ from ...problem import Problem
 from ...status import Status
 from ..backends import SolverOptions
 from ..registry import check
-from ..result import Counts, SynthesisResult, Timings, WarmStart, verified_result
+from ...result import Counts, SynthesisResult, Timings, WarmStart, verified_result
 from .heuristic import latest_step_dive
 from .search import NODE_SELECTIONS, Search
 from .teams import decomposes, solve_team

@@ -42,8 +42,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...encoding.instances import reachable_atom_steps
-from ...encoding.predicates import atom_halfspaces
+from ...logic.instances import reachable_atom_steps
+from ...logic.atoms import atom_halfspaces
 from ...errors import SolverError
 from ...logic import Constant, Not, Region
 from ...problem import Problem

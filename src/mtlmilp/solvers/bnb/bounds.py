@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...encoding.instances import window
-from ...encoding.predicates import atom_halfspaces
+from ...logic.instances import window
+from ...logic.atoms import atom_halfspaces
 from ...errors import EncodingError
 from ...logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
 from ...logic.transform import interval_steps

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import interrupt
-from ...encoding.instances import window
+from ...logic.instances import window
 from ...errors import EncodingError, SolverError
 from ...logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
 from ...logic.transform import interval_steps

@@ -41,7 +41,7 @@ from dataclasses import replace
 import numpy as np
 
 from ...geometry import Polytope
-from ...encoding.instances import window
+from ...logic.instances import window
 from ...logic import Monitor, nnf
 from ...logic.transform import interval_steps
 from ...logic.ast import Always, And, LinearPredicate, Not, Region
@@ -50,7 +50,7 @@ from ...status import Status
 from ...systems import LinearSystem
 from ...team import SEPARATION_PREFIX, AgentLayout, Team, conjunction, rewrite_names
 from ..backends import SolverOptions
-from ..result import Counts, Timings, WarmStart, verified_result
+from ...result import Counts, Timings, WarmStart, verified_result
 
 __all__ = ["decomposes", "solve_team"]
 

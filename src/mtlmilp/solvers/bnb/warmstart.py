@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from ...problem import Problem
-from ..result import Commitment, WarmStart, dynamics_residual, problem_cost
+from ...result import Commitment, WarmStart, dynamics_residual, problem_cost
 from .search import Node, Search
 
 __all__ = ["describe_state", "external_incumbent", "hint_node"]

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..logic import And, Eventually, LinearPredicate, Not, Region, Until
-from ..problem import Problem
+from .logic import And, Eventually, LinearPredicate, Not, Region, Until
+from .problem import Problem
 
 __all__ = ["InfeasibilityCause", "conflicting_parts", "explain_infeasible", "reachable_output_box"]
 
@@ -79,8 +79,8 @@ def reachable_output_box(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     -------
     lo, hi : numpy.ndarray, shape (N + 1, p)
     """
-    from ..systems.kind import is_linear
-    from ..systems.reach import reachable_output_box as linear_reach
+    from .systems.kind import is_linear
+    from .systems.reach import reachable_output_box as linear_reach
 
     sysm = problem.system
     N = problem.horizon_steps
@@ -243,7 +243,7 @@ def explain_infeasible(problem: Problem) -> InfeasibilityCause | None:
     if len(chain) >= 2 and isinstance(chain[-2].node, (Eventually, Until)) and chain[-2].child in (0, 1):
         parent = chain[-2]
         if isinstance(parent.node, Eventually) or parent.child == 1:
-            from ..logic import interval_steps
+            from .logic import interval_steps
 
             lo, hi = interval_steps(parent.node.interval, problem.dt)
             end = T - 1 if hi is None else min(parent.step + hi, T - 1)
@@ -268,8 +268,8 @@ def conflicting_parts(problem: Problem, time_limit: float = 10.0) -> str | None:
     import time
     from dataclasses import replace
 
-    from ..status import Status
-    from .api import solve
+    from .status import Status
+    from .solvers.api import solve
 
     parts = _conjuncts(problem.normal_form)
     if len(parts) < 2:

@@ -13,13 +13,13 @@ from typing import Any, Hashable, Mapping
 
 import numpy as np
 
-from ..logic import CriticalWitness
-from ..logic.dense import DenseDip
-from ..errors import SpecError
-from ..problem import Problem
-from ..team import AgentTrajectory, Team
-from ..status import Status
-from ..systems.kind import is_linear, is_mld
+from .logic import CriticalWitness
+from .logic.dense import DenseDip
+from .errors import SpecError
+from .problem import Problem
+from .team import AgentTrajectory, Team
+from .status import Status
+from .systems.kind import is_linear, is_mld
 
 DYNAMICS_TOLERANCE = 1e-7
 

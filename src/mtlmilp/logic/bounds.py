@@ -28,8 +28,8 @@ import math
 import numpy as np
 
 from ..errors import SpecError
-from ..logic import LinearPredicate, Not, Region
-from .predicates import atom_halfspaces, box_extremes
+from .ast import LinearPredicate, Not, Region
+from .atoms import atom_halfspaces, box_extremes
 
 __all__ = ["robustness_upper_bound", "robustness_cap"]
 
@@ -74,7 +74,7 @@ def robustness_upper_bound(formula, regions, output_names, y_lower: np.ndarray, 
     ``y_lower``/``y_upper`` are the bounds of the signal's columns (named ``output_names``), shape
     ``(p,)`` or ``(N + 1, p)`` (per step); ``n_outputs``: the regions live in the first that many.
     """
-    from ..logic import Monitor
+    from .monitor import Monitor
 
     T = horizon_steps + 1
     p = len(output_names)

@@ -255,7 +255,7 @@ def solve_scaled(problem: Problem, run, method_options: dict, method: str = ""):
     ``s``.  A ``warm_start`` given in the user's units has its trajectories divided by ``s``, and the
     result's is multiplied back.
     """
-    from .result import verified_result
+    from ..result import verified_result
 
     s = check_scalable(problem)
     atoms = not _keeps_values(problem) and _needs_atoms(problem.formula)

@@ -19,8 +19,8 @@ The Boolean and robustness encoders, ``critical`` (its candidate pairs) and
 from __future__ import annotations
 
 from ..errors import EncodingError
-from ..logic import Always, And, Constant, Eventually, Formula, LinearPredicate, Not, Or, Region, Release, Until
-from ..logic.transform import interval_steps
+from .ast import Always, And, Constant, Eventually, Formula, LinearPredicate, Not, Or, Region, Release, Until
+from .transform import interval_steps
 
 __all__ = ["reachable_atom_steps", "window"]
 

@@ -1,0 +1,1 @@
+"""Reductions: the reformulations between the user's :class:`~mtlmilp.problem.Problem` and a method."""
