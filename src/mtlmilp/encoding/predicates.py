@@ -22,13 +22,12 @@ needs is an :class:`~mtlmilp.errors.EncodingError` naming it.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Mapping
 
 import numpy as np
 
 from ..errors import EncodingError
-from ..geometry import Polytope, RegionSchedule
-from ..logic import LinearPredicate, Not, Region
+from ..geometry import RegionSchedule
+from ..logic import Not, Region
 from ..logic.atoms import HalfSpaces, atom_halfspaces, box_extremes
 from .model import MilpBuilder
 
