@@ -16,10 +16,15 @@ from importlib.machinery import ModuleSpec
 #: Old dotted path -> the module it is now.
 MOVED: dict[str, str] = {
     "mtlmilp.solvers.result": "mtlmilp.result",
-    "mtlmilp.solvers.diagnose": "mtlmilp.diagnose",
     "mtlmilp.solvers.scaling": "mtlmilp.reductions.scaling",
     "mtlmilp.encoding.instances": "mtlmilp.logic.instances",
     "mtlmilp.encoding.bounds": "mtlmilp.logic.bounds",
+}
+
+#: Old dotted path -> the modules its names went to (split in two): the old path is a module that
+#: forwards every name to the first of them that has it.
+SPLIT: dict[str, tuple[str, ...]] = {
+    "mtlmilp.solvers.diagnose": ("mtlmilp.diagnose", "mtlmilp.solvers.explain"),
 }
 
 
@@ -42,13 +47,43 @@ class _Alias:
         module.__spec__ = self.own_spec
 
 
+class _Forward:
+    """Loader of a module that forwards its names to the modules a split one went to."""
+
+    def __init__(self, targets: tuple[str, ...]) -> None:
+        self.targets = targets
+
+    def create_module(self, spec: ModuleSpec):
+        warnings.warn(f"`{spec.name}` was split into {', '.join(f'`{t}`' for t in self.targets)}; the old path "
+                      "goes in the next release", DeprecationWarning, stacklevel=2)
+        return None  # a plain module, filled by exec_module
+
+    def exec_module(self, module) -> None:
+        targets = self.targets
+
+        def forward(name: str):
+            for target in targets:
+                found = getattr(importlib.import_module(target), name, _MISSING)
+                if found is not _MISSING:
+                    return found
+            raise AttributeError(f"module {module.__name__!r} has no attribute {name!r}")
+
+        module.__getattr__ = forward
+
+
+_MISSING = object()
+
+
 class MovedModules:
     """A ``sys.meta_path`` finder for :data:`MOVED` (asked last, so a real file always wins)."""
 
     @staticmethod
     def find_spec(name: str, path=None, target=None) -> ModuleSpec | None:
-        new = MOVED.get(name)
-        return None if new is None else ModuleSpec(name, _Alias(new))
+        if name in MOVED:
+            return ModuleSpec(name, _Alias(MOVED[name]))
+        if name in SPLIT:
+            return ModuleSpec(name, _Forward(SPLIT[name]))
+        return None
 
 
 def install() -> None:

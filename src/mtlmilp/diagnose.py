@@ -34,7 +34,9 @@ import numpy as np
 from .logic import And, Eventually, LinearPredicate, Not, Region, Until
 from .problem import Problem
 
-__all__ = ["InfeasibilityCause", "conflicting_parts", "explain_infeasible", "reachable_output_box"]
+__all__ = ["InfeasibilityCause", "explain_infeasible", "reachable_output_box"]
+
+# conflicting_parts, which calls solve, lives above the methods: mtlmilp.solvers.explain.
 
 #: An atom counts as unsatisfiable at a step only when it misses by more than this.
 PROOF_TOLERANCE = 1e-9
@@ -256,49 +258,3 @@ def _conjuncts(f) -> list:
         return _conjuncts(f.left) + _conjuncts(f.right)
     return [f]
 
-
-def conflicting_parts(problem: Problem, time_limit: float = 10.0) -> str | None:
-    """Which part of the formula an infeasible ``problem`` cannot meet, found by solving parts of it.
-
-    Not cheap, so not part of every answer: the top-level conjuncts of the NNF are solved on their
-    own (exact method, ``auto``), then in pairs, until one is infeasible or ``time_limit`` seconds are
-    spent.  Returns ``"'c' cannot be met on its own"``, ``"'a' and 'b' cannot both be met (each can
-    on its own)"``, or ``None`` (one conjunct only, every tested part feasible, or out of time).
-    """
-    import time
-    from dataclasses import replace
-
-    from .status import Status
-    from .solvers.api import solve
-
-    parts = _conjuncts(problem.normal_form)
-    if len(parts) < 2:
-        return None
-    deadline = time.perf_counter() + time_limit
-    feasible = []
-
-    def infeasible(formula) -> bool | None:
-        left = deadline - time.perf_counter()
-        if left <= 0:
-            return None
-        res = solve(replace(problem, formula=formula), "auto", time_limit=left)
-        if res.status is Status.INFEASIBLE:
-            return True
-        return False if res.ok else None
-
-    for part in parts:
-        verdict = infeasible(part)
-        if verdict is None:
-            return None
-        if verdict:
-            cause = explain_infeasible(replace(problem, formula=part))
-            return f"'{part}' cannot be met on its own" + (f" ({cause.reason})" if cause else "")
-        feasible.append(part)
-    for i, a in enumerate(parts):
-        for b in parts[i + 1:]:
-            verdict = infeasible(And(a, b))
-            if verdict is None:
-                return None
-            if verdict:
-                return f"'{a}' and '{b}' cannot both be met (each can on its own)"
-    return None

@@ -148,7 +148,7 @@ def _with_conflict(result, problem):
     """
     from dataclasses import replace
 
-    from ..diagnose import conflicting_parts
+    from ..solvers.explain import conflicting_parts
     from ..solvers.registry import method_info
 
     if not method_info(result.method).exact:
