@@ -39,7 +39,8 @@ import numpy as np
 from ..geometry import Polytope
 from ..problem import Problem
 from .methods import spec_named, time_limited
-from .runner import BenchOptions, SuiteResult, markdown_table
+from ..report import markdown_table
+from .common import BenchOptions, SuiteResult
 
 __all__ = ["FAMILIES", "MultiAgentCase", "conflicts", "make_case", "min_separation", "multiagent_case_list",
            "run_multiagent", "run_multiagent_suite", "run_one"]

@@ -37,8 +37,8 @@ import numpy as np
 from ..geometry import Polytope
 from ..problem import Problem
 from .methods import ALL_SPECS, available, first_plan_recorder, is_exact_label, portfolio_winner, spec_named, time_limited
-from .runner import BenchOptions, SuiteResult
-from .runner import markdown_table as pipe_table
+from ..report import markdown_table as pipe_table
+from .common import BenchOptions, SuiteResult
 
 __all__ = ["ScalingCase", "make_case", "scaling_cases", "run_scaling", "markdown_table", "METHODS", "run_scaling_suite",
            "scaling_case_list"]

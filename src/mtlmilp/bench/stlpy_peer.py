@@ -233,7 +233,8 @@ def verdict(rows: dict[str, dict]) -> str:
 def run_stlpy_peer_suite(options, progress):
     """``mtlmilp bench stlpy --peer`` (see the module docstring)."""
     from ..errors import SolverError
-    from .runner import SuiteResult, fmt_num, fmt_time, markdown_table
+    from ..report import fmt_num, fmt_time, markdown_table
+    from .common import SuiteResult
 
     try:
         import gurobipy  # noqa: F401

@@ -460,7 +460,8 @@ def _solve_rows_on(scenarios, specs, limit, repeats, options, bar) -> dict:
 
 def run_stlpy_suite(options, progress):
     """``mtlmilp bench stlpy``: every scenario with every method, side by side (see the module docstring)."""
-    from .runner import SuiteResult, fmt_num, fmt_time, markdown_table
+    from ..report import fmt_num, fmt_time, markdown_table
+    from .common import SuiteResult
 
     limit = options.time_limit or (STLPY_QUICK_TIME_LIMIT if options.quick else STLPY_TIME_LIMIT)
     repeats = options.repeats or 1

@@ -33,8 +33,9 @@ from ..solvers.api import solve
 from ..solvers.registry import bench_label, method_info, method_names
 from ..systems import double_integrator
 from .methods import MethodSpec, time_limited
-from .runner import BenchOptions, SuiteResult, fmt_num, fmt_time, machine_summary, mean_std
-from .runner import markdown_table as pipe_table
+from ..report import fmt_num, fmt_time, machine_summary, mean_std
+from ..report import markdown_table as pipe_table
+from .common import BenchOptions, SuiteResult
 
 __all__ = ["TABLE1_FORMULAS", "Table1Method", "DEFAULT_METHODS", "available_methods", "paper_problem",
            "table1_rows", "markdown_table", "machine_summary", "run_table1_suite"]

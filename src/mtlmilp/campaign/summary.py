@@ -146,7 +146,7 @@ class SummaryTables:
 def summarize(rows: Sequence[Mapping[str, str]], folder: Path, *, title: str, header_lines: Sequence[str] = (),
               cell_columns: Sequence[str] = ()) -> tuple[str, list[Path]]:
     """Write ``summary.md`` and the plots into ``folder``; returns the Markdown and the paths written."""
-    from ..bench.runner import markdown_table
+    from ..report import markdown_table
 
     folder = Path(folder)
     tables = SummaryTables(rows, cell_columns)

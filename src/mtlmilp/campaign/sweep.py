@@ -86,7 +86,7 @@ def run_campaign(campaign: Campaign, out: Path, *, executor=None, scheduler: str
     announce : callable, optional
         Called with one-line messages (the executor, the dashboard link).
     """
-    from ..bench.runner import Progress
+    from ..report import ProgressBar as Progress
     from .executor import make_executor
 
     out = Path(out)
@@ -142,7 +142,7 @@ def run_campaign(campaign: Campaign, out: Path, *, executor=None, scheduler: str
 
 
 def write_summary(campaign: Campaign, run: CampaignRun) -> list[Path]:
-    from ..bench.runner import machine_summary
+    from ..report import machine_summary
     from .summary import summarize
 
     header = [

@@ -47,8 +47,8 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 
 def _progress_bar(stream):
-    """The benchmarks' one-line progress bar (:class:`mtlmilp.bench.runner.Progress`), one tick per step."""
-    from ..bench.runner import Progress
+    """The benchmarks' one-line progress bar (:class:`mtlmilp.report.ProgressBar`), one tick per step."""
+    from ..report import ProgressBar as Progress
 
     bar = None
 
