@@ -30,9 +30,8 @@ monitor (:mod:`mtlmilp.logic.dense`).
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Mapping
+from typing import Mapping
 
 import numpy as np
 
@@ -40,13 +39,13 @@ from .errors import SpecError, SystemModelError
 from .geometry import Polytope, RegionSchedule
 from .logic import Formula, Monitor, check_bounds, check_regions, nnf, parse, polarity
 from .logic import horizon as formula_horizon
+from .systems.checks import _floats, _frozen, _is_number, argument_error, check_weights, check_x0, check_x_ref
 from .systems.kind import system_kind
 from .systems.linear import DiscreteSystem
 from .logic.transform import minimum_horizon, output_names as formula_output_names, seconds_to_steps
 from .objective import Objective
-
-if TYPE_CHECKING:
-    from .team import Team
+from .team import Team
+from .team import stack as stack_team
 
 # A solution passes when its recomputed robustness is at least rho_d minus this (times the problem's
 # length scale, :attr:`Problem.robustness_tolerance`: the tolerance scales with the problem).
@@ -113,95 +112,6 @@ def negative_rho_d_message(rho_d: float) -> str:
             "robustness violates the formula (rho_d = 0 asks for plain satisfaction)")
 
 
-def _argument_error(cls, argument: str, detail: str, index: int | None = None) -> Exception:
-    """``cls("`argument[index]` detail")`` that also carries ``argument``, ``index`` and ``detail``.
-
-    The scenario loader re-raises it under the TOML key of the argument, so the rule and its
-    wording live here only.
-    """
-    where = argument if index is None else f"{argument}[{index}]"
-    exc = cls(f"`{where}` {detail}")
-    exc.argument, exc.index, exc.detail = argument, index, detail
-    return exc
-
-
-def _floats(value, what: str) -> np.ndarray:
-    """``value`` as a float array (a copy), or a :class:`SystemModelError` naming the argument."""
-    try:
-        return np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise _argument_error(SystemModelError, what, f"must be numeric, got {value!r:.60}: {exc}") from None
-
-
-def _frozen(arr: np.ndarray) -> np.ndarray:
-    arr.setflags(write=False)
-    return arr
-
-
-def _is_number(value) -> bool:
-    """A real number (Python or NumPy), not a bool."""
-    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
-
-
-def check_x0(system: DiscreteSystem, x0, tol: float = 1e-9) -> np.ndarray:
-    """``x0`` as a read-only float copy of shape ``(n,)``, finite and within the state bounds.
-
-    Raises
-    ------
-    SystemModelError
-        Naming the entry: "`x0[2]` = 3 is outside the state bounds [-2, 2]".
-    """
-    x0 = _floats(x0, "x0").reshape(-1)
-    n = system.n_states
-    if x0.size != n:
-        raise _argument_error(SystemModelError, "x0", f"has {x0.size} entries, the system has {n} states")
-    lo, hi = system.state_lower, system.state_upper
-    # one pass: NaN fails both comparisons (the controller re-validates every step, so this is hot)
-    inside = (x0 >= lo - tol) & (x0 <= hi + tol)
-    if not inside.all():
-        if not np.all(np.isfinite(x0)):
-            raise _argument_error(SystemModelError, "x0", f"must be finite, got {x0}")
-        i = int(np.flatnonzero(~inside)[0])
-        raise _argument_error(SystemModelError, "x0", f"= {x0[i]:g} is outside the state bounds "
-                                                      f"[{lo[i]:g}, {hi[i]:g}]", i)
-    if not np.isfinite(x0).all():  # within infinite bounds
-        raise _argument_error(SystemModelError, "x0", f"must be finite, got {x0}")
-    return _frozen(x0)
-
-
-def check_weights(value, size: int, name: str) -> np.ndarray | None:
-    """A cost weight (``input_weights``/``state_weights``): ``None``, or a read-only ``(size,)`` array >= 0.
-
-    A scalar is broadcast.
-    """
-    if value is None:
-        return None
-    w = _floats(value, name)
-    if w.ndim == 0:
-        w = np.full(size, float(w))
-    if w.shape != (size,):
-        raise _argument_error(SystemModelError, name, f"has {w.size} entries, expected {size}")
-    ok = (w >= 0) & (w < np.inf)  # one pass: NaN fails it too
-    if not ok.all():
-        if not np.all(np.isfinite(w)):
-            raise _argument_error(SystemModelError, name, "must be finite")
-        raise _argument_error(SystemModelError, name, "must be non-negative", int(np.flatnonzero(~ok)[0]))
-    return _frozen(w)
-
-
-def check_x_ref(value, n_states: int, horizon_steps: int) -> np.ndarray | None:
-    """The tracking reference: ``None``, or a finite read-only array of shape ``(n,)`` or ``(N + 1, n)``."""
-    if value is None:
-        return None
-    ref = _floats(value, "x_ref")
-    if ref.shape not in ((n_states,), (horizon_steps + 1, n_states)):
-        raise _argument_error(SystemModelError, "x_ref", f"has shape {ref.shape}, expected ({n_states},) or "
-                                                         f"({horizon_steps + 1}, {n_states})")
-    if not np.all(np.isfinite(ref)):
-        raise _argument_error(SystemModelError, "x_ref", "must be finite")
-    return _frozen(ref)
-
-
 def _check_region_history(problem: "Problem", history) -> dict | None:
     """:attr:`Problem.region_history` normalised (integer steps, renamed polytopes), or the error naming it."""
     if not history:
@@ -258,7 +168,7 @@ def _problem_iv(problem: "Problem") -> None:
     if not is_known_system(system) and not isinstance(system, DiscreteSystem):
         missing = [a for a in ("dt", "n_states", "n_inputs", "n_outputs", "output_names", "C", "state_lower",
                                "state_upper", "input_lower", "input_upper", "output_bounds") if not hasattr(system, a)]
-        raise _argument_error(SystemModelError, "system", f"must be a LinearSystem or MLDSystem (the DiscreteSystem "
+        raise argument_error(SystemModelError, "system", f"must be a LinearSystem or MLDSystem (the DiscreteSystem "
                                                           f"protocol), got {type(system).__name__} (it has no "
                                                           f"`{missing[0] if missing else '?'}`)")
     formula = problem.formula
@@ -310,12 +220,12 @@ def _problem_iv(problem: "Problem") -> None:
     if problem.fixed_inputs is not None:
         u = _floats(problem.fixed_inputs, "fixed_inputs")
         if u.ndim != 2 or u.shape[1] != system.n_inputs:
-            raise _argument_error(SystemModelError, "fixed_inputs", f"has shape {u.shape}, expected "
+            raise argument_error(SystemModelError, "fixed_inputs", f"has shape {u.shape}, expected "
                                                                     f"(i, {system.n_inputs})")
         if u.shape[0] > steps:
             raise SystemModelError(f"{u.shape[0]} fixed inputs, but the horizon has only {steps} steps")
         if not np.all(np.isfinite(u)):
-            raise _argument_error(SystemModelError, "fixed_inputs", "must be finite")
+            raise argument_error(SystemModelError, "fixed_inputs", "must be finite")
         set_(problem, "fixed_inputs", _frozen(u) if u.shape[0] else None)
     set_(problem, "region_history", _check_region_history(problem, problem.region_history))
     if not isinstance(problem.objective, Objective):
@@ -329,8 +239,6 @@ def _problem_iv(problem: "Problem") -> None:
 
 def _check_team(team, system) -> None:
     """A team layout must tile the stacked system's states, inputs and outputs."""
-    from .team import Team
-
     if not isinstance(team, Team):
         raise SpecError(f"`team` must be a mtlmilp.team.Team, got {type(team).__name__}")
     last = team.agents[-1] if team.agents else None
@@ -510,7 +418,7 @@ class Problem:
             unbounded robustness and no ``rho_max``: the message names the formula).
         """
         if not isinstance(system, DiscreteSystem):
-            raise _argument_error(SystemModelError, "system", f"must be a LinearSystem or MLDSystem (the "
+            raise argument_error(SystemModelError, "system", f"must be a LinearSystem or MLDSystem (the "
                                                               f"DiscreteSystem protocol), got {type(system).__name__}")
         if isinstance(formula, str):
             formula = parse(formula)
@@ -551,7 +459,7 @@ class Problem:
 
     @classmethod
     def multi_agent(cls, agents, regions=None, formula=None, separation=None, **options) -> "Problem":
-        """A team of agents as one stacked problem (:func:`mtlmilp.team.multi_agent`, which documents it).
+        """A team of agents as one stacked problem (:func:`mtlmilp.team.stack` stacks it and documents it).
 
         ``agents`` is a sequence of :class:`mtlmilp.team.Agent` (name, x0, optional own system and
         formula over the shared ``regions``); ``formula`` is the joint requirement over qualified
@@ -560,9 +468,7 @@ class Problem:
         ``horizon``, ``input_weights``, ``state_weights``, ``x_ref``, ``name``, ``objective``,
         ``penalty``, ``rho_max``, ``continuous_time``.  The result carries :attr:`team`.
         """
-        from .team import multi_agent
-
-        return multi_agent(agents, regions, formula, separation, **options)
+        return cls.create(**stack_team(agents, regions, formula, separation, **options))
 
     def __repr__(self) -> str:
         name = f"name={self.name!r}, " if self.name else ""

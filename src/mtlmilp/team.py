@@ -77,8 +77,11 @@ from .logic.ast import (
     TRUE, Always, And, Constant, Eventually, Implies, Interval, LinearPredicate, Not, Or, Region, Release, Until,
 )
 from .logic import horizon as formula_horizon
+from .systems import LinearSystem
+from .systems.checks import argument_error, check_x0
+from .systems.kind import is_linear
 
-__all__ = ["Agent", "AgentLayout", "AgentTrajectory", "Team", "conjunction", "multi_agent", "rewrite_names",
+__all__ = ["Agent", "AgentLayout", "AgentTrajectory", "Team", "conjunction", "rewrite_names", "stack",
            "separation_name"]
 
 #: An agent's name: an identifier (it prefixes the agent's atoms, ``r1.goal``).
@@ -318,18 +321,16 @@ def _formula(value, where: str) -> Formula | None:
     return value
 
 
-def _error(cls, argument: str, detail: str, index: int | None = None) -> Exception:
-    from .problem import _argument_error
-
-    return _argument_error(cls, argument, detail, index)
+_error = argument_error
 
 
-def multi_agent(agents: Sequence[Agent], regions: Mapping[str, Polytope] | None = None,
+def stack(agents: Sequence[Agent], regions: Mapping[str, Polytope] | None = None,
                 formula: Formula | str | None = None, separation: float | None = None, *, system=None,
                 rho_d: float = 0.0, horizon: float | None = None, input_weights=None, state_weights=None,
                 x_ref=None, name: str = "", objective=None, penalty: str | None = None,
                 rho_max: float | None = None, continuous_time: bool = False):
-    """The stacked problem of a team (see the module docstring); :meth:`Problem.multi_agent` calls it.
+    """The ingredients of a team's stacked problem (see the module docstring), as keyword arguments of
+    :meth:`Problem.create <mtlmilp.problem.Problem.create>`; :meth:`Problem.multi_agent` builds the problem.
 
     Parameters
     ----------
@@ -349,15 +350,18 @@ def multi_agent(agents: Sequence[Agent], regions: Mapping[str, Polytope] | None 
         Of the stacked problem; ``input_weights`` (and ``state_weights``) may also be given per agent
         (the size of one agent's inputs), repeated for every agent.
 
+    Returns
+    -------
+    dict
+        ``system`` (the block-diagonal stack), ``x0``, ``formula`` (over qualified names, with the
+        separation conjuncts), ``regions`` (lifted per agent), ``horizon``, ``team`` (the layout) and
+        the other options, passed on.
+
     Raises
     ------
     SpecError, SystemModelError
         The message names the argument (``agents[1].name``, ``agents[0].x0``, ``separation``, ...).
     """
-    from .problem import Problem, check_x0
-    from .systems import LinearSystem
-    from .systems.kind import is_linear
-
     agents = list(agents) if isinstance(agents, (list, tuple)) else agents
     if not isinstance(agents, list) or not agents:
         raise SpecError("`agents` must be a non-empty list of Agent")
@@ -469,10 +473,9 @@ def multi_agent(agents: Sequence[Agent], regions: Mapping[str, Polytope] | None 
     n_agents = len(layout)
     input_weights = _per_agent(input_weights, ms, [s.n_inputs for s in systems], n_agents)
     state_weights = _per_agent(state_weights, ns, [s.n_states for s in systems], n_agents)
-    return Problem.create(stacked, cat(x0s), full_formula, all_regions, rho_d=rho_d, horizon=horizon,
-                          input_weights=input_weights, state_weights=state_weights, x_ref=x_ref, name=name,
-                          objective=objective, penalty=penalty, rho_max=rho_max, continuous_time=continuous_time,
-                          team=team)
+    return dict(system=stacked, x0=cat(x0s), formula=full_formula, regions=all_regions, rho_d=rho_d,
+                horizon=horizon, input_weights=input_weights, state_weights=state_weights, x_ref=x_ref, name=name,
+                objective=objective, penalty=penalty, rho_max=rho_max, continuous_time=continuous_time, team=team)
 
 
 def _per_agent(value, total: int, sizes: list[int], n_agents: int):

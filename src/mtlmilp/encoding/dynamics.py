@@ -38,7 +38,7 @@ import numpy as np
 
 from mtlmilp.encoding.model import MilpBuilder
 from mtlmilp.errors import SystemModelError
-from mtlmilp.problem import check_weights, check_x0, check_x_ref
+from mtlmilp.systems.checks import check_weights, check_x0, check_x_ref
 from mtlmilp.systems.linear import DiscreteSystem, interval_image
 from mtlmilp.systems.mld import MLDSystem
 

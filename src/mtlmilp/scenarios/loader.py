@@ -96,7 +96,8 @@ from ..errors import MtlMilpError, ScenarioError, SpecError
 from ..geometry import Polytope
 from ..logic import parse, polarity
 from ..logic import regions as formula_regions
-from ..problem import Problem, check_weights, check_x0, negative_rho_d_message
+from ..problem import Problem, negative_rho_d_message
+from ..systems.checks import check_weights, check_x0
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -550,7 +551,7 @@ class _Parser:
 
     def team_scenario(self, data, name: str, description: str, dt: float) -> Scenario:
         """A team (``[[agents]]``): one stacked problem (:mod:`mtlmilp.team`)."""
-        from ..team import Agent, multi_agent
+        from ..team import Agent
 
         template = None
         if "system" in data:
@@ -617,8 +618,8 @@ class _Parser:
         weights.update(self.objective(objective))
         solver = self.solver(data.get("solver", {}))
         try:
-            problem = multi_agent(agents, regions, joint, separation, rho_d=rho_d, horizon=horizon, name=name,
-                                  continuous_time=continuous_time, **weights)
+            problem = Problem.multi_agent(agents, regions, joint, separation, rho_d=rho_d, horizon=horizon,
+                                          name=name, continuous_time=continuous_time, **weights)
         except MtlMilpError as exc:
             argument = getattr(exc, "argument", None)
             msg = str(exc)
