@@ -39,6 +39,7 @@ from .errors import SpecError, SystemModelError
 from .geometry import Polytope, RegionSchedule
 from .logic import Formula, Monitor, check_bounds, check_regions, nnf, parse, polarity
 from .logic import horizon as formula_horizon
+from .logic.bounds import robustness_cap
 from .systems.checks import _floats, _frozen, _is_number, argument_error, check_weights, check_x0, check_x_ref
 from .systems.kind import system_kind
 from .systems.linear import DiscreteSystem
@@ -550,9 +551,7 @@ class Problem:
         return np.hstack([y, held])
 
     def robustness_cap(self) -> float:
-        """``max_robustness``: the upper end of the maximised robustness (see :mod:`mtlmilp.encoding.bounds`)."""
-        from .logic.bounds import robustness_cap
-
+        """``max_robustness``: the upper end of the maximised robustness (see :mod:`mtlmilp.logic.bounds`)."""
         return robustness_cap(self)
 
     def with_objective(self, objective: "Objective | str", **options) -> "Problem":

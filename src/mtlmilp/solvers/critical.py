@@ -1,7 +1,7 @@
 """``method="critical"``: the paper's Algorithm 1, lazy synthesis from the critical time and predicate.
 
 Saha & Julius (ACC 2016), section 3.  Write :math:`\\mathcal{D}` for the
-dynamics, bounds and L1 cost of :func:`~mtlmilp.solvers.full.base_model`,
+dynamics, bounds and L1 cost of :func:`~mtlmilp.encoding.base.base_model`,
 and :math:`S` for the set of *active* (atom, step) pairs.  Iteration ``i``
 solves
 
@@ -86,7 +86,7 @@ from ..systems.kind import is_mld
 from .registry import check, method_info
 from .backends import SolverOptions, make_backend
 from .progress import Ticker
-from .full import base_model
+from ..encoding.base import base_model
 from . import interrupt
 from ..reductions.scaling import big_m_box
 from ..result import Counts, IterationRecord, SynthesisResult, Timings, WarmStart, verified_result

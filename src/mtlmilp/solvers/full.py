@@ -31,10 +31,10 @@ import time
 
 import numpy as np
 
+from ..encoding.base import base_model, robustness_column
 from ..encoding.boolean import BooleanEncoder
-from ..logic.bounds import robustness_cap
-from ..encoding.dynamics import TrajectoryVars, encode_dynamics
-from ..encoding.model import MilpBuilder, MilpModel
+from ..encoding.dynamics import TrajectoryVars
+from ..encoding.model import MilpModel
 from ..encoding.predicates import AtomEncoder
 from ..encoding.robust import RobustnessEncoder
 from ..errors import SpecError
@@ -47,44 +47,6 @@ from ..reductions.scaling import big_m_box
 from ..result import Counts, SynthesisResult, Timings, WarmStart, verified_result
 
 ENCODINGS = ("boolean", "robustness")
-
-
-def base_model(problem: Problem, builder: MilpBuilder | None = None,
-               cost: str | None = "objective") -> tuple[MilpBuilder, TrajectoryVars]:
-    """Dynamics, bounds and cost only: the paper's MILP-cur of Algorithm 1, step 1.
-
-    ``cost`` is the form of the input/state cost (``"objective"``: the problem's own).
-    """
-    builder = builder or MilpBuilder()
-    traj = encode_dynamics(
-        builder, problem.system, problem.x0, problem.horizon_steps,
-        input_weights=problem.input_weights, state_weights=problem.state_weights, x_ref=problem.x_ref,
-        cost=problem.objective.cost_kind if cost == "objective" else cost,
-    )
-    if problem.fixed_inputs is not None:
-        # Algorithm 2: the applied inputs are history; fixing them fixes the past states.
-        cols = traj.u[: problem.fixed_inputs.shape[0]].reshape(-1)
-        vals = problem.fixed_inputs.reshape(-1)
-        builder.fix_columns(cols, vals)
-    if problem.uses_inputs:
-        traj = _with_input_signal(problem, traj)
-    return builder, traj
-
-
-def _with_input_signal(problem: Problem, traj: TrajectoryVars) -> TrajectoryVars:
-    """``traj`` whose ``y`` columns are the formula's signal :math:`(y_k, u_k)` (:meth:`Problem.signal`).
-
-    The input columns are the ``u_k`` columns themselves (``u_{N-1}`` again at step ``N``, the held
-    input), bounded by the input bounds, so every encoder reads an input atom like an output atom.
-    """
-    from dataclasses import replace
-
-    m = problem.system.n_inputs
-    held = np.vstack([traj.u, traj.u[-1:]])[:, :m]
-    lo = np.broadcast_to(np.asarray(problem.system.input_lower, float)[:m], held.shape)
-    hi = np.broadcast_to(np.asarray(problem.system.input_upper, float)[:m], held.shape)
-    return replace(traj, y=np.hstack([traj.y, held]), y_lower=np.hstack([traj.y_lower, lo]),
-                   y_upper=np.hstack([traj.y_upper, hi]))
 
 
 def build_full_model(problem: Problem, encoding: str | None = "boolean") -> tuple[MilpModel, TrajectoryVars]:
@@ -110,19 +72,6 @@ def build_full_model(problem: Problem, encoding: str | None = "boolean") -> tupl
             enc.sink.add([rho_col, *root.cols], [1.0, *(-v for v in root.vals)], -np.inf, root.const)
         enc.sink.flush(builder, "formula")
     return builder.build(), traj
-
-
-def robustness_column(builder: MilpBuilder, problem: Problem, traj: TrajectoryVars,
-                      y_lower=None, y_upper=None) -> tuple[int, float]:
-    """The ``max_robustness`` column ``r`` in ``[rho_d, cap]`` with cost ``-1``; returns ``(column, cap)``.
-
-    The cap comes from the output bounds ``y_lower``/``y_upper`` (default the trajectory's columns').
-    """
-    if y_lower is None or y_upper is None:
-        y_lower, y_upper = traj.y_lower, traj.y_upper
-    cap = robustness_cap(problem, y_lower, y_upper)
-    col = int(builder.add_vars(1, problem.rho_d, cap, cost=-1.0, name="robustness")[0])
-    return col, cap
 
 
 def solve_full(problem: Problem, *, encoding: str | None = None, solver: str = "highs",

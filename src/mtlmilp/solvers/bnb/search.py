@@ -33,7 +33,7 @@ from ...logic.transform import interval_steps
 from ...problem import Problem
 from ..backends import SolverOptions
 from ..progress import Ticker
-from ..full import base_model, robustness_column
+from ...encoding.base import base_model, robustness_column
 from .bank import LiveLP, build_bank
 from .bounds import implied_output_box, output_box
 from .conflict import Branch, NogoodStore
