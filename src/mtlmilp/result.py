@@ -15,6 +15,7 @@ import numpy as np
 
 from .logic import CriticalWitness
 from .logic.dense import DenseDip
+from .diagnose import explain_infeasible
 from .errors import SpecError
 from .problem import Problem
 from .team import AgentTrajectory, Team
@@ -349,8 +350,6 @@ def _with_cause(problem: Problem, message: str) -> tuple[str, bool]:
     A cause is a proof of infeasibility, so it also turns a method's unproven ``NOT_FOUND`` into
     ``INFEASIBLE``.
     """
-    from .diagnose import explain_infeasible
-
     try:
         cause = explain_infeasible(problem)
     except Exception:  # noqa: BLE001 - a diagnosis must never turn an answer into a crash

@@ -29,8 +29,8 @@ regions' faces, the linear atoms' bounds, ``x0``'s outputs and ``rho_d``) and re
 that size is outside ``[2^-7, 2^13]`` (about 0.008 to 8000): every bundled scenario, and any problem
 in metres, keeps ``s = 1`` and is solved exactly as before.  Otherwise ``s`` brings the size to about 8.
 
-Always checked in the user's units.  :func:`solve_scaled` maps the answer back and re-checks it with
-:func:`~mtlmilp.solvers.result.verified_result` on the *original* problem, whose tolerances scale with
+Always checked in the user's units.  :class:`Rescale` (a reduction, :mod:`mtlmilp.reductions`) maps the answer back and re-checks it with
+:func:`~mtlmilp.result.verified_result` on the *original* problem, whose tolerances scale with
 the problem (:attr:`Problem.robustness_tolerance`).  A problem that cannot be rescaled (an MLD system,
 whose binary inputs and auxiliary variables have no common unit) but whose size is outside the band is
 refused with a one-line :class:`~mtlmilp.errors.SpecError`.
@@ -49,9 +49,11 @@ from ..logic.ast import (
     Always, And, Constant, Eventually, Formula, Implies, LinearPredicate, Not, Or, Region, Release, Until,
 )
 from ..problem import Problem, problem_length, scale_band
+from ..result import SynthesisResult, verified_result
 from ..systems.kind import is_linear
+from .reduction import Reduction
 
-__all__ = ["big_m_box", "check_conditioning", "length_scale", "scaled_problem", "solve_scaled"]
+__all__ = ["Rescale", "big_m_box", "check_conditioning", "length_scale", "scaled_problem", "solve_scaled"]
 
 #: The widest output range a big-M method (``full``, ``critical``) is given, in typical lengths of the
 #: problem: measured on phi1 with every state and input bound at B (range ~ 2B, typical length 4), HiGHS
@@ -239,49 +241,74 @@ def check_scalable(problem: Problem) -> float:
 
 
 def _scale_warm_start(warm, factor: float):
-    """A :class:`~mtlmilp.solvers.result.WarmStart` with its trajectories (incumbent, iterate) times ``factor``."""
+    """A :class:`~mtlmilp.result.WarmStart` with its trajectories (incumbent, iterate) times ``factor``."""
     def scaled(pair):
         return None if pair is None else (np.asarray(pair[0], float) * factor, np.asarray(pair[1], float) * factor)
 
     return replace(warm, incumbent=scaled(warm.incumbent), iterate=scaled(warm.iterate))
 
 
+class Rescale(Reduction):
+    """The rescaling as a reduction: lengths divided by ``s`` (and extreme linear atoms normalised) for the
+    method, the answer multiplied back and re-verified on the original problem.
+
+    ``method`` decides the conditioning check (:func:`check_conditioning`, for the big-M methods), made
+    on the problem the method will see.  For a problem of ordinary size (``s = 1``, no extreme atom) it
+    is the identity.
+    """
+
+    name = "rescale"
+
+    def __init__(self, method: str = "") -> None:
+        self.method = method
+
+    def apply(self, problem: Problem, method_options: dict) -> tuple[Problem, dict, tuple | None]:
+        s = check_scalable(problem)
+        atoms = not _keeps_values(problem) and _needs_atoms(problem.formula)
+        if s == 1.0 and not atoms:
+            check_conditioning(problem, self.method)
+            return problem, method_options, None
+        scaled = scaled_problem(problem, s)
+        check_conditioning(scaled, self.method)
+        opts = dict(method_options)
+        if opts.get("warm_start") is not None:
+            opts["warm_start"] = _scale_warm_start(opts["warm_start"], 1.0 / s)
+        return scaled, opts, (problem, s, atoms)
+
+    def invert(self, result: SynthesisResult, inverse_data: tuple | None) -> SynthesisResult:
+        """The answer (``x``, ``u``) multiplied back and re-verified on the original problem; the bound and
+        the iterations' costs follow the cost's ratio, their robustness is multiplied by ``s``, a warm
+        start's trajectories by ``s``."""
+        if inverse_data is None:
+            return result
+        problem, s, atoms = inverse_data
+        res = result
+        x = None if res.x is None else np.asarray(res.x, float) * s
+        u = None if res.u is None else np.asarray(res.u, float) * s
+        out = verified_result(problem, res.status, x, u, method=res.method, solver=res.solver,
+                              encoding=res.encoding, message=res.message, timings=res.timings, counts=res.counts,
+                              gap=res.gap, raw_status=res.raw_status, iterations=())
+        ratio = (out.cost / res.cost) if (out.cost is not None and res.cost) else s
+        bound = None if res.bound is None else res.bound * ratio
+        iterations = tuple(replace(it, robustness=it.robustness * s,
+                                   cost=None if it.cost is None else it.cost * ratio) for it in res.iterations)
+        warm = getattr(res, "warm_start", None)
+        if warm is not None:
+            out = replace(out, warm_start=_scale_warm_start(warm, s))
+        note = "; ".join(([f"solved with lengths divided by 2^{int(math.log2(s))}"] if s != 1.0 else [])
+                         + (["linear atoms of extreme norm normalised"] if atoms else []))
+        return replace(out, bound=bound, iterations=iterations, portfolio=getattr(res, "portfolio", None),
+                       message=f"{out.message}; {note}" if out.message else note)
+
+
 def solve_scaled(problem: Problem, run, method_options: dict, method: str = ""):
     """Run ``run(problem, **method_options)`` in the problem's scale; the result in the user's units.
 
-    ``run`` is the method's function with its options bound.  With ``s = 1`` it is called as is.
-    Otherwise the answer (``x``, ``u``) is mapped back and re-verified on the original problem;
-    the bound and the iterations' costs follow the cost's ratio, their robustness is multiplied by
-    ``s``.  A ``warm_start`` given in the user's units has its trajectories divided by ``s``, and the
+    ``run`` is the method's function with its options bound: :class:`Rescale` applied, the method
+    run, the answer inverted (what :func:`mtlmilp.reductions.chain.solving_chain` does for ``solve``).
+    A ``warm_start`` given in the user's units has its trajectories divided by ``s``, and the
     result's is multiplied back.
     """
-    from ..result import verified_result
-
-    s = check_scalable(problem)
-    atoms = not _keeps_values(problem) and _needs_atoms(problem.formula)
-    if s == 1.0 and not atoms:
-        check_conditioning(problem, method)
-        return run(problem, **method_options)
-    check_conditioning(scaled_problem(problem, s), method)
-    opts = dict(method_options)
-    if opts.get("warm_start") is not None:
-        opts["warm_start"] = _scale_warm_start(opts["warm_start"], 1.0 / s)
-    res = run(scaled_problem(problem, s), **opts)
-    x = None if res.x is None else np.asarray(res.x, float) * s
-    u = None if res.u is None else np.asarray(res.u, float) * s
-    status = res.status
-    message = res.message
-    out = verified_result(problem, status, x, u, method=res.method, solver=res.solver, encoding=res.encoding,
-                          message=message, timings=res.timings, counts=res.counts, gap=res.gap,
-                          raw_status=res.raw_status, iterations=())
-    ratio = (out.cost / res.cost) if (out.cost is not None and res.cost) else s
-    bound = None if res.bound is None else res.bound * ratio
-    iterations = tuple(replace(it, robustness=it.robustness * s,
-                               cost=None if it.cost is None else it.cost * ratio) for it in res.iterations)
-    warm = getattr(res, "warm_start", None)
-    if warm is not None:
-        out = replace(out, warm_start=_scale_warm_start(warm, s))
-    note = "; ".join(([f"solved with lengths divided by 2^{int(math.log2(s))}"] if s != 1.0 else [])
-                     + (["linear atoms of extreme norm normalised"] if atoms else []))
-    return replace(out, bound=bound, iterations=iterations, portfolio=getattr(res, "portfolio", None),
-                   message=f"{out.message}; {note}" if out.message else note)
+    reduction = Rescale(method)
+    reduced, options, inverse = reduction.apply(problem, method_options)
+    return reduction.invert(run(reduced, **options), inverse)

@@ -11,7 +11,7 @@ from ..status import Status
 from . import interrupt, portfolio, registry
 from .backends import SolverOptions
 from ..result import SynthesisResult
-from ..reductions.scaling import solve_scaled
+from ..reductions import solving_chain
 
 #: Method name -> ``"module:function"`` (derived from :data:`~mtlmilp.solvers.registry.REGISTRY`; kept for
 #: callers that used it).
@@ -125,10 +125,11 @@ def solve(
     def run(p, **opts):
         return fn(p, encoding=encoding, solver=solver, options=options, **opts)
 
-    # lengths far from 1 are solved rescaled and re-checked in the user's units (solvers/scaling.py);
-    # Ctrl-C stops the method, which returns what it has (solvers/interrupt.py)
+    # the reductions (lengths far from 1 rescaled, reductions/) run between the problem and the method,
+    # whose answer comes back verified in the user's units; Ctrl-C stops the method, which returns what
+    # it has (solvers/interrupt.py)
     with interrupt.catching_sigint():
-        result = solve_scaled(problem, run, method_options, info.name)
+        result = solving_chain(problem, info.name).solve(problem, run, method_options)
         hit = interrupt.user_requested()
     return interrupted_result(result) if hit else result
 

@@ -1,0 +1,52 @@
+"""The reductions ``solve`` runs between the user's problem and the method, after cvxpy's ``solving_chain.py``.
+
+:func:`solving_chain` builds the chain for a method; :meth:`Chain.solve` applies each reduction in
+order, runs the method on the last problem and inverts the answer in reverse order, so the result is
+in the user's units and verified on the user's problem.  Today the chain is the rescaling of lengths
+(:class:`~mtlmilp.reductions.scaling.Rescale`); the dense-time strengthening still runs when the
+:class:`~mtlmilp.problem.Problem` is built (:mod:`mtlmilp.continuous`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from ..problem import Problem
+from ..result import SynthesisResult
+from .reduction import Reduction
+from .scaling import Rescale
+
+__all__ = ["Chain", "solving_chain"]
+
+
+@dataclass(frozen=True)
+class Chain:
+    """Reductions applied in order, inverted in reverse order."""
+
+    reductions: tuple[Reduction, ...]
+
+    def apply(self, problem: Problem, method_options: dict[str, Any]) -> tuple[Problem, dict[str, Any], list]:
+        """The problem and options the method sees, and what :meth:`invert` needs (one entry per applied reduction)."""
+        applied = []
+        for reduction in self.reductions:
+            if reduction.accepts(problem):
+                problem, method_options, inverse = reduction.apply(problem, method_options)
+                applied.append((reduction, inverse))
+        return problem, method_options, applied
+
+    def invert(self, result: SynthesisResult, applied: list) -> SynthesisResult:
+        for reduction, inverse in reversed(applied):
+            result = reduction.invert(result, inverse)
+        return result
+
+    def solve(self, problem: Problem, run: Callable[..., SynthesisResult],
+              method_options: dict[str, Any]) -> SynthesisResult:
+        """``run(reduced problem, **reduced options)``, its answer mapped back to ``problem``."""
+        reduced, options, applied = self.apply(problem, method_options)
+        return self.invert(run(reduced, **options), applied)
+
+
+def solving_chain(problem: Problem, method: str) -> Chain:
+    """The reductions ``solve`` runs for ``method`` on ``problem``: the rescaling of lengths."""
+    return Chain((Rescale(method),))
