@@ -40,7 +40,7 @@ def solve_auto(problem: Problem, *, encoding: str | None = None, solver: str = "
         return portfolio.solve_portfolio(problem, encoding=encoding, solver=solver, options=options,
                                          **method_options)
     info = registry.select(problem, solver, encoding)
-    return info.function()(problem, encoding=encoding, solver=solver, options=options, **method_options)
+    return info.body()(problem, encoding=encoding, solver=solver, options=options, **method_options)
 
 
 def solve(
@@ -117,10 +117,11 @@ def solve(
         warnings.warn("`verbose=` of solve() is the solver's log: use `solver_log=`", DeprecationWarning,
                       stacklevel=2)
         solver_log = solver_log or bool(verbose)
-    info = registry.check(method, problem, solver, encoding)  # "auto": what it runs alone (a typed refusal if none)
+    # the one capability check, before dispatch ("auto": what it runs alone; a typed refusal if none)
+    info = registry.check(method, problem, solver, encoding)
     options = SolverOptions(time_limit=time_limit, threads=threads, seed=seed, mip_gap=mip_gap, verbose=solver_log,
                             progress=progress)
-    fn = solve_auto if method == "auto" else info.function()
+    fn = solve_auto if method == "auto" else info.body()
 
     def run(p, **opts):
         return fn(p, encoding=encoding, solver=solver, options=options, **opts)

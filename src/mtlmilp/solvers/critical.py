@@ -83,7 +83,7 @@ from ..logic import Always, And, Constant, LinearPredicate, Not, Region
 from ..problem import Problem
 from ..status import Status
 from ..systems.kind import is_mld
-from .registry import check, method_info
+from .registry import method_info
 from .backends import SolverOptions, make_backend
 from .progress import Ticker
 from ..encoding.base import base_model
@@ -241,8 +241,7 @@ def solve_critical(
         switched on at the end, for the next solve) and ``iterate`` (the last
         MILP trajectory, verified or not, ``None`` if there was none).
     """
-    encoding = encoding or method_info("critical").encodings[0]
-    check("critical", problem, solver, encoding)
+    encoding = encoding or method_info("critical").encodings[0]  # the request was checked before dispatch
     if max_iterations is not None and (int(max_iterations) != max_iterations or max_iterations < 0):
         raise SpecError(f"`max_iterations` must be a non-negative integer, got {max_iterations!r}")
     options = options or SolverOptions()

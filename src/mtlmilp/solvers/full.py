@@ -98,8 +98,7 @@ def solve_full(problem: Problem, *, encoding: str | None = None, solver: str = "
     SynthesisResult
         ``method="full"``, verified by the monitor.
     """
-    encoding = encoding or method_info("full").encodings[0]
-    check("full", problem, solver, encoding)
+    encoding = encoding or method_info("full").encodings[0]  # the request was checked before dispatch
     options = options or SolverOptions()
     t0 = time.perf_counter()
     model, traj = build_full_model(problem, encoding)

@@ -184,7 +184,7 @@ class _Entrant:
         self.started = time.perf_counter()
         try:
             with interrupt.stoppable(self.stop):
-                fn = registry.method_info(self.name).function()
+                fn = registry.method_info(self.name).body()  # portfolio_refusal checked both
                 self.result = fn(problem, encoding=encoding, solver=solver, options=options, **method_options)
         except BaseException as exc:  # noqa: BLE001 - handed to the calling thread, which re-raises it
             self.error = exc

@@ -6,7 +6,12 @@ controller's default method, ``mtlmilp demo`` and every benchmark label.
 
 A method is a :class:`MethodInfo` record in :data:`REGISTRY`.  What a method can
 solve is declared per *capability dimension* (:data:`DIMENSIONS`): for each
-dimension the record lists the values it supports, and
+dimension the record lists the values it supports.  What a problem's objective
+needs is a *set* of attributes (:data:`ATTRIBUTES`, after Drake's
+``solvers/program_attribute.h``): ``quadratic_cost``, ``robustness_objective``;
+each record lists the attributes it supports on each backend, and a request is
+served when its required set is a subset of that (HiGHS has no MIQP follows
+from ``{quadratic_cost}`` not in ``full``'s HiGHS set).
 :meth:`MethodInfo.accepts` returns the reason for a refusal (or ``None``)::
 
     >>> from mtlmilp.solvers.registry import method_info
@@ -18,6 +23,11 @@ Adding a dimension (an objective kind, continuous-time semantics, ...) is one
 :class:`Request`, the error class of a refusal) plus the supported values in each
 record's ``supports``; a record that does not list a dimension supports only its
 ``default`` value.  Nothing outside this module needs to change.
+
+The check runs once, before dispatch (as Drake's ``SolverBase::Solve`` before
+``DoSolve``): :func:`mtlmilp.solve` checks and then runs :meth:`MethodInfo.body`;
+a caller that skips ``solve`` calls :meth:`MethodInfo.function`, which checks the
+request and then runs the body.
 """
 
 from __future__ import annotations
@@ -31,8 +41,9 @@ from ..errors import MtlMilpError, SolverOptionsError, SpecError
 from ..systems.kind import system_kind
 
 __all__ = [
-    "AUTO_ORDER", "BENCH_LABELS", "BenchLabel", "DIMENSIONS", "Dimension", "MethodInfo", "REGISTRY", "Request",
-    "bench_label", "check", "method_help", "method_info", "method_names", "select", "solver_installed",
+    "ATTRIBUTES", "AUTO_ORDER", "BENCH_LABELS", "BenchLabel", "DIMENSIONS", "Dimension", "MethodInfo", "REGISTRY",
+    "Request", "bench_label", "check", "method_help", "method_info", "method_names", "required_attributes", "select",
+    "solver_installed",
 ]
 
 
@@ -75,28 +86,32 @@ def _problem_atoms(request: Request):
     return "inputs" if request.problem is not None and request.problem.uses_inputs else None
 
 
-def _problem_objective(request: Request):
-    """The objective kind; a quadratic one names the solver too (a MILP method needs a mixed-integer QP solver)."""
-    if request.problem is None:
-        return None
-    goal = request.problem.objective
-    if goal.is_quadratic:
-        return f"{goal.kind} on {request.solver}" if goal.kind == "quadratic" else \
-            f"{goal.kind} with quadratic penalty on {request.solver}"
-    return goal.kind
-
-
 #: The capability dimensions every method declares (see the module docstring to add one).
 DIMENSIONS: tuple[Dimension, ...] = (
     Dimension("solver", "solver", lambda r: r.solver, SolverOptionsError, "highs"),
     Dimension("encoding", "encoding", lambda r: r.encoding, SpecError, "boolean"),
     Dimension("system", "system", _problem_system_kind, SpecError, "linear"),
     Dimension("atoms", "atoms over", _problem_atoms, SpecError, "outputs"),
-    Dimension("objective", "objective", _problem_objective, SolverOptionsError, "l1"),
 )
 
-#: A MILP method's objectives: l1, max_robustness with an L1 or no penalty, and quadratic costs on Gurobi only.
-_MILP_OBJECTIVES = ("l1", "max_robustness", "quadratic on gurobi", "max_robustness with quadratic penalty on gurobi")
+#: What a problem's objective can require of a method and its backend (name -> how a refusal names it).
+ATTRIBUTES: Mapping[str, str] = {
+    "quadratic_cost": "quadratic costs",
+    "robustness_objective": "robustness maximisation",
+}
+#: A refusal of an attribute is a request the backend cannot serve.
+ATTRIBUTE_ERROR = SolverOptionsError
+
+
+def required_attributes(problem) -> frozenset[str]:
+    """The attributes of :data:`ATTRIBUTES` that ``problem``'s objective requires (none for ``l1``)."""
+    if problem is None:
+        return frozenset()
+    goal = problem.objective
+    return frozenset({"quadratic_cost"} if goal.is_quadratic else ()) | \
+        frozenset({"robustness_objective"} if goal.maximises_robustness else ())
+
+
 _NO_MIQP = ("HiGHS has no mixed-integer QP solver: use method 'bnb' (linear systems; its node problems are "
             "QPs HiGHS solves) or solver 'gurobi'")
 
@@ -122,8 +137,11 @@ class MethodInfo:
     supports : mapping of str to tuple
         For each dimension of :data:`DIMENSIONS`, the values the method accepts (the first
         is its default); a dimension not listed supports only its ``default``.
+    attributes : mapping of str to frozenset
+        For each backend, the attributes of :data:`ATTRIBUTES` the method supports there (a
+        backend not listed: none).
     reasons : mapping of str to str
-        Why a dimension is restricted (appended to a refusal).
+        Why a dimension or an attribute is restricted (appended to a refusal).
     reports_encoding : bool
         ``False`` when the method has no MILP encoding of its own (``bnb``): its results
         carry ``encoding=None``.
@@ -135,6 +153,7 @@ class MethodInfo:
     summary: str
     exactness: str
     supports: Mapping[str, tuple] = field(default_factory=dict)
+    attributes: Mapping[str, frozenset] = field(default_factory=dict)
     reasons: Mapping[str, str] = field(default_factory=dict)
     reports_encoding: bool = True
 
@@ -156,14 +175,36 @@ class MethodInfo:
         """Proves optimality (or infeasibility) on every problem it accepts."""
         return self.exactness == "exact"
 
-    def function(self) -> Callable:
-        """The method's function (imported on first use)."""
+    def body(self) -> Callable:
+        """The method's function itself (imported on first use), for a caller that has checked the request."""
         module, func = self.target.split(":")
         return getattr(importlib.import_module(module), func)
 
+    def function(self) -> Callable:
+        """The method's function behind the registry's gate: the request is checked, then the body runs.
+
+        Called as ``fn(problem, *, encoding=None, solver="highs", options=None, **method_options)``.
+        """
+        body = self.body()
+
+        def checked(problem, *args, encoding: str | None = None, solver: str = "highs", **kwargs):
+            check(self.name, problem, solver, encoding)
+            return body(problem, *args, encoding=encoding, solver=solver, **kwargs)
+
+        checked.__name__, checked.__qualname__, checked.__doc__ = body.__name__, body.__qualname__, body.__doc__
+        checked.__wrapped__ = body
+        return checked
+
+    def supported_attributes(self, solver: str) -> frozenset[str]:
+        """The attributes of :data:`ATTRIBUTES` this method supports on backend ``solver``."""
+        return frozenset(self.attributes.get(solver, ()))
+
     def refusal(self, problem=None, solver: str = "highs", encoding: str | None = None,
-                **options) -> tuple[Dimension, str] | None:
-        """The first dimension this method cannot serve for the request, with the reason; else ``None``."""
+                **options) -> tuple[Any, str] | None:
+        """What this method cannot serve for the request, as ``(dimension or error class, reason)``; else ``None``.
+
+        The dimensions in the order of :data:`DIMENSIONS` first, then the objective's attributes.
+        """
         request = Request(problem, solver, encoding, options)
         for dim in DIMENSIONS:
             value = dim.value(request)
@@ -175,6 +216,14 @@ class MethodInfo:
                 text = (f"method '{self.name}' supports {dim.what} {' or '.join(map(str, allowed))} only, "
                         f"not {value!r}")
                 return dim, text + (f" ({why})" if why else "")
+        missing = sorted(required_attributes(problem) - self.supported_attributes(solver))
+        if missing:
+            what = " with ".join(ATTRIBUTES[a] for a in missing)
+            elsewhere = [b for b, attrs in self.attributes.items() if set(missing) <= attrs]
+            text = (f"method '{self.name}' supports {what} on {' or '.join(elsewhere)} only, not on {solver!r}"
+                    if elsewhere else f"method '{self.name}' supports no {what}")
+            whys = [self.reasons[a] for a in missing if a in self.reasons]
+            return _AttributeRefusal, text + (f" ({'; '.join(whys)})" if whys else "")
         return None
 
     def accepts(self, problem=None, solver: str = "highs", encoding: str | None = None, **options) -> str | None:
@@ -195,6 +244,16 @@ class MethodInfo:
         return None if refused is None else refused[1]
 
 
+@dataclass(frozen=True)
+class _Refused:
+    """The refusal of an attribute: raised as :data:`ATTRIBUTE_ERROR` (as a dimension's refusal is its ``error``)."""
+
+    error: type[MtlMilpError]
+
+
+_AttributeRefusal = _Refused(ATTRIBUTE_ERROR)
+
+
 def _dimension(name: str) -> Dimension:
     for dim in DIMENSIONS:
         if dim.name == name:
@@ -208,27 +267,28 @@ REGISTRY: tuple[MethodInfo, ...] = (
         "full", "mtlmilp.solvers.full:solve_full", "full",
         "one MILP of the whole formula (Boolean or BluSTL's robustness encoding)", "exact",
         supports={"solver": ("highs", "gurobi"), "encoding": ("boolean", "robustness"), "system": ("linear", "mld"),
-                  "atoms": ("outputs", "inputs"),
-                  "objective": _MILP_OBJECTIVES},
-        reasons={"objective": _NO_MIQP},
+                  "atoms": ("outputs", "inputs")},
+        attributes={"highs": frozenset({"robustness_objective"}),
+                    "gurobi": frozenset({"robustness_objective", "quadratic_cost"})},
+        reasons={"quadratic_cost": _NO_MIQP},
     ),
     MethodInfo(
         "critical", "mtlmilp.solvers.critical:solve_critical", "critical (Algorithm 1)",
         "the paper's Algorithm 1: lazy MILPs over critical (atom, step) pairs",
         "exact for G/& formulas only (elsewhere a found plan is feasible, and no plan proves nothing)",
         supports={"solver": ("highs", "gurobi"), "encoding": ("boolean",), "system": ("linear", "mld"),
-                  "atoms": ("outputs", "inputs"),
-                  "objective": ("l1", "quadratic on gurobi")},
+                  "atoms": ("outputs", "inputs")},
+        attributes={"gurobi": frozenset({"quadratic_cost"})},
         reasons={"encoding": "Algorithm 1 has one encoding of its critical constraints",
-                 "objective": "Algorithm 1 stops at the first trajectory with robustness >= rho_d, so it cannot "
-                              "maximise robustness; " + _NO_MIQP},
+                 "robustness_objective": "Algorithm 1 stops at the first trajectory with robustness >= rho_d, so it "
+                                         "cannot maximise robustness",
+                 "quadratic_cost": _NO_MIQP},
     ),
     MethodInfo(
         "bnb", "mtlmilp.solvers.bnb:solve_bnb", "bnb",
         "critical-point branch-and-bound over LPs (no big-M)", "exact",
-        supports={"solver": ("highs",), "encoding": ("boolean",), "system": ("linear",),
-                  "objective": ("l1", "quadratic on highs", "max_robustness",
-                                "max_robustness with quadratic penalty on highs")},
+        supports={"solver": ("highs",), "encoding": ("boolean",), "system": ("linear",)},
+        attributes={"highs": frozenset({"quadratic_cost", "robustness_objective"})},
         reasons={"solver": "its node LPs are warm-started HiGHS LPs",
                  "encoding": "it branches on the formula's Boolean structure with its own big-M-free rows",
                  "system": "an MLD system has integer auxiliaries: use method 'full'",
@@ -278,8 +338,9 @@ def check(name: str, problem=None, solver: str = "highs", encoding: str | None =
           **options) -> MethodInfo:
     """The record of ``name`` if it accepts the request (``"auto"`` resolves), else the typed refusal.
 
-    Every method function calls this first, so that a method asked for something it
-    would ignore or cannot do refuses with the same reason everywhere.
+    The one gate before dispatch: :func:`mtlmilp.solve` calls it, and so does every
+    :meth:`MethodInfo.function`, so that a method asked for something it would ignore or
+    cannot do refuses with the same reason everywhere.
     """
     if name == "auto":
         return select(problem, solver, encoding, **options)
