@@ -18,7 +18,7 @@ Three kinds, all subject to the dynamics, the bounds and
     :math:`\\rho_\\varphi` is the margin robustness at step 0 (the one the
     encodings use).  :math:`\\rho_{max}` is an explicit cap (``rho_max``) or,
     when none is given, an upper bound of the robustness that follows from
-    the output bounds (:func:`mtlmilp.encoding.bounds.robustness_upper_bound`);
+    the output bounds (:func:`mtlmilp.logic.bounds.robustness_upper_bound`);
     a formula whose robustness has no finite bound (``G !unsafe`` on
     unbounded outputs, ``true``) is an error unless ``rho_max`` is given.
 """

@@ -53,7 +53,7 @@ from .team import stack as stack_team
 ROBUSTNESS_TOLERANCE = 1e-6
 
 #: Problems whose typical length (:func:`problem_length`) lies in ``[2**SCALE_BAND[0], 2**SCALE_BAND[1]]``
-#: are solved as they are; others with their lengths divided by a power of two (:mod:`mtlmilp.solvers.scaling`).
+#: are solved as they are; others with their lengths divided by a power of two (:mod:`mtlmilp.reductions.scaling`).
 SCALE_BAND = (-7, 13)
 
 #: The typical length a rescaled problem is brought to.
@@ -498,7 +498,7 @@ class Problem:
     def length_scale(self) -> float:
         """The power of two the problem's lengths are divided by for the solvers (1.0 for ordinary sizes).
 
-        See :mod:`mtlmilp.solvers.scaling`: ``1.0`` when :func:`problem_length` is in :func:`scale_band`,
+        See :mod:`mtlmilp.reductions.scaling`: ``1.0`` when :func:`problem_length` is in :func:`scale_band`,
         else ``2**round(log2(length / 8))``.
         """
         length = problem_length(self)

@@ -2,7 +2,7 @@
 
 Each case is the planar double integrator of :mod:`mtlmilp.bench.scaling` (its seeded obstacle
 fields, ``rho_d = 0.3``, ``N = 20``), made infeasible by a combination that no single atom shows
-(so :mod:`mtlmilp.solvers.diagnose` finds no cheap cause):
+(so :mod:`mtlmilp.diagnose` finds no cheap cause):
 
 * ``core``: an obstacle ``core`` of side 1 at the goal's centre; the goal (side 2) shrunk by
   ``rho_d`` is inside ``core`` bloated by ``rho_d``, so "in the goal" and "out of ``core``" never hold

@@ -143,7 +143,7 @@ def _with_conflict(result, problem):
     """An infeasible ``result`` whose message also says which part of the formula cannot be met.
 
     Only for a proof of infeasibility (an exact method) without a cheap cause: solves parts of the
-    formula (:func:`~mtlmilp.solvers.diagnose.conflicting_parts`), for at most about twice the time
+    formula (:func:`~mtlmilp.solvers.explain.conflicting_parts`), for at most about twice the time
     of the solve itself (between 2 and :data:`CONFLICT_SEARCH_S` seconds).
     """
     from dataclasses import replace

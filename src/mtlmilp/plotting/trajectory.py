@@ -406,7 +406,7 @@ def _region_artists(ax, spec, regions, rho_d, safe, unsafe, clip, labels=True) -
 def atom_steps(problem) -> dict:
     """Every atom of the NNF and the steps ``0 .. N`` at which the formula reads it (a boolean mask each).
 
-    From :func:`mtlmilp.encoding.instances.reachable_atom_steps`; used to draw a threshold only where
+    From :func:`mtlmilp.logic.instances.reachable_atom_steps`; used to draw a threshold only where
     it is required.
     """
     from ..logic.instances import reachable_atom_steps

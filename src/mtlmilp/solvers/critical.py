@@ -58,7 +58,7 @@ trajectory found": nothing is proven) outside it; a time limit ->
 returned a point that violates a row it was given: if the robustness is
 still within :data:`~mtlmilp.problem.ROBUSTNESS_TOLERANCE` of ``rho_d``
 the trajectory is returned (the solver's feasibility tolerance, accepted by
-:func:`~mtlmilp.solvers.result.verified_result`); otherwise ``ERROR`` with
+:func:`~mtlmilp.result.verified_result`); otherwise ``ERROR`` with
 the reason.  The iteration budget (``max_iterations``), the time budget
 (``options.time_limit``, over the whole loop) and a ``callback`` that
 returns ``True`` stop the loop with ``NOT_FOUND`` (``TIME_LIMIT`` for the time
@@ -106,7 +106,7 @@ _NOT_OPTIMAL = "Algorithm 1 is optimal only for G/& formulas"
 def candidate_steps(formula, dt: float, N: int) -> dict[Hashable, frozenset[int]]:
     """``atom -> steps`` at which the NNF ``formula`` (evaluated at step 0) can ask about the atom.
 
-    The reachable (atom, step) pairs of :func:`mtlmilp.encoding.instances.reachable_atom_steps`
+    The reachable (atom, step) pairs of :func:`mtlmilp.logic.instances.reachable_atom_steps`
     (atoms as they occur in the NNF: ``p``, ``!p``, linear predicates, constants).  For
     the ``G``/``&`` fragment these are exactly the atom instances every solution must satisfy.
     """
