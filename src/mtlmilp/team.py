@@ -1,4 +1,8 @@
-"""Teams of agents compiled into one stacked :class:`~mtlmilp.problem.Problem`.
+"""Teams of agents stacked into the ingredients of one :class:`~mtlmilp.problem.Problem` (:func:`stack`).
+
+:meth:`Problem.multi_agent <mtlmilp.problem.Problem.multi_agent>` builds the problem from them, so this
+module, below ``problem.py``, never imports it (the stacking of systems belongs to the systems layer,
+as python-control's ``bdalg.append``).
 
 A team of ``n`` agents, agent ``i`` with its own linear system
 :math:`x^i_{k+1} = A_i x^i_k + B_i u^i_k,\\ y^i_k = C_i x^i_k` (all with the
