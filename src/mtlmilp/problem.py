@@ -40,7 +40,7 @@ from .geometry import Polytope, RegionSchedule
 from .logic import Formula, Monitor, check_bounds, check_regions, nnf, parse, polarity
 from .logic import horizon as formula_horizon
 from .logic.bounds import robustness_cap
-from .systems.checks import _floats, _frozen, _is_number, argument_error, check_weights, check_x0, check_x_ref
+from .systems.checks import argument_error, check_weights, check_x0, check_x_ref, float_array, is_real, read_only
 from .systems.kind import system_kind
 from .systems.linear import DiscreteSystem
 from .logic.transform import minimum_horizon, output_names as formula_output_names, seconds_to_steps
@@ -200,7 +200,7 @@ def _problem_iv(problem: "Problem") -> None:
             _FORMULAS_CHECKED.clear()
         _FORMULAS_CHECKED[id(formula)] = (formula, context)
     rho_d = problem.rho_d
-    if not (_is_number(rho_d) and math.isfinite(rho_d)):
+    if not (is_real(rho_d) and math.isfinite(rho_d)):
         raise SpecError(f"the required robustness rho_d must be a finite number, got {rho_d!r}")
     if rho_d < 0:
         raise SpecError(negative_rho_d_message(rho_d))
@@ -219,7 +219,7 @@ def _problem_iv(problem: "Problem") -> None:
     set_(problem, "state_weights", check_weights(problem.state_weights, system.n_states, "state_weights"))
     set_(problem, "x_ref", check_x_ref(problem.x_ref, system.n_states, int(steps)))
     if problem.fixed_inputs is not None:
-        u = _floats(problem.fixed_inputs, "fixed_inputs")
+        u = float_array(problem.fixed_inputs, "fixed_inputs")
         if u.ndim != 2 or u.shape[1] != system.n_inputs:
             raise argument_error(SystemModelError, "fixed_inputs", f"has shape {u.shape}, expected "
                                                                     f"(i, {system.n_inputs})")
@@ -227,7 +227,7 @@ def _problem_iv(problem: "Problem") -> None:
             raise SystemModelError(f"{u.shape[0]} fixed inputs, but the horizon has only {steps} steps")
         if not np.all(np.isfinite(u)):
             raise argument_error(SystemModelError, "fixed_inputs", "must be finite")
-        set_(problem, "fixed_inputs", _frozen(u) if u.shape[0] else None)
+        set_(problem, "fixed_inputs", read_only(u) if u.shape[0] else None)
     set_(problem, "region_history", _check_region_history(problem, problem.region_history))
     if not isinstance(problem.objective, Objective):
         raise SpecError(f"`objective` must be an Objective (or a kind name through Problem.create), "
@@ -440,7 +440,7 @@ class Problem:
                 raise SpecError("the formula has an unbounded operator: give the horizon in seconds")
             steps = seconds_to_steps(own, dt, "horizon")
         else:
-            if not _is_number(horizon) or not math.isfinite(horizon):
+            if not is_real(horizon) or not math.isfinite(horizon):
                 raise SpecError(f"the horizon must be a finite number of seconds, got {horizon!r}")
             horizon = float(horizon)
             steps = seconds_to_steps(float(horizon), dt, "horizon")

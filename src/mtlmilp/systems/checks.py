@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import SystemModelError
 from .linear import DiscreteSystem
 
-__all__ = ["argument_error", "check_weights", "check_x0", "check_x_ref"]
+__all__ = ["argument_error", "check_weights", "check_x0", "check_x_ref", "float_array", "is_real", "read_only"]
 
 
 def argument_error(cls, argument: str, detail: str, index: int | None = None) -> Exception:
@@ -29,7 +29,7 @@ def argument_error(cls, argument: str, detail: str, index: int | None = None) ->
     return exc
 
 
-def _floats(value, what: str) -> np.ndarray:
+def float_array(value, what: str) -> np.ndarray:
     """``value`` as a float array (a copy), or a :class:`SystemModelError` naming the argument."""
     try:
         return np.array(value, dtype=float)
@@ -37,12 +37,13 @@ def _floats(value, what: str) -> np.ndarray:
         raise argument_error(SystemModelError, what, f"must be numeric, got {value!r:.60}: {exc}") from None
 
 
-def _frozen(arr: np.ndarray) -> np.ndarray:
+def read_only(arr: np.ndarray) -> np.ndarray:
+    """``arr`` itself, no longer writeable (a validated problem's arrays cannot change under it)."""
     arr.setflags(write=False)
     return arr
 
 
-def _is_number(value) -> bool:
+def is_real(value) -> bool:
     """A real number (Python or NumPy), not a bool."""
     return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
 
@@ -55,7 +56,7 @@ def check_x0(system: DiscreteSystem, x0, tol: float = 1e-9) -> np.ndarray:
     SystemModelError
         Naming the entry: "`x0[2]` = 3 is outside the state bounds [-2, 2]".
     """
-    x0 = _floats(x0, "x0").reshape(-1)
+    x0 = float_array(x0, "x0").reshape(-1)
     n = system.n_states
     if x0.size != n:
         raise argument_error(SystemModelError, "x0", f"has {x0.size} entries, the system has {n} states")
@@ -70,7 +71,7 @@ def check_x0(system: DiscreteSystem, x0, tol: float = 1e-9) -> np.ndarray:
                                                       f"[{lo[i]:g}, {hi[i]:g}]", i)
     if not np.isfinite(x0).all():  # within infinite bounds
         raise argument_error(SystemModelError, "x0", f"must be finite, got {x0}")
-    return _frozen(x0)
+    return read_only(x0)
 
 
 def check_weights(value, size: int, name: str) -> np.ndarray | None:
@@ -80,7 +81,7 @@ def check_weights(value, size: int, name: str) -> np.ndarray | None:
     """
     if value is None:
         return None
-    w = _floats(value, name)
+    w = float_array(value, name)
     if w.ndim == 0:
         w = np.full(size, float(w))
     if w.shape != (size,):
@@ -90,17 +91,17 @@ def check_weights(value, size: int, name: str) -> np.ndarray | None:
         if not np.all(np.isfinite(w)):
             raise argument_error(SystemModelError, name, "must be finite")
         raise argument_error(SystemModelError, name, "must be non-negative", int(np.flatnonzero(~ok)[0]))
-    return _frozen(w)
+    return read_only(w)
 
 
 def check_x_ref(value, n_states: int, horizon_steps: int) -> np.ndarray | None:
     """The tracking reference: ``None``, or a finite read-only array of shape ``(n,)`` or ``(N + 1, n)``."""
     if value is None:
         return None
-    ref = _floats(value, "x_ref")
+    ref = float_array(value, "x_ref")
     if ref.shape not in ((n_states,), (horizon_steps + 1, n_states)):
         raise argument_error(SystemModelError, "x_ref", f"has shape {ref.shape}, expected ({n_states},) or "
                                                          f"({horizon_steps + 1}, {n_states})")
     if not np.all(np.isfinite(ref)):
         raise argument_error(SystemModelError, "x_ref", "must be finite")
-    return _frozen(ref)
+    return read_only(ref)
