@@ -13,7 +13,7 @@ condition: the dense-feasible set can be larger, so the dense optimum can be
 cheaper), ``critical`` is optimal only when ``phi^P`` is in Theorem 1's
 ``G``/``&`` fragment (an unsafe region never is: its strengthening is a
 disjunction).  Every returned plan is re-checked with the dense monitor
-(:func:`mtlmilp.solvers.result.verified_result`): below ``rho_d`` is an
+(:func:`mtlmilp.result.verified_result`): below ``rho_d`` is an
 ``error``, never a success.
 
 **The one-step facts.**  Let ``delta(a)`` bound how far the arc strays from

@@ -115,7 +115,7 @@ def test_every_listed_subcommand_is_registered():
 def test_time_limit_exit_code(monkeypatch, capsys):
     """Status -> exit code mapping, without depending on the solver's speed."""
     import mtlmilp.solvers.api as api
-    from mtlmilp.solvers.result import SynthesisResult
+    from mtlmilp.result import SynthesisResult
     from mtlmilp.status import Status
 
     def fake(problem, method, **kw):

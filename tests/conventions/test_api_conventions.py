@@ -34,7 +34,7 @@ def _public_api():
     """The objects users call: the top level, each method, and the controller and scenario entry points."""
     from mtlmilp.control import RecedingHorizonController, controller_for_scenario, run_receding_horizon
     from mtlmilp.scenarios import load_scenario
-    from mtlmilp.solvers.result import WarmStart
+    from mtlmilp.result import WarmStart
 
     objs = {name: getattr(mtlmilp, name) for name in mtlmilp.__all__
             if inspect.isfunction(getattr(mtlmilp, name)) or inspect.isclass(getattr(mtlmilp, name))}

@@ -8,7 +8,7 @@ import pytest
 from mtlmilp import Problem, SpecError, solve
 from mtlmilp.cli import main
 from mtlmilp.scenarios import load_scenario
-from mtlmilp.solvers.diagnose import explain_infeasible
+from mtlmilp.diagnose import explain_infeasible
 from mtlmilp.systems import double_integrator
 
 PHI1 = "G !unsafe & G[8.5,10] goal"

@@ -10,7 +10,7 @@ import pytest
 
 import mtlmilp
 from mtlmilp import EncodingError, Polytope, parse
-from mtlmilp.encoding.instances import reachable_atom_steps, window
+from mtlmilp.logic.instances import reachable_atom_steps, window
 from mtlmilp.logic import Formula, Implies, Not, Region
 from mtlmilp.problem import Problem
 from mtlmilp.solvers.bnb.bounds import implied_output_box

@@ -23,7 +23,7 @@ from mtlmilp import Polytope, Problem, SpecError, Status, robustness
 from mtlmilp.continuous import dense_robustness_of, strengthen
 from mtlmilp.logic import nnf
 from mtlmilp.scenarios import load_scenario
-from mtlmilp.solvers.result import verified_result
+from mtlmilp.result import verified_result
 from mtlmilp.systems import LinearSystem, double_integrator
 from mtlmilp.systems.intersample import chord_deviation_bound, output_path
 

@@ -13,7 +13,7 @@ from mtlmilp.errors import SpecError
 from mtlmilp.logic import Not, Region
 from mtlmilp.solvers import critical
 from mtlmilp.solvers.critical import candidate_steps, in_theorem1_fragment, solve_critical
-from mtlmilp.solvers.result import WarmStart
+from mtlmilp.result import WarmStart
 from mtlmilp.systems import double_integrator
 
 PHI1 = "G !unsafe & G[8.5,10] goal"

@@ -9,7 +9,7 @@ import pytest
 from mtlmilp import Problem, solve
 from mtlmilp.cli import main
 from mtlmilp.scenarios import list_scenarios, load_scenario
-from mtlmilp.solvers.diagnose import explain_infeasible, reachable_output_box
+from mtlmilp.diagnose import explain_infeasible, reachable_output_box
 from mtlmilp.systems import double_integrator
 
 WAREHOUSE = """
@@ -104,7 +104,7 @@ def test_reachable_box_contains_simulated_trajectories():
 
 def test_otherwise_the_part_of_the_formula_that_cannot_be_met_is_named(tmp_path, capsys):
     """No cheap cause: the CLI solves parts of the formula (exact method) and names the pair that conflicts."""
-    from mtlmilp.solvers.diagnose import conflicting_parts
+    from mtlmilp.solvers.explain import conflicting_parts
 
     path = _write(tmp_path, WAREHOUSE, formula='formula = "G !shelf & G[9,10] pickup & G[0,10] (x >= 0)"')
     sc = load_scenario(path)

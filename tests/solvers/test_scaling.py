@@ -52,7 +52,7 @@ def test_phi1_scaled_has_the_scaled_optimum(method, encoding, s):
 
 def test_scaling_is_exact_and_ordinary_problems_are_left_alone():
     from mtlmilp.scenarios import list_scenarios, load_scenario
-    from mtlmilp.solvers.scaling import scaled_problem
+    from mtlmilp.reductions.scaling import scaled_problem
 
     for name in list_scenarios():
         assert load_scenario(name).problem.length_scale == 1.0, name
@@ -120,7 +120,7 @@ def test_outputs_far_wider_than_the_problem_are_refused_by_big_m_methods(tmp_pat
 def test_a_result_below_rho_d_at_small_scale_is_no_success():
     from dataclasses import replace
 
-    from mtlmilp.solvers.result import verified_result
+    from mtlmilp.result import verified_result
 
     p = _phi1_scaled(1e-6)
     good = solve(p, "bnb")
@@ -142,7 +142,7 @@ def test_continuous_time_is_unit_free(s):
     gave 8.68e9 'optimal' instead of 1e9 x 9.09, a strengthening with straight chords)."""
     from dataclasses import replace
 
-    from mtlmilp.solvers.scaling import scaled_problem
+    from mtlmilp.reductions.scaling import scaled_problem
 
     plain = replace(_phi1_scaled(1.0), continuous_time=True)
     scaled = replace(_phi1_scaled(s), continuous_time=True)

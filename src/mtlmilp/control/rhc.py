@@ -40,7 +40,7 @@ re-checked with the monitor and kept without solving (``status="kept"``).
 A plant that lands within ``replan_tolerance`` of the prediction also keeps
 the plan, re-simulated from the measured state, if it still has robustness
 ``>= rho_d`` (it is then near-optimal, not re-proven optimal).
-Otherwise the method gets a :class:`~mtlmilp.solvers.result.WarmStart`
+Otherwise the method gets a :class:`~mtlmilp.result.WarmStart`
 (``warm_start=``, which every method takes) built from the previous step's
 result: ``critical`` uses its active set, ``bnb`` the previous plan as
 incumbent when it still satisfies the formula under the new regions and its
@@ -88,7 +88,7 @@ from ..geometry import Polytope, RegionSchedule
 from ..logic import polarity
 from ..problem import Problem
 from ..solvers.api import solve
-from ..solvers.result import WarmStart
+from ..result import WarmStart
 from ..solvers.registry import check, method_names, select
 from ..status import Status, StrEnum
 from .brake import brake_input

@@ -11,8 +11,8 @@ from ..problem import Problem
 from ..status import Status
 from . import interrupt, portfolio, registry
 from .backends import SolverOptions
-from .result import SynthesisResult
-from .scaling import solve_scaled
+from ..result import SynthesisResult
+from ..reductions import solving_chain
 
 #: Method name -> ``"module:function"`` (derived from :data:`~mtlmilp.solvers.registry.REGISTRY`; kept for
 #: callers that used it).
@@ -41,7 +41,7 @@ def solve_auto(problem: Problem, *, encoding: str | None = None, solver: str = "
         return portfolio.solve_portfolio(problem, encoding=encoding, solver=solver, options=options,
                                          **method_options)
     info = registry.select(problem, solver, encoding)
-    return info.function()(problem, encoding=encoding, solver=solver, options=options, **method_options)
+    return info.body()(problem, encoding=encoding, solver=solver, options=options, **method_options)
 
 
 def solve(
@@ -118,19 +118,21 @@ def solve(
         warnings.warn("`verbose=` of solve() is the solver's log: use `solver_log=`", DeprecationWarning,
                       stacklevel=2)
         solver_log = solver_log or bool(verbose)
-    info = registry.check(method, problem, solver, encoding)  # "auto": what it runs alone (a typed refusal if none)
+    # the one capability check, before dispatch ("auto": what it runs alone; a typed refusal if none)
+    info = registry.check(method, problem, solver, encoding)
     options = SolverOptions(time_limit=time_limit, threads=threads, seed=seed, mip_gap=mip_gap, verbose=solver_log,
                             progress=progress)
-    fn = solve_auto if method == "auto" else info.function()
+    fn = solve_auto if method == "auto" else info.body()
 
     def run(p, options=options, **opts):
         return fn(p, encoding=encoding, solver=solver, options=options, **opts)
 
-    # lengths far from 1 are solved rescaled and re-checked in the user's units (solvers/scaling.py);
-    # Ctrl-C stops the method, which returns what it has (solvers/interrupt.py)
+    # the reductions (lengths far from 1 rescaled, reductions/) run between the problem and the method,
+    # whose answer comes back verified in the user's units; Ctrl-C stops the method, which returns what
+    # it has (solvers/interrupt.py)
     started = time.perf_counter()
     with interrupt.catching_sigint():
-        result = solve_scaled(problem, run, method_options, info.name)
+        result = solving_chain(problem, info.name).solve(problem, run, method_options)
         if result.status is Status.INFEASIBLE and problem.continuous_time and not interrupt.user_requested():
             result = _dense_infeasibility(problem, result, run, method_options, info.name, options, started)
         hit = interrupt.user_requested()
@@ -151,8 +153,9 @@ def _dense_infeasibility(problem: Problem, result: SynthesisResult, run, method_
     sampled = None
     if left is None or left > 0:
         opts = {k: v for k, v in method_options.items() if k != "warm_start"}  # the strengthened problem's
-        sampled = solve_scaled(replace(problem, continuous_time=False),
-                               lambda p, **o: run(p, options=replace(options, time_limit=left), **o), opts, name)
+        plain = replace(problem, continuous_time=False)
+        sampled = solving_chain(plain, name).solve(
+            plain, lambda p, **o: run(p, options=replace(options, time_limit=left), **o), opts)
     if sampled is not None and sampled.status is Status.INFEASIBLE:
         return replace(result, message=f"{result.message}; the sampled problem is infeasible too, so no plan has "
                                        "a certified robustness >= rho_d between samples (the dense bound is never "

@@ -1,7 +1,7 @@
 """``method="critical"``: the paper's Algorithm 1, lazy synthesis from the critical time and predicate.
 
 Saha & Julius (ACC 2016), section 3.  Write :math:`\\mathcal{D}` for the
-dynamics, bounds and L1 cost of :func:`~mtlmilp.solvers.full.base_model`,
+dynamics, bounds and L1 cost of :func:`~mtlmilp.encoding.base.base_model`,
 and :math:`S` for the set of *active* (atom, step) pairs.  Iteration ``i``
 solves
 
@@ -58,7 +58,7 @@ trajectory found": nothing is proven) outside it; a time limit ->
 returned a point that violates a row it was given: if the robustness is
 still within :data:`~mtlmilp.problem.ROBUSTNESS_TOLERANCE` of ``rho_d``
 the trajectory is returned (the solver's feasibility tolerance, accepted by
-:func:`~mtlmilp.solvers.result.verified_result`); otherwise ``ERROR`` with
+:func:`~mtlmilp.result.verified_result`); otherwise ``ERROR`` with
 the reason.  The iteration budget (``max_iterations``), the time budget
 (``options.time_limit``, over the whole loop) and a ``callback`` that
 returns ``True`` stop the loop with ``NOT_FOUND`` (``TIME_LIMIT`` for the time
@@ -76,20 +76,20 @@ from typing import Callable, Hashable
 
 import numpy as np
 
-from ..encoding.instances import reachable_atom_steps
+from ..logic.instances import reachable_atom_steps
 from ..encoding.predicates import AtomEncoder
 from ..errors import SpecError
 from ..logic import Always, And, Constant, LinearPredicate, Not, Region
 from ..problem import Problem
 from ..status import Status
 from ..systems.kind import is_mld
-from .registry import check, method_info
+from .registry import method_info
 from .backends import SolverOptions, make_backend
 from .progress import Ticker
-from .full import base_model
+from ..encoding.base import base_model
 from . import interrupt
-from .scaling import big_m_box
-from .result import Counts, IterationRecord, SynthesisResult, Timings, WarmStart, verified_result
+from ..reductions.scaling import big_m_box
+from ..result import Counts, IterationRecord, SynthesisResult, Timings, WarmStart, verified_result
 
 __all__ = ["solve_critical", "candidate_steps", "in_theorem1_fragment", "LOOP_TOLERANCE"]
 
@@ -106,7 +106,7 @@ _NOT_OPTIMAL = "Algorithm 1 is optimal only for G/& formulas"
 def candidate_steps(formula, dt: float, N: int) -> dict[Hashable, frozenset[int]]:
     """``atom -> steps`` at which the NNF ``formula`` (evaluated at step 0) can ask about the atom.
 
-    The reachable (atom, step) pairs of :func:`mtlmilp.encoding.instances.reachable_atom_steps`
+    The reachable (atom, step) pairs of :func:`mtlmilp.logic.instances.reachable_atom_steps`
     (atoms as they occur in the NNF: ``p``, ``!p``, linear predicates, constants).  For
     the ``G``/``&`` fragment these are exactly the atom instances every solution must satisfy.
     """
@@ -241,8 +241,7 @@ def solve_critical(
         switched on at the end, for the next solve) and ``iterate`` (the last
         MILP trajectory, verified or not, ``None`` if there was none).
     """
-    encoding = encoding or method_info("critical").encodings[0]
-    check("critical", problem, solver, encoding)
+    encoding = encoding or method_info("critical").encodings[0]  # the request was checked before dispatch
     if max_iterations is not None and (int(max_iterations) != max_iterations or max_iterations < 0):
         raise SpecError(f"`max_iterations` must be a non-negative integer, got {max_iterations!r}")
     options = options or SolverOptions()

@@ -66,8 +66,8 @@ from ..problem import Problem
 from ..status import Status
 from . import interrupt, registry
 from .backends import SolverOptions
-from .result import SynthesisResult
-from .scaling import check_conditioning
+from ..result import SynthesisResult
+from ..reductions.scaling import check_conditioning
 
 __all__ = ["GRACE_S", "PortfolioEntry", "PortfolioReport", "available_cores", "portfolio_refusal", "solve_portfolio"]
 
@@ -184,7 +184,7 @@ class _Entrant:
         self.started = time.perf_counter()
         try:
             with interrupt.stoppable(self.stop):
-                fn = registry.method_info(self.name).function()
+                fn = registry.method_info(self.name).body()  # portfolio_refusal checked both
                 self.result = fn(problem, encoding=encoding, solver=solver, options=options, **method_options)
         except BaseException as exc:  # noqa: BLE001 - handed to the calling thread, which re-raises it
             self.error = exc

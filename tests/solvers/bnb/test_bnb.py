@@ -13,7 +13,7 @@ import mtlmilp
 from mtlmilp import Polytope
 from mtlmilp.logic import Region
 from mtlmilp.problem import Problem
-from mtlmilp.solvers.result import Commitment, WarmStart
+from mtlmilp.result import Commitment, WarmStart
 from mtlmilp.status import Status
 from mtlmilp.systems import double_integrator
 

@@ -15,7 +15,7 @@ from mtlmilp.logic import And, Always, Eventually, Interval, LinearPredicate, Or
 from mtlmilp.problem import Problem
 from mtlmilp.solvers.backends import SolverOptions
 from mtlmilp.solvers.bnb.search import Search
-from mtlmilp.solvers.diagnose import explain_infeasible
+from mtlmilp.diagnose import explain_infeasible
 from mtlmilp.status import Status
 
 CASES = {c.name: c for c in infeasible_cases()}

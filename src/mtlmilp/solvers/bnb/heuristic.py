@@ -16,7 +16,7 @@ point, and among *equal* values a later step of an ``F``/``U``/``R`` window come
 most time to get there, which is what a plan from rest needs, and which costs the least input
 to reach.  It stops at the first incumbent, at its budget or at the deadline.  Every incumbent it
 finds is a node LP whose trajectory the search's monitor found satisfying (``Search._close``), and
-the final result is re-checked by the monitor as always (:func:`~mtlmilp.solvers.result.verified_result`).
+the final result is re-checked by the monitor as always (:func:`~mtlmilp.result.verified_result`).
 
 **Exactness.**  The dive only offers an incumbent (an upper bound on the optimum, from a
 trajectory that satisfies the formula) and, with conflict learning (:mod:`.conflict`), nogoods:

@@ -26,14 +26,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import interrupt
-from ...encoding.instances import window
+from ...logic.instances import window
 from ...errors import EncodingError, SolverError
 from ...logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
 from ...logic.transform import interval_steps
 from ...problem import Problem
 from ..backends import SolverOptions
 from ..progress import Ticker
-from ..full import base_model, robustness_column
+from ...encoding.base import base_model, robustness_column
 from .bank import LiveLP, build_bank
 from .bounds import implied_output_box, output_box
 from .conflict import Branch, NogoodStore

@@ -3,7 +3,7 @@
 * :func:`external_incumbent` checks a caller's ``(x, u)`` with the search's own
   monitor and the dynamics; a satisfying one gives the first upper bound.
 * :func:`describe_state` turns the incumbent's node ``(rows, D)`` into the
-  problem-independent :class:`~mtlmilp.solvers.result.WarmStart` (commitments
+  problem-independent :class:`~mtlmilp.result.WarmStart` (commitments
   ``(atom, step, face, "lo"|"hi")`` and decisions ``{(formula node, step): choice}``),
   the result's ``warm_start``;
 * :func:`hint_node` maps such a warm start back onto a new search (e.g. the
@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from ...problem import Problem
-from ..result import Commitment, WarmStart, dynamics_residual, problem_cost
+from ...result import Commitment, WarmStart, dynamics_residual, problem_cost
 from .search import Node, Search
 
 __all__ = ["describe_state", "external_incumbent", "hint_node"]
