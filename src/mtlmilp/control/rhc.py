@@ -424,7 +424,6 @@ class RecedingHorizonController:
         # refused up front (with the registry's reason), not at every step of the run
         info = select(problem, solver, encoding) if method in (None, "auto") else check(method, problem, solver, encoding)
         self.method = info.name
-        self._fn = info.function()
         self.problem = problem
         self.budget = float(problem.dt if budget is None else budget)
         if not self.budget > 0:
