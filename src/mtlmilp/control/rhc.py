@@ -84,7 +84,8 @@ import numpy as np
 
 from ..errors import ControllerError, MtlMilpError, SpecError
 from ..geometry import Polytope, RegionSchedule
-from ..logic import polarity
+from ..logic import LinearPredicate, Not, Region, polarity
+from ..objective import Objective
 from ..problem import Problem
 from ..solvers.api import solve
 from ..solvers.result import WarmStart
@@ -104,6 +105,12 @@ MATCH_TOLERANCE = 1e-9
 #: Share of the remaining budget given to the method as its time limit (the rest covers model build and checks).
 BUDGET_SHARE = 0.85
 
+#: A fallback solve (``rest``, ``max_robustness``, ``avoid``) starts only with this share of the budget left.
+MIN_FALLBACK_SHARE = 0.1
+
+#: The most robust continuation keeps the input cost as a tie-break worth at most this share of ``rho_d``.
+MAX_ROBUST_PENALTY = 1e-3
+
 
 
 class StepStatus(StrEnum):
@@ -122,12 +129,49 @@ class StepStatus(StrEnum):
 
 
 class RunVerdict(StrEnum):
-    """A whole run: the executed trajectory has robustness ``>= rho_d`` (``SATISFIED``) or not (``VIOLATED``);
-    ``INCOMPLETE`` for a run judged before its last step."""
+    """A whole run, by the monitor's robustness ``rho`` of the executed (measured) trajectory.
+
+    ``SATISFIED``: ``rho >= rho_d``.  ``SATISFIED_BELOW_MARGIN``: ``0 <= rho < rho_d``, the formula holds
+    but with less than the required margin (:attr:`RecedingHorizonResult.shortfall` says by how much,
+    where and when).  ``VIOLATED``: ``rho < 0``, the formula does not hold.  ``INCOMPLETE``: a run judged
+    before its last step.  In continuous-time mode the dense-time bound is judged too (see
+    :class:`RecedingHorizonResult`).
+    """
 
     SATISFIED = "satisfied"
+    SATISFIED_BELOW_MARGIN = "satisfied_below_margin"
     VIOLATED = "violated"
     INCOMPLETE = "incomplete"
+
+
+@dataclass(frozen=True)
+class MarginShortfall:
+    """How far a run that satisfies its formula falls short of ``rho_d``, and where.
+
+    Attributes
+    ----------
+    by : float
+        ``rho_d - rho`` (> 0), in output units.
+    step : int or None
+        The sample whose atom decides the robustness (the monitor's critical witness); ``None`` when the
+        dense-time bound between samples decides it.
+    time : float or None
+        ``step * dt`` seconds.
+    atom : str
+        The deciding atom (``goal``, ``!unsafe1``, ``x <= 3``), or ``""`` between samples.
+    """
+
+    by: float
+    step: int | None
+    time: float | None
+    atom: str
+
+    def __str__(self) -> str:
+        where = "between samples" if self.step is None else f"at t = {self.time:g} s ('{self.atom}')"
+        return f"margin below rho_d by {self.by:.3g} {where}"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"by": float(self.by), "step": self.step, "time": self.time, "atom": self.atom}
 
 
 STEP_STATUSES = tuple(s.value for s in StepStatus)
@@ -192,6 +236,10 @@ class StepRecord:
     solver_status : str
         The method's own status.
     message : str
+    past_robustness : float or None
+        When the measured past alone keeps the robustness below ``rho_d`` (measurement error, a
+        disturbance): the best robustness any continuation can reach, at which the past was judged
+        for this step's plan (docs/conventions.md, "Measurement error"); ``None`` otherwise.
     """
 
     step: int
@@ -207,6 +255,7 @@ class StepRecord:
     applied: np.ndarray
     solver_status: str = ""
     message: str = ""
+    past_robustness: float | None = None
 
     @property
     def u(self) -> np.ndarray:
@@ -219,6 +268,7 @@ class StepRecord:
             "over_budget": self.over_budget, "robustness": _num(self.robustness),
             "regions_changed": list(self.regions_changed), "status": str(self.status), "fallback": self.fallback,
             "solver_status": self.solver_status, "message": self.message,
+            "past_robustness": _num(self.past_robustness),
             "applied": np.asarray(self.applied).tolist(), "plan": np.asarray(self.plan).tolist(),
         }
 
@@ -227,16 +277,19 @@ class StepRecord:
 class RecedingHorizonResult:
     """A whole receding-horizon run.
 
-    ``status``: ``satisfied`` (executed robustness >= rho_d), ``violated``
-    (below; see the steps for why), both by the monitor on the executed
+    ``status``: ``satisfied`` (executed robustness >= rho_d), ``satisfied_below_margin``
+    (in ``[0, rho_d)``: the formula holds, ``shortfall`` says by how much and when), ``violated``
+    (below 0; see the steps for why), all by the monitor on the executed
     trajectory against the world as it was at every step (``region_schedule``;
     ``regions`` are the final ones, ``region_changes`` the ``(step, region, polytope)``
     changes in order); ``incomplete`` for a run judged before its last step.
     ``deviation`` summarises model-vs-plant differences.
-    In continuous-time mode the verdict also needs ``robustness_continuous >= rho_d``: the
-    dense-time bound of the executed path (the model's exact ZOH path for the model plant, the
-    integrator's dense output with the speed bound for the unicycle,
-    :meth:`~mtlmilp.control.plants.UnicyclePlant.path`), reported in every mode.
+    In continuous-time mode the verdict judges ``min(robustness, robustness_continuous)``:
+    ``robustness_continuous`` is the dense-time bound of the executed path (the model's exact ZOH
+    path for the model plant, the integrator's dense output with the speed bound for the unicycle,
+    :meth:`~mtlmilp.control.plants.UnicyclePlant.path`), reported in every mode.  It is a certified
+    *lower* bound, so there a negative bound with sampled robustness ``>= 0`` is ``violated`` in the
+    sense "not shown to hold between the samples".
     """
 
     status: RunVerdict
@@ -261,6 +314,7 @@ class RecedingHorizonResult:
     continuous_time: bool = False
     path: Any = field(default=None, repr=False, compare=False)  # the executed OutputPath, for plots
     team: Any = field(default=None, repr=False, compare=False)  # a team problem's layout (mtlmilp.team.Team)
+    shortfall: MarginShortfall | None = None
 
     @property
     def agents(self) -> dict:
@@ -269,7 +323,13 @@ class RecedingHorizonResult:
 
     @property
     def ok(self) -> bool:
+        """The run met its requirement: robustness ``>= rho_d`` (``satisfied``)."""
         return self.status is RunVerdict.SATISFIED
+
+    @property
+    def formula_holds(self) -> bool:
+        """The formula holds on the executed trajectory, with or without the margin ``rho_d``."""
+        return self.status in (RunVerdict.SATISFIED, RunVerdict.SATISFIED_BELOW_MARGIN)
 
     @property
     def total_solve_s(self) -> float:
@@ -297,6 +357,7 @@ class RecedingHorizonResult:
             "name": self.name, "status": str(self.status), "method": self.method, "plant": self.plant,
             "dt": self.dt, "rho_d": self.rho_d, "budget_s": self.budget_s,
             "robustness": _num(self.robustness),
+            "margin_shortfall": None if self.shortfall is None else self.shortfall.to_dict(),
             "robustness_continuous": _num(self.robustness_continuous), "continuous_time": self.continuous_time,
             "trajectory": trajectory,
             "x_model": self.x_model.tolist(),
@@ -320,6 +381,11 @@ def _num(v):
     return None if v is None or not np.isfinite(v) else float(v)
 
 
+def _atom_text(witness) -> str:
+    """A critical witness's atom as the formula writes it (``!unsafe1`` for a negated region)."""
+    return f"!{witness.region}" if witness.region is not None and isinstance(witness.node, Not) else witness.atom
+
+
 @dataclass(frozen=True)
 class _Event:
     time: float
@@ -327,6 +393,26 @@ class _Event:
     region: str
     polytope: Polytope | None
     label: str = ""  # what the step records say changed (a team's shared region)
+
+
+@dataclass(frozen=True)
+class _Past:
+    """A measured past that keeps ``rho_d`` out of reach (:meth:`RecedingHorizonController._judge_past`)."""
+
+    cap: float                # the best robustness any continuation can reach
+    step: int | None          # where the past decides it (the monitor's witness)
+    atom: str
+    problem: Problem          # the step's problem with the past judged at ``cap`` (or as it is)
+    moved: bool
+
+    def describe(self, P: Problem) -> str:
+        where = "" if self.step is None else f" at t = {self.step * P.dt:g} s ('{self.atom}')"
+        if self.cap < 0:
+            return f"the measured past violates the formula (robustness {self.cap:.4g}{where})"
+        how = ("the past was judged at that margin, the plan ahead at rho_d" if self.moved else
+               "a region of both polarities or a linear atom decides it: the past keeps rho_d")
+        return (f"the measured past allows robustness {self.cap:.4g} < rho_d = {P.rho_d:g} "
+                f"(short by {P.rho_d - self.cap:.3g}{where}); {how}")
 
 
 #: Relative tolerance for an event time to count as a multiple of dt (the scenario loader's).
@@ -559,6 +645,8 @@ class RecedingHorizonController:
         self._prev_optimal = False
         self._hints: dict[str, Any] = {}
         self._fallback_sequence: np.ndarray | None = None
+        self._past: _Past | None = None
+        self._inradius: dict[Polytope, float] = {}
         self.records: list[StepRecord] = []
 
     @property
@@ -711,6 +799,92 @@ class RecedingHorizonController:
         P = replace(P, system=aug, input_weights=np.concatenate([R, np.zeros(n)]), path_system=sysm, team=None)
         return P.with_fixed_inputs(np.hstack([u_app[:i], w_past[:i]]))
 
+    def _judge_past(self, i: int, Pi: Problem) -> "_Past | None":
+        """The measured past as the measurements allow: ``None`` when it does not keep ``rho_d`` out of reach.
+
+        The past is fixed: the outputs ``y_0 .. y_i`` are measured and the inputs ``u_0 .. u_{i-1}``
+        applied.  An upper bound of the robustness of *every* continuation is the monitor's value with
+        every future atom instance (outputs at ``k > i``, inputs at ``k >= i``) set to ``+inf``
+        (min/max are monotone).  When that bound ``rho_p`` is in ``[0, rho_d)`` the past alone
+        rules ``rho_d`` out, typically by a measurement a millimetre off a plan that sat exactly at
+        ``rho_d``.  The step then plans on the same problem with the past judged at ``rho_p`` and the
+        future at ``rho_d``: on steps ``0 .. i`` every region is moved by ``delta = rho_d - rho_p``
+        (a safe one bloated, an unsafe one shrunk; rows have unit length, so every margin there
+        gains exactly ``delta``), so ``rho_d`` on the moved regions is ``rho_p`` on the past.  A region
+        that is both safe and unsafe, or a linear atom, cannot be moved one way: it keeps ``rho_d``
+        (and a step that then cannot meet it plans the most robust continuation).  In continuous-time
+        mode the strengthened formula's atoms are fixed when the problem is built: nothing is moved.
+        A past below 0 violates the formula: it is reported, and the fallbacks forgive it
+        (``fallback="rest"``).
+        """
+        P = self.problem
+        if P.rho_d <= 0 or Pi.continuous_time:
+            return None
+        m = P.system.n_inputs
+        x, U = self._simulate(Pi, self._u, m)  # the past and any continuation (the bound ignores the latter)
+        mon = Pi.monitor()
+        sig = Pi.signal(Pi.outputs(x), U)
+        signals = mon.evaluate(sig, witness=False).signals
+        outputs = set(Pi.output_names)
+        atoms = {}
+        for node in mon.nodes:
+            if isinstance(node, (Region, Not)):
+                first = i + 1
+            elif isinstance(node, LinearPredicate):
+                first = i + 1 if set(node.names) <= outputs else i
+            else:
+                continue
+            free = np.array(signals[node], dtype=float)
+            free[first:] = math.inf
+            atoms[node] = free
+        bound = mon.evaluate(sig, witness=True, atom_signals=atoms)
+        cap = float(bound.value)
+        if not cap < P.rho_d - P.robustness_tolerance:
+            return None
+        w = bound.critical
+        step = None if w is None else int(w.step)
+        atom = "" if w is None else _atom_text(w)
+        if cap < 0:
+            return _Past(cap, step, atom, Pi, moved=False)
+        # a hair more than the shortfall, so that the past's deciding atom is not exactly on the threshold
+        delta = min(P.rho_d - cap + P.robustness_tolerance, P.rho_d)
+        history = dict(Pi.region_history or {})
+        schedule = Pi.region_schedule
+        T = P.horizon_steps + 1
+        y_past = Pi.outputs(x[: i + 1])
+        moved = False
+        for name in sorted((self._safe | self._unsafe) - (self._safe & self._unsafe)):
+            safe = name in self._safe
+            pieces = []
+            for a, b, poly in schedule.segments(name, T):
+                if a <= i:
+                    past_poly = poly.bloat(delta) if safe else self._shrunk(name, poly, delta, cap,
+                                                                            y_past[a:min(b, i + 1)])
+                    pieces.append((min(b, i + 1), past_poly))
+                    moved |= past_poly is not poly
+                if b > i + 1:
+                    pieces.append((b, poly))
+            history[name] = tuple(pieces[:-1])  # the last piece is the current polytope (steps i+1 .. N)
+        history = {k: v for k, v in history.items() if v}
+        return _Past(cap, step, atom, Pi.with_region_history(history) if moved else Pi, moved=moved)
+
+    def _shrunk(self, name: str, poly: Polytope, delta: float, cap: float, y_past: np.ndarray) -> Polytope:
+        """Unsafe ``poly`` shrunk by ``delta`` for the past samples ``y_past``, never an empty polytope.
+
+        A region no larger than ``delta`` (its inradius) would be emptied.  If every one of those
+        samples is at least ``cap`` outside it, ``!name`` holds there at the past's margin whatever the
+        region is, so it is replaced by the region that is not there (:func:`absent_region`); otherwise
+        it is left as it is (the past keeps ``rho_d`` there).
+        """
+        radius = self._inradius.get(poly)
+        if radius is None:
+            radius = self._inradius[poly] = float(poly.chebyshev()[1])
+        if radius > delta + 1e-9 * max(1.0, abs(delta)):
+            return poly.shrink(delta)
+        if len(y_past) and np.all(-np.asarray(poly.margin(y_past)) >= cap):
+            return absent_region(self.problem, name)
+        return poly
+
     @staticmethod
     def _simulate(Pi: Problem, u_full: np.ndarray, n_model_inputs: int):
         """States and full input matrix of the fixed-past problem with the model inputs ``u_full`` (N, m)."""
@@ -728,16 +902,40 @@ class RecedingHorizonController:
         return x, U, rob
 
     def _decide(self, i, t_i, changed):
+        """Step ``i``'s decision: the plan, or what replaces it, recorded against the world as it is.
+
+        The measured past is judged at what it allows (:meth:`_judge_past`): the methods plan on that
+        problem, and the record's robustness is the monitor's on the true past and the plan.
+        """
+        t0 = time.perf_counter()
+        self._past = None
+        try:
+            Pi = self._problem_at(i)
+            self._past = self._judge_past(i, Pi)
+        except MtlMilpError as exc:
+            return self._fallback_record(i, t_i, changed, t0, self._prev_u, None, StepStatus.ERROR, str(exc),
+                                         ""), self._prev_u, False
+        past = self._past
+        Pq = Pi if past is None else past.problem
+        rec, full_u, optimal = self._plan(i, t_i, changed, Pq, t0)
+        if past is None:
+            return rec, full_u, optimal
+        rob = rec.robustness
+        if full_u is not None:
+            try:
+                rob = float(self._evaluate(Pi, full_u, self.problem.system.n_inputs)[2])
+            except MtlMilpError:
+                pass
+        return replace(rec, robustness=rob, past_robustness=past.cap,
+                       message=f"{rec.message}; {past.describe(self.problem)}".lstrip("; ")), full_u, optimal
+
+    def _plan(self, i, t_i, changed, Pi, t0):
+        """Algorithm 2's lines 3-4 on the fixed-past problem ``Pi``: keep, plan, or fall back."""
         P = self.problem
         m = P.system.n_inputs
         rho_d = P.rho_d
         prev_u, prev_optimal, hints = self._prev_u, self._prev_optimal, self._hints
         u_app, w_past = self._u, self._w
-        t0 = time.perf_counter()
-        try:
-            Pi = self._problem_at(i)
-        except MtlMilpError as exc:
-            return self._fallback_record(i, t_i, changed, t0, prev_u, None, StepStatus.ERROR, str(exc), ""), prev_u, False
         candidate = None
         cand_rob = -math.inf
         if prev_u is not None:
@@ -771,7 +969,7 @@ class RecedingHorizonController:
             res = solve(Pi, self.method, encoding=self.encoding, solver=self.solver, time_limit=limit, **kwargs)
         except Exception as exc:  # noqa: BLE001 - the controller must always have an input
             return self._fallback_record(i, t_i, changed, t0, prev_u, None, StepStatus.ERROR,
-                                         f"{type(exc).__name__}: {exc}", "error", Pi=Pi), prev_u, False
+                                         f"{type(exc).__name__}: {exc}", "error", Pi=Pi, budget=budget), prev_u, False
         if res.status is Status.INTERRUPTED:
             raise KeyboardInterrupt  # Ctrl-C during the solve: stop the run (the caller decides what follows)
         elapsed = time.perf_counter() - t0
@@ -788,6 +986,10 @@ class RecedingHorizonController:
             return rec, u_full, res.status is Status.OPTIMAL
         status = StepStatus.INFEASIBLE if res.status is Status.INFEASIBLE else StepStatus.FALLBACK
         msg = res.message or res.status.value
+        if status is StepStatus.INFEASIBLE:  # say from where: the solver's diagnosis reads the whole fixed past
+            y_i = Pi.outputs(self._x[i:i + 1])[0]
+            msg = (f"from the output measured at t = {t_i:g} s, "
+                   f"({', '.join(f'{v:.4g}' for v in y_i)}), no continuation meets rho_d = {rho_d:g}: {msg}")
         if late and res.ok:
             msg = f"a verified plan arrived after {elapsed:.3g} s > budget {budget:g} s"
         iterate = None
@@ -820,12 +1022,16 @@ class RecedingHorizonController:
                          iters=0, Pi=None, budget=None):
         """The input when no fresh plan can be applied; never one that drives into a known obstacle.
 
-        Candidates: the method's iterate, the previous plan, and braking at every step (each with the
+        After a proof that no continuation meets ``rho_d`` (``INFEASIBLE``): with a past that violates
+        the formula, a plan for the rest of it (``rest``, the past forgiven); then the most robust
+        continuation (``max_robustness``, :meth:`_most_robust`; of the rest when the past violates).
+        Both are verified plans, solved with what is left of the budget.  Otherwise, or when neither is
+        found: candidates: the method's iterate, the previous plan, and braking at every step (each with the
         measured past).  A candidate is *safe* when it keeps the outputs outside every unsafe region
         of the formula (as known now, bloated by ``rho_d``) from step ``i + 1`` on, the first step the
         input can still change.  Of the safe candidates the one with the highest robustness of the
         whole formula is applied.  If none is safe, a plan that only avoids the unsafe regions is
-        solved for (``avoid``, with what is left of the budget, at least a fifth of it); if even that
+        solved for (``avoid``, with what is left of the budget, :meth:`_solve_within`); if even that
         fails, the candidate that comes least deep into an obstacle (usually braking) is applied.
         """
         P = self.problem
@@ -839,24 +1045,35 @@ class RecedingHorizonController:
                               self._x[i:i + 1].copy(), u, solver_status, f"{msg}; applied the brake")
         # "the rest of the spec": the same problem with the past forgiven (no known obstacle at steps <= i,
         # which no input can change any more); it ranks the candidates, and after a proof of infeasibility
-        # it is solved for first, so that a violation that already happened does not stop the robot from
-        # doing the rest (reaching the goal, avoiding what is ahead)
+        # with a past that violates the formula it is solved for first, so that a violation that already
+        # happened does not stop the robot from doing the rest (reaching the goal, avoiding what is ahead)
         rest = self._forgiving(i, Pi)
-        if status is StepStatus.INFEASIBLE and rest is not Pi:
-            planned = self._solve_within(rest, t0, budget)
-            if planned is not None:
-                seq = np.asarray(planned.u)[:, :m]
-                try:
-                    x, _U, rob = self._evaluate(Pi, seq, m)
-                except MtlMilpError:
-                    x = None
-                if x is not None:
-                    self._fallback_sequence = seq
-                    return StepRecord(i, t_i, time.perf_counter() - t0, iters, True,
-                                      None if not np.isfinite(rob) else float(rob), changed, status, "rest",
-                                      x[i:], np.clip(seq[i], u_lo, u_hi), solver_status,
-                                      f"{msg}; the past already violates the formula: applied a plan for the rest "
-                                      f"of it (robustness {float(planned.robustness):.4g} with the past forgiven)")
+        if status is StepStatus.INFEASIBLE:
+            past = getattr(self, "_past", None)
+            violated = past is not None and past.cap < 0
+            base = rest if violated else Pi
+            if violated and rest is not Pi:
+                planned = self._solve_within(rest, t0, budget)
+                if planned is not None:
+                    seq = np.asarray(planned.u)[:, :m]
+                    rec = self._verified_record(
+                        i, t_i, changed, t0, iters, status, "rest", Pi, seq, solver_status, budget,
+                        f"{msg}; the past already violates the formula: applied a plan for the rest "
+                        f"of it (robustness {float(planned.robustness):.4g} with the past forgiven)")
+                    if rec is not None:
+                        return rec
+            robust = self._most_robust(base, t0, budget)
+            if robust is not None:
+                seq = np.asarray(robust.u)[:, :m]
+                best = "the best any continuation reaches" if robust.status is Status.OPTIMAL else \
+                    "the best found within the budget"
+                rec = self._verified_record(
+                    i, t_i, changed, t0, iters, status, "max_robustness", Pi, seq, solver_status, budget,
+                    f"{msg}; applied the most robust continuation instead (robustness "
+                    f"{float(robust.robustness):.4g} < rho_d = {P.rho_d:g}{' with the past forgiven' if violated else ''}"
+                    f", {best})")
+                if rec is not None:
+                    return rec
         safety = self._safety_formula(i)
         safety_mon = None
         if safety is not None:
@@ -896,6 +1113,55 @@ class RecedingHorizonController:
                           changed, status, kind, plan, np.clip(seq[i], u_lo, u_hi), solver_status,
                           f"{msg}; applied the {kind.replace('_', ' ')}{note}")
 
+    def _verified_record(self, i, t_i, changed, t0, iters, status, kind, Pi, seq, solver_status, budget, message):
+        """The record applying the verified fallback plan ``seq`` (``rest``, ``max_robustness``), or None."""
+        P = self.problem
+        m = P.system.n_inputs
+        try:
+            x, _U, rob = self._evaluate(Pi, seq, m)
+        except MtlMilpError:
+            return None
+        elapsed = time.perf_counter() - t0
+        share = self.budget if budget is None else budget
+        self._fallback_sequence = seq
+        applied = np.clip(seq[i], np.asarray(P.system.input_lower, float), np.asarray(P.system.input_upper, float))
+        return StepRecord(i, t_i, elapsed, iters, elapsed > share, None if not np.isfinite(rob) else float(rob),
+                          changed, status, kind, x[i:], applied, solver_status, message)
+
+    def _most_robust(self, Pi: Problem, t0: float, budget):
+        """The most robust continuation of ``Pi`` up to ``rho_d`` (a verified result), or None.
+
+        ``Pi`` with ``objective = max_robustness`` capped at ``rho_max = rho_d`` and ``rho_d = 0``: it
+        maximises ``min(rho, rho_d)`` over the continuations whose robustness is ``>= 0``.  The problem's
+        input cost is kept as a tie-break, scaled so that the whole of it is worth at most
+        ``MAX_ROBUST_PENALTY * rho_d`` of robustness: among (nearly) equally robust plans the cheapest.
+        ``None`` when no continuation satisfies the formula, when the method (and ``full``) cannot
+        maximise robustness (continuous-time mode), or when the budget is spent.
+        """
+        P = self.problem
+        if P.rho_d <= 0:
+            return None
+        sysm = Pi.system
+        R = np.ones(sysm.n_inputs) if Pi.input_weights is None else np.broadcast_to(
+            np.asarray(Pi.input_weights, float), (sysm.n_inputs,))
+        reach = np.maximum(np.abs(np.asarray(sysm.input_lower, float)), np.abs(np.asarray(sysm.input_upper, float)))
+        worst = float(np.sum(np.abs(R) * reach)) * P.horizon_steps
+        penalty = "l1" if math.isfinite(worst) and worst > 0 else None
+        scale = MAX_ROBUST_PENALTY * P.rho_d / worst if penalty else 1.0
+        try:
+            Pm = replace(Pi, rho_d=0.0, objective=Objective("max_robustness", penalty, P.rho_d),
+                         input_weights=scale * R,
+                         state_weights=None if Pi.state_weights is None else scale * np.asarray(Pi.state_weights))
+            method = self.method
+            try:
+                check(method, Pm, self.solver, self.encoding)
+            except MtlMilpError:
+                method = "full"
+                check(method, Pm, self.solver, self.encoding)
+        except MtlMilpError:
+            return None
+        return self._solve_within(Pm, t0, budget, method=method)
+
     def _forgiving(self, i: int, Pi: Problem) -> Problem:
         """``Pi`` with every unsafe-only region absent on steps ``0 .. i`` (what is done cannot be undone)."""
         names = sorted(self._unsafe - self._safe)
@@ -909,17 +1175,32 @@ class RecedingHorizonController:
         except MtlMilpError:  # pragma: no cover - the names and steps come from Pi itself
             return Pi
 
-    def _solve_within(self, Pq: Problem, t0: float, budget):
-        """A verified plan of ``Pq`` with what is left of the budget (at least a fifth of it), or None."""
+    def _solve_within(self, Pq: Problem, t0: float, budget, method: str | None = None):
+        """A verified plan of ``Pq`` within what is left of the step's budget, or None.
+
+        The method gets ``BUDGET_SHARE`` of what is left; with less than ``MIN_FALLBACK_SHARE`` of the
+        budget left it is not started (the candidates, checked in milliseconds, follow), and with
+        ``strict_budget`` a plan that arrives after the budget is not used.  Step 0 without an
+        ``initial_budget`` (planned before the robot starts) gives each fallback solve at least a fifth
+        of the per-step budget.
+        """
         spent = time.perf_counter() - t0
-        share = self.budget if budget is None else budget
-        limit = max(BUDGET_SHARE * (share - spent), 0.2 * share)
+        if budget is None:
+            share, limit = None, max(BUDGET_SHARE * (self.budget - spent), 0.2 * self.budget)
+        else:
+            share = budget
+            left = share - spent
+            if left < MIN_FALLBACK_SHARE * share:
+                return None
+            limit = BUDGET_SHARE * left
         try:
-            res = solve(Pq, self.method, encoding=self.encoding, solver=self.solver, time_limit=limit)
+            res = solve(Pq, method or self.method, encoding=self.encoding, solver=self.solver, time_limit=limit)
         except Exception:  # noqa: BLE001 - a fallback of the fallback: the candidates follow
             return None
         if res.status is Status.INTERRUPTED:
             raise KeyboardInterrupt
+        if share is not None and self.strict_budget and time.perf_counter() - t0 > share:
+            return None
         return res if res.ok else None
 
     def _avoid_plan(self, i, Pi, safety, t0, budget):
@@ -978,8 +1259,10 @@ class RecedingHorizonController:
         y = final.outputs(x_meas)
         mon = final.sampled_monitor()  # the formula as given (in continuous-time mode normal_form is strengthened)
         partial = taken < P.horizon_steps
+        witness = None
         try:
-            rob = float(mon.evaluate(final.signal(y, u_app), witness=False, allow_partial=partial).value)
+            judged = mon.evaluate(final.signal(y, u_app), witness=not partial, allow_partial=partial)
+            rob, witness = float(judged.value), judged.critical
         except MtlMilpError:
             rob = -math.inf
         dev_pos = np.linalg.norm(final.outputs(x_model) - y, axis=1)
@@ -1001,19 +1284,37 @@ class RecedingHorizonController:
             deviation["wheel_saturated_s"] = float(self.plant.saturated_s)
         path = self._executed_path(final, x_meas, u_app)
         dense = self._dense(final, path)
-        if partial:
-            status = RunVerdict.INCOMPLETE
-        else:
-            status = RunVerdict.SATISFIED if rob >= P.rho_d - P.robustness_tolerance else RunVerdict.VIOLATED
-            if P.continuous_time and not dense >= P.rho_d - P.robustness_tolerance:
-                status = RunVerdict.VIOLATED
+        status, shortfall = self._verdict(P, rob, dense, witness, partial)
         return RecedingHorizonResult(
             status=status, method=self.method, plant=self.plant_name, dt=P.dt, rho_d=P.rho_d,
             budget_s=self.budget, t=np.arange(taken + 1) * P.dt, x=x_meas, u=u_app, y=y, robustness=rob,
             steps=tuple(self.records), regions=dict(self._regions), x_model=x_model, deviation=deviation,
             name=P.name, region_changes=tuple(self._changes), region_schedule=schedule,
             robustness_continuous=dense, continuous_time=P.continuous_time, path=path, team=P.team,
+            shortfall=shortfall,
         )
+
+    @staticmethod
+    def _verdict(P: Problem, rob: float, dense: float, witness, partial: bool):
+        """The run's verdict and, for ``satisfied_below_margin``, its shortfall (see :class:`RunVerdict`).
+
+        The formula holds when the sampled robustness is ``>= 0`` (in continuous-time mode also the
+        dense bound); it holds with the margin when the judged value is ``>= rho_d`` (within the
+        problem's robustness tolerance).
+        """
+        if partial:
+            return RunVerdict.INCOMPLETE, None
+        judged = min(rob, dense) if P.continuous_time else rob
+        if judged >= P.rho_d - P.robustness_tolerance:
+            return RunVerdict.SATISFIED, None
+        if not judged >= 0.0:
+            return RunVerdict.VIOLATED, None
+        if P.continuous_time and dense < rob:  # decided between the samples: no sample to name
+            return RunVerdict.SATISFIED_BELOW_MARGIN, MarginShortfall(P.rho_d - judged, None, None, "")
+        step = None if witness is None else int(witness.step)
+        atom = "" if witness is None else _atom_text(witness)
+        return RunVerdict.SATISFIED_BELOW_MARGIN, MarginShortfall(
+            P.rho_d - judged, step, None if step is None else step * P.dt, atom)
 
     def _executed_path(self, final: Problem, x_meas: np.ndarray, u_app: np.ndarray):
         """The plant's own recorded path between samples, else the model's (exact ZOH or chords)."""
