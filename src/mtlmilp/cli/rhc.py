@@ -12,7 +12,8 @@ from . import (
 
 RHC_EXIT_HELP = EXIT_CODES_HELP + """
 for rhc: 0 when the executed trajectory satisfies the formula with robustness >= rho_d,
-  3 when it does not (the steps say why: fallbacks, infeasible remainders)"""
+  3 when it does not: satisfied_below_margin (the formula holds, with less than rho_d; the summary
+  says by how much and when) or violated (the steps say why: fallbacks, infeasible remainders)"""
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -124,6 +125,7 @@ def summary(result, scenario, verbose: bool = False) -> str:
     lines = [f"{scenario.name}: {r.status}  (receding horizon, method {r.method}, plant {r.plant}, "
              f"{len(r.steps)} steps of {r.dt:g} s, budget {r.budget_s:g} s)",
              f"  robustness of the executed trajectory = {r.robustness:.6g} (required rho_d = {r.rho_d:g})",
+             *([f"  the formula holds, {r.shortfall}"] if r.shortfall is not None else []),
              f"  continuous-time robustness of the executed path >= "
              f"{r.robustness_continuous if r.robustness_continuous is not None else float('nan'):.6g} "
              f"({'required' if r.continuous_time else 'not required'})",

@@ -1,14 +1,15 @@
 """Receding-horizon control (the paper's Algorithm 2) and the plants it drives."""
 
-from .plants import DoubleIntegratorPlant, ModelPlant, UnicyclePlant, make_plant
+from .plants import DoubleIntegratorPlant, ModelPlant, NoisyMeasurement, UnicyclePlant, make_plant
 from .rhc import (
-    RecedingHorizonController, RecedingHorizonResult, RunVerdict, StepRecord, StepStatus, absent_region,
+    MarginShortfall, RecedingHorizonController, RecedingHorizonResult, RunVerdict, StepRecord, StepStatus,
+    absent_region,
     available_methods,
     controller_for_scenario,    default_method, run_receding_horizon,
 )
 
 __all__ = [
-    "DoubleIntegratorPlant", "ModelPlant", "RecedingHorizonController", "RecedingHorizonResult", "RunVerdict",
+    "DoubleIntegratorPlant", "MarginShortfall", "ModelPlant", "NoisyMeasurement", "RecedingHorizonController", "RecedingHorizonResult", "RunVerdict",
     "StepRecord", "StepStatus",
     "UnicyclePlant", "absent_region", "available_methods", "controller_for_scenario", "default_method", "make_plant",
     "run_receding_horizon",

@@ -59,7 +59,8 @@ import numpy as np
 from ..errors import SystemModelError
 from ..systems.kind import is_linear
 
-__all__ = ["saturation_warning", "DoubleIntegratorPlant", "ModelPlant", "UnicyclePlant", "make_plant", "PLANTS"]
+__all__ = ["saturation_warning", "DoubleIntegratorPlant", "ModelPlant", "NoisyMeasurement", "UnicyclePlant",
+           "make_plant", "PLANTS"]
 
 #: Positions kept per sample interval from the integrator's dense output (UnicyclePlant.path).
 PATH_POINTS = 64
@@ -262,6 +263,60 @@ def saturation_warning(system, wheel_speed_limit: float = 0.5) -> str | None:
 DoubleIntegratorPlant = ModelPlant
 
 PLANTS = ("model", "unicycle")
+
+
+class NoisyMeasurement:
+    """A plant whose measurements carry seeded Gaussian error: ``x_meas = x_true + e``, ``e_j ~ N(0, sigma^2)``.
+
+    The error is added to the measured states ``states`` only (e.g. ``(0, 1)``, the positions of the
+    2-D double integrator: a position sensor); the plant itself moves from its true state, so the
+    controller sees a measured past that is off the true one by the error of each sample.  The same
+    ``seed`` replays the same errors (``numpy.random.default_rng``), which is what the noise tests
+    and ``benchmarks/bench_noise.py`` use.
+
+    Parameters
+    ----------
+    plant : plant object
+        The plant measured (``reset``/``step``/``measure``), e.g. :class:`ModelPlant`.
+    sigma : float
+        Standard deviation of the error, in the states' units (metres for positions), ``>= 0``.
+    states : sequence of int
+        The measured states that carry the error.
+    seed : int
+    """
+
+    def __init__(self, plant, sigma: float, states, seed: int = 0) -> None:
+        if isinstance(sigma, bool) or not isinstance(sigma, (int, float)) or not math.isfinite(sigma) or sigma < 0:
+            raise SystemModelError(f"`sigma` must be a finite number >= 0, got {sigma!r}")
+        self.plant = plant
+        self.sigma = float(sigma)
+        self.states = tuple(int(j) for j in states)
+        self.seed = seed
+        self.name = f"{getattr(plant, 'name', type(plant).__name__)}+noise"
+        self.exact = False
+        self._rng = np.random.default_rng(seed)
+        self._true: np.ndarray | None = None
+
+    @property
+    def true_state(self) -> np.ndarray:
+        """The plant's state without the measurement error (after the last reset or step)."""
+        return self._true.copy()
+
+    def _measured(self, x) -> np.ndarray:
+        self._true = np.array(x, dtype=float).reshape(-1)
+        out = self._true.copy()
+        out[list(self.states)] += self._rng.normal(0.0, self.sigma, len(self.states))
+        return out
+
+    def reset(self, x0) -> np.ndarray:
+        self._rng = np.random.default_rng(self.seed)
+        return self._measured(self.plant.reset(x0))
+
+    def step(self, u) -> np.ndarray:
+        return self._measured(self.plant.step(u))
+
+    def measure(self) -> np.ndarray:
+        return self._measured(self.plant.measure())
 
 #: Older names of plants, still accepted: the exact plant was called after the m3pi's model.
 PLANT_ALIASES = {"double_integrator": "model"}

@@ -95,7 +95,7 @@ from .brake import brake_input
 from .plants import make_plant, saturation_warning
 
 __all__ = [
-    "RecedingHorizonController", "RecedingHorizonResult", "RunVerdict", "StepRecord", "StepStatus", "absent_region",
+    "MarginShortfall", "RecedingHorizonController", "RecedingHorizonResult", "RunVerdict", "StepRecord", "StepStatus", "absent_region",
     "available_methods", "controller_for_scenario", "default_method", "run_receding_horizon",
 ]
 

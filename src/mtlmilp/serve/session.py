@@ -18,8 +18,14 @@ with and without four slots in the same per-step time).  A client's new name is 
 free slot; ``remove`` frees it.  Every change is queued and given to the controller at its next
 step, so it takes effect from that sample on.
 
-When the controller reports that the remainder of the specification cannot be met
-(``infeasible``), the session brakes instead of replaying an old plan, and says so.
+Steps the controller cannot plan with ``rho_d``.  A shortfall of the margin never stops the robot:
+a measured past below ``rho_d`` (sensor noise on a plan that sat at ``rho_d``) is judged at what it
+allows and the controller plans the rest with ``rho_d`` (a ``replanned`` step), and a step that cannot
+meet ``rho_d`` ahead applies the most robust continuation (``infeasible`` with fallback
+``max_robustness``, or ``rest`` after a violation).  Both are verified plans, and the session applies
+them.  Only when the controller has no such plan for a remainder proven infeasible (the formula cannot
+be satisfied at all, e.g. its goal was removed) does the session brake instead of replaying an old
+plan, and say so (docs/conventions.md, "Measurement error").
 """
 
 from __future__ import annotations
@@ -41,7 +47,10 @@ from ..logic.printer import to_text
 from ..control.brake import brake_input
 from .protocol import ProtocolError
 
-__all__ = ["LiveSession", "SLOT_PREFIX", "step_label"]
+__all__ = ["LiveSession", "SLOT_PREFIX", "VERIFIED_FALLBACKS", "step_label"]
+
+#: Fallbacks of an ``infeasible`` step that are verified plans the session applies (it brakes otherwise).
+VERIFIED_FALLBACKS = ("max_robustness", "rest")
 
 #: Names of the unsafe slots added to the formula for regions the clients draw (reserved names).
 SLOT_PREFIX = "live_slot_"
@@ -305,8 +314,9 @@ class LiveSession:
             status = getattr(rec.status, "value", rec.status)
             u = np.asarray(rec.applied, float)
             braking = rec.fallback == "brake"
-            if status == "infeasible" and not braking:
-                # the rest of the spec cannot be met: stop rather than replay a plan into the world as it is now
+            if status == "infeasible" and not braking and rec.fallback not in VERIFIED_FALLBACKS:
+                # no verified plan for what is left of the spec: stop rather than replay a plan into the
+                # world as it is now (a margin shortfall has a verified plan, and is driven)
                 u = brake_input(P.system, x)
                 self.controller.replace_applied(u)
                 braking = True
@@ -322,13 +332,17 @@ class LiveSession:
             changed = [self._client_name(r) for r in rec.regions_changed]
         plan = np.asarray(rec.plan, float)
         message = rec.message
-        if status == "infeasible":
+        if status == "infeasible" and braking:
             message = "the specification can no longer be met; braking. " + message
+        elif status == "infeasible":
+            message = ("rho_d can no longer be met; driving the most robust continuation. " if rec.fallback ==
+                       "max_robustness" else "the past violates the specification; driving the rest of it. ") + message
         reply = {
             "type": "input", "step": i, "t": float(t), "x": x.tolist(), "y": y.tolist(), "u": u.tolist(),
             "plan": plan.tolist(), "plan_y": P.outputs(plan).tolist(), "status": step_label(status),
             "controller_status": str(status), "fallback": rec.fallback,
             "robustness": None if rec.robustness is None or not math.isfinite(rec.robustness) else float(rec.robustness),
+            "past_robustness": None if rec.past_robustness is None else float(rec.past_robustness),
             "solve_s": float(rec.solve_s), "over_budget": bool(rec.over_budget), "braking": braking,
             "regions_changed": changed,
             "message": " ".join(str(message).split())[:300], "done": self.next_step >= self.N,
@@ -349,8 +363,9 @@ class LiveSession:
     def _conclude(self, x_final: np.ndarray) -> None:
         try:
             result = self.controller.result(x_final)
-            self.verdict = {"status": result.status, "robustness": float(result.robustness)
-                            if math.isfinite(result.robustness) else None, "rho_d": float(result.rho_d)}
+            self.verdict = {"status": str(result.status), "robustness": float(result.robustness)
+                            if math.isfinite(result.robustness) else None, "rho_d": float(result.rho_d),
+                            "margin_shortfall": None if result.shortfall is None else result.shortfall.to_dict()}
         except Exception as exc:  # noqa: BLE001 - the verdict is a report; the server keeps serving
             self.verdict = {"status": "error", "robustness": None, "message": str(exc)}
         y = self.problem.outputs(x_final[None, :])[0]
