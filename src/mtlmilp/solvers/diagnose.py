@@ -209,9 +209,11 @@ class _Atoms:
         return f"no reachable value satisfies {need} {where}{self._earliest(possible)}"
 
     def _earliest(self, possible: np.ndarray) -> str:
+        fixed = self.problem.fixed_inputs  # a receding-horizon step: the past is applied, the state now is known
+        start = "x0" if fixed is None else f"the state at t = {len(fixed) * self.dt:g} s"
         if not len(possible):
-            return " (nor at any step of the horizon, from x0 and the state and input bounds)"
-        return (f" (from x0 within the state and input bounds it cannot be reached before "
+            return f" (nor at any step of the horizon, from {start} and the state and input bounds)"
+        return (f" (from {start} within the state and input bounds it cannot be reached before "
                 f"t = {possible[0] * self.dt:g} s)")
 
 
