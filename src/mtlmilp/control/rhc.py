@@ -16,15 +16,22 @@ for every step of a scripted run)
    the future is planned against the world as known now;
 3. plans ``u_i .. u_{N-1}`` with the chosen method under a compute budget
    (default ``dt``) such that :math:`\\rho_\\phi(x_{0..i}, \\hat x_{i+1..N}) \\ge \\rho_d`
-   at minimum cost;
+   at minimum cost, with the measured past judged at what it allows: when the past alone keeps
+   ``rho_d`` out of reach (a measurement a millimetre off a plan at ``rho_d``), at the best
+   robustness any continuation can have, and the plan ahead still at ``rho_d``
+   (:meth:`~RecedingHorizonController._judge_past`, docs/conventions.md, "Measurement error");
 4. returns the first planned input ``u_i``, which the plant holds until ``t_{i+1}``.
 
 Real time.  The controller always has an input.  If no verified plan arrives within the budget
 (a time-out, an error, or a plan that came too late with ``strict_budget=True``), or the remainder
 is proven infeasible (``status="infeasible"``), the step falls back (``over_budget``,
-``fallback``).  After a proof of infeasibility it first plans for *the rest* of the formula: the
-same problem with every unsafe region forgiven at the steps already done (``fallback="rest"``: an
-obstacle the robot was in cannot be undone, the goal can still be reached).  Otherwise, of the
+``fallback``).  After a proof of infeasibility with a past that violates the formula it first plans
+for *the rest* of the formula: the same problem with every unsafe region forgiven at the steps
+already done (``fallback="rest"``: an obstacle the robot was in cannot be undone, the goal can still
+be reached).  Then it plans the most robust continuation (``fallback="max_robustness"``: the
+continuation that maximises ``min(rho, rho_d)``, of the rest after a violation), so that a step that
+cannot keep ``rho_d`` ahead still drives the best it can.  Both solves share the step's budget with
+the proof.  Otherwise, of the
 method's own last iterate (unverified: the paper's example drives on such
 iterates), the previous plan and braking at every step, it applies the one with the highest
 robustness (past forgiven) **among those that keep clear of every known unsafe region** (bloated by ``rho_d``)
@@ -70,7 +77,9 @@ the applied inputs, so the fixed past is exactly the measured past and the futur
 With an exact plant no augmentation happens.
 
 The verdict (:meth:`RecedingHorizonController.result`) is the monitor's robustness of the executed
-(measured) trajectory against the world as it was at every step.
+(measured) trajectory against the world as it was at every step: ``satisfied`` (``>= rho_d``),
+``satisfied_below_margin`` (in ``[0, rho_d)``, with the shortfall, its sample and atom) or
+``violated`` (``< 0``).
 """
 
 from __future__ import annotations
