@@ -125,9 +125,11 @@ MAX_ROBUST_PENALTY = 1e-3
 class StepStatus(StrEnum):
     """What one step of Algorithm 2 did (a ``str`` enum; the JSON carries the value).
 
-    ``PLANNED``: a verified plan within the budget; ``KEPT``: the previous plan re-checked, no solve;
+    ``PLANNED``: a verified plan within the budget; ``KEPT``: the previous plan re-checked, no solve
+    (both with the measured past judged at what it allows, :attr:`StepRecord.past_robustness`);
     ``FALLBACK``: no verified plan within the budget (see :attr:`StepRecord.fallback`); ``INFEASIBLE``:
-    the remainder was proven infeasible; ``ERROR``: the method or the plant failed.
+    the remainder was proven infeasible with ``rho_d`` (the fallback may still be a verified plan: the
+    most robust continuation, or the rest of a violated formula); ``ERROR``: the method or the plant failed.
     """
 
     PLANNED = "planned"
@@ -228,7 +230,8 @@ class StepRecord:
     over_budget : bool
         No verified plan within the budget.
     robustness : float or None
-        Of the combined past-and-plan trajectory (monitor, regions of this step), for the plan adopted.
+        Of the combined past-and-plan trajectory (monitor, regions of this step), for the plan adopted;
+        at most :attr:`past_robustness` when that is set.
     regions_changed : tuple of str
         Regions whose events fired at this step.
     status : str
@@ -236,8 +239,9 @@ class StepRecord:
         ``fallback`` (no plan in budget), ``infeasible`` (the remainder was proven infeasible), ``error``.
     fallback : str or None
         What was applied instead of a fresh plan: ``iterate``, ``previous_plan``, ``brake``, ``rest`` (a plan
-        for the rest of the formula when the past already violates it), or ``avoid`` (a plan solved for that
-        only keeps clear of the unsafe regions).
+        for the rest of the formula when the past already violates it), ``max_robustness`` (after a proof
+        that ``rho_d`` is out of reach: the verified continuation of highest robustness, up to ``rho_d``), or
+        ``avoid`` (a plan solved for that only keeps clear of the unsafe regions).
     plan : numpy.ndarray
         Planned (model) states ``x_i .. x_N`` from this step's measured state.
     applied : numpy.ndarray
