@@ -660,6 +660,7 @@ class RecedingHorizonController:
         self._fallback_sequence: np.ndarray | None = None
         self._past: _Past | None = None
         self._inradius: dict[Polytope, float] = {}
+        self._moved: dict[tuple, Polytope] = {}
         self.records: list[StepRecord] = []
 
     @property
@@ -860,20 +861,35 @@ class RecedingHorizonController:
         if cap < 0:
             return _Past(cap, step, atom, Pi, moved=False)
         # a hair more than the shortfall, so that the past's deciding atom is not exactly on the threshold
-        delta = min(P.rho_d - cap + P.robustness_tolerance, P.rho_d)
+        tol = P.robustness_tolerance
+        delta = min(P.rho_d - cap + tol, P.rho_d)
+        # Only the past instances in [cap, rho_d) change truth at the threshold rho_d when moved by delta:
+        # a region is moved on the past segments that hold one (fewer new polytopes for the solvers).
+        touched: dict[str, np.ndarray] = {}
+        for node in mon.nodes:
+            if isinstance(node, (Region, Not)):
+                name = node.name if isinstance(node, Region) else node.operand.name
+                v = np.asarray(signals[node][: i + 1])
+                hit = (v >= cap - tol) & (v < P.rho_d)
+                touched[name] = hit | touched[name] if name in touched else hit
         history = dict(Pi.region_history or {})
         schedule = Pi.region_schedule
         T = P.horizon_steps + 1
         y_past = Pi.outputs(x[: i + 1])
         moved = False
         for name in sorted((self._safe | self._unsafe) - (self._safe & self._unsafe)):
+            hit = touched.get(name)
+            if hit is None or not hit.any():
+                continue
             safe = name in self._safe
             pieces = []
             for a, b, poly in schedule.segments(name, T):
                 if a <= i:
-                    past_poly = poly.bloat(delta) if safe else self._shrunk(name, poly, delta, cap,
-                                                                            y_past[a:min(b, i + 1)])
-                    pieces.append((min(b, i + 1), past_poly))
+                    stop = min(b, i + 1)
+                    past_poly = poly
+                    if hit[a:stop].any():
+                        past_poly = self._moved_polytope(name, poly, delta, cap, safe, y_past[a:stop])
+                    pieces.append((stop, past_poly))
                     moved |= past_poly is not poly
                 if b > i + 1:
                     pieces.append((b, poly))
@@ -881,22 +897,29 @@ class RecedingHorizonController:
         history = {k: v for k, v in history.items() if v}
         return _Past(cap, step, atom, Pi.with_region_history(history) if moved else Pi, moved=moved)
 
-    def _shrunk(self, name: str, poly: Polytope, delta: float, cap: float, y_past: np.ndarray) -> Polytope:
-        """Unsafe ``poly`` shrunk by ``delta`` for the past samples ``y_past``, never an empty polytope.
+    def _moved_polytope(self, name, poly, delta, cap, safe, y_past) -> Polytope:
+        """``poly`` on the past samples ``y_past``: bloated by ``delta`` (safe) or shrunk by it (unsafe).
 
-        A region no larger than ``delta`` (its inradius) would be emptied.  If every one of those
-        samples is at least ``cap`` outside it, ``!name`` holds there at the past's margin whatever the
-        region is, so it is replaced by the region that is not there (:func:`absent_region`); otherwise
-        it is left as it is (the past keeps ``rho_d`` there).
+        The same object for the same request, so that the per-polytope caches of the solvers and the
+        monitor keep working from step to step.  An unsafe region no larger than ``delta`` (its inradius)
+        would be emptied: if every one of those samples is at least ``cap`` outside it, ``!name`` holds
+        there at the past's margin whatever the region is, so it is replaced by the region that is not
+        there (:func:`absent_region`); otherwise it is left as it is (the past keeps ``rho_d`` there).
         """
-        radius = self._inradius.get(poly)
-        if radius is None:
-            radius = self._inradius[poly] = float(poly.chebyshev()[1])
-        if radius > delta + 1e-9 * max(1.0, abs(delta)):
-            return poly.shrink(delta)
-        if len(y_past) and np.all(-np.asarray(poly.margin(y_past)) >= cap):
-            return absent_region(self.problem, name)
-        return poly
+        key = (poly, delta, safe)
+        out = self._moved.get(key)
+        if out is not None:
+            return out
+        if not safe:
+            radius = self._inradius.get(poly)
+            if radius is None:
+                radius = self._inradius[poly] = float(poly.chebyshev()[1])
+            if not radius > delta + 1e-9 * max(1.0, abs(delta)):  # decided by the samples: not cached
+                if len(y_past) and np.all(-np.asarray(poly.margin(y_past)) >= cap):
+                    return absent_region(self.problem, name)
+                return poly
+        out = self._moved[key] = poly.bloat(delta) if safe else poly.shrink(delta)
+        return out
 
     @staticmethod
     def _simulate(Pi: Problem, u_full: np.ndarray, n_model_inputs: int):
