@@ -416,6 +416,7 @@ class _Past:
     step: int | None          # where the past decides it (the monitor's witness)
     atom: str
     problem: Problem          # the step's problem with the past judged at ``cap`` (or as it is)
+    monitor: Any              # of the true problem (the record's robustness)
     moved: bool
 
     def describe(self, P: Problem) -> str:
@@ -859,7 +860,7 @@ class RecedingHorizonController:
         step = None if w is None else int(w.step)
         atom = "" if w is None else _atom_text(w)
         if cap < 0:
-            return _Past(cap, step, atom, Pi, moved=False)
+            return _Past(cap, step, atom, Pi, mon, moved=False)
         # a hair more than the shortfall, so that the past's deciding atom is not exactly on the threshold
         tol = P.robustness_tolerance
         delta = min(P.rho_d - cap + tol, P.rho_d)
@@ -895,7 +896,7 @@ class RecedingHorizonController:
                     pieces.append((b, poly))
             history[name] = tuple(pieces[:-1])  # the last piece is the current polytope (steps i+1 .. N)
         history = {k: v for k, v in history.items() if v}
-        return _Past(cap, step, atom, Pi.with_region_history(history) if moved else Pi, moved=moved)
+        return _Past(cap, step, atom, Pi.with_region_history(history) if moved else Pi, mon, moved=moved)
 
     def _moved_polytope(self, name, poly, delta, cap, safe, y_past) -> Polytope:
         """``poly`` on the past samples ``y_past``: bloated by ``delta`` (safe) or shrunk by it (unsafe).
@@ -931,10 +932,10 @@ class RecedingHorizonController:
             U[: Pi.fixed_inputs.shape[0]] = Pi.fixed_inputs
         return sysm.simulate(Pi.x0, U), U
 
-    def _evaluate(self, Pi: Problem, u_full: np.ndarray, n_model_inputs: int):
+    def _evaluate(self, Pi: Problem, u_full: np.ndarray, n_model_inputs: int, monitor=None):
         """Simulate the fixed-past problem with the model inputs ``u_full`` (N, m); robustness and states."""
         x, U = self._simulate(Pi, u_full, n_model_inputs)
-        rob = Pi.monitor().evaluate(Pi.signal(Pi.outputs(x), U), witness=False).value
+        rob = (monitor or Pi.monitor()).evaluate(Pi.signal(Pi.outputs(x), U), witness=False).value
         return x, U, rob
 
     def _decide(self, i, t_i, changed):
@@ -959,7 +960,7 @@ class RecedingHorizonController:
         rob = rec.robustness
         if full_u is not None:
             try:
-                rob = float(self._evaluate(Pi, full_u, self.problem.system.n_inputs)[2])
+                rob = float(self._evaluate(Pi, full_u, self.problem.system.n_inputs, past.monitor)[2])
             except MtlMilpError:
                 pass
         return replace(rec, robustness=rob, past_robustness=past.cap,
