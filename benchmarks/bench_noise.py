@@ -14,7 +14,8 @@ and kept steps.
 
 Targets: no ``infeasible`` step; no ``violated`` verdict where the executed robustness is ``>= 0``;
 every run reaches the goal; the median CPU of a step after a shortfall no higher than that of an
-ordinary re-plan.  Runs with the library of the current PYTHONPATH (``past_robustness`` and the
+ordinary re-plan (pooled), and within 10% of it at the same step index (paired: later steps have
+shorter remainders, so pooled medians favour the shortfall steps, which come late).  Runs with the library of the current PYTHONPATH (``past_robustness`` and the
 ``satisfied_below_margin`` verdict are read where they exist, so an older library can be compared).
 """
 
