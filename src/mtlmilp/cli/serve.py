@@ -34,6 +34,9 @@ def register(subparsers) -> argparse.ArgumentParser:
                         "name of it) or the m3pi unicycle")
     p.add_argument("--speed", type=float, default=1.0, help="simulated time per wall-clock second (default 1)")
     p.add_argument("--token", default=None, help="shared secret: clients add ?token=T (required off loopback)")
+    p.add_argument("--allow-host", action="append", default=[], metavar="NAME",
+                   help="a further name of this machine that requests may carry in Host/Origin (repeatable; "
+                        "localhost, loopback addresses and --host are always allowed)")
     p.add_argument("--simulate", action=argparse.BooleanOptionalAction, default=True,
                    help="the server runs the plant in real time (default); --no-simulate waits for a robot's "
                         "`state` messages")
@@ -78,6 +81,10 @@ def run(args: argparse.Namespace) -> int:
     if args.token is not None and len(args.token) < 8:
         error("--token must be at least 8 characters")
         return EXIT_BAD_INPUT
+    for name in args.allow_host:
+        if not name or any(c in name for c in ":/@?#[] *"):
+            error(f"--allow-host takes a host name (no port, scheme or wildcard), got {name!r}")
+            return EXIT_BAD_INPUT
     if not is_loopback(args.host):
         print(f"mtlmilp serve: warning: binding {args.host} makes the controller reachable from other machines; "
               "anyone with the token can move the robot", file=sys.stderr)
@@ -108,7 +115,8 @@ def run(args: argparse.Namespace) -> int:
           flush=True)
     from ..serve.protocol import TRANSPORT_MAX_BYTES
 
-    config = uvicorn.Config(make_app(session, args.token), log_level="warning", access_log=False,
+    app = make_app(session, args.token, host=args.host, allowed_hosts=args.allow_host)
+    config = uvicorn.Config(app, log_level="warning", access_log=False,
                             ws_max_size=TRANSPORT_MAX_BYTES, lifespan="on")
     server = uvicorn.Server(config)
     try:

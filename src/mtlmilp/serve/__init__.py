@@ -12,8 +12,8 @@ from .session import LiveSession
 __all__ = ["LiveSession", "ProtocolError", "make_app", "parse_client_message", "schema", "validate"]
 
 
-def make_app(session, token=None):
-    """The ASGI application (imports Starlette only when called)."""
+def make_app(session, token=None, **options):
+    """The ASGI application (imports Starlette only when called); ``options``: see :func:`mtlmilp.serve.app.make_app`."""
     from .app import make_app as _make_app
 
-    return _make_app(session, token)
+    return _make_app(session, token, **options)

@@ -81,7 +81,7 @@ def _type_name(v) -> str:
         return "null"
     if isinstance(v, bool):
         return "a boolean"
-    if isinstance(v, (int, float)):
+    if isinstance(v, (int, float, _Unfit)):
         return "a number"
     if isinstance(v, str):
         return "a string"
@@ -107,6 +107,8 @@ def validate(value: Any, node: dict | None = None, path: str = "", root: dict | 
     root = schema() if root is None else root
     node = _resolve(root if node is None else node, root)
     where = path or "message"
+    if isinstance(value, _Unfit):
+        raise ProtocolError(f"{where}: {value.problem}")
     if "oneOf" in node:
         # the protocol's alternatives are told apart by their `type` constant: report that branch's error
         branches = [_resolve(b, root) for b in node["oneOf"]]
@@ -185,15 +187,48 @@ def _short(value) -> str:
 
 # --- client messages ---------------------------------------------------------------------------
 
-def _refuse_constant(token: str):
-    raise ProtocolError(f"{token} is not a number in JSON (numbers must be finite)")
+class _Unfit:
+    """A JSON number the protocol cannot take (``NaN``, ``Infinity``, an overflow, an integer of many digits).
+
+    The decoder keeps it as this marker instead of failing, so that :func:`validate` can name the field
+    it stands in (``x[0]: ...``) and no number outside the floats ever reaches the session.
+    """
+
+    __slots__ = ("problem",)
+
+    def __init__(self, problem: str) -> None:
+        self.problem = problem
+
+
+#: An integer literal of more digits than this is refused unread (1e12, the largest magnitude, has 13).
+MAX_INTEGER_DIGITS = 15
+
+
+def _constant(token: str) -> _Unfit:
+    return _Unfit(f"{token} is not a number in JSON (numbers must be finite)")
+
+
+def _float(text: str) -> float | _Unfit:
+    value = float(text)
+    if not math.isfinite(value):
+        return _Unfit(f"{_cut(text, 20)} overflows to infinity (numbers must be finite)")
+    return value
+
+
+def _int(text: str) -> int | _Unfit:
+    digits = len(text.lstrip("-"))
+    if digits > MAX_INTEGER_DIGITS:  # not converted: a float() of it would overflow, an int() may be slow
+        return _Unfit(f"a {digits}-digit integer is too large (at most {MAX_MAGNITUDE:g} in magnitude)")
+    return int(text)
 
 
 def parse_client_message(data: str | bytes) -> dict:
     """Decode and check one client message; raise :class:`ProtocolError` with the reply's text.
 
-    Checks, in order: the size cap, UTF-8, JSON (``NaN``/``Infinity`` and numbers that overflow
-    to infinity are refused), an object with a client ``type``, then the schema.
+    Checks, in order: the size cap, UTF-8, JSON, an object with a client ``type``, then the schema.
+    ``NaN``/``Infinity``, numbers that overflow to infinity and integers of more than
+    :data:`MAX_INTEGER_DIGITS` digits are decoded as markers that the schema check refuses with the
+    field's name (``x[0]: a 400-digit integer is too large ...``).
     """
     size = len(data)
     if size > MAX_MESSAGE_BYTES:
@@ -206,15 +241,15 @@ def parse_client_message(data: str | bytes) -> dict:
     if not data.strip():
         raise ProtocolError("empty message: send a JSON object with a `type`")
     try:
-        value = json.loads(data, parse_constant=_refuse_constant)
-    except ProtocolError:
-        raise
+        value = json.loads(data, parse_constant=_constant, parse_float=_float, parse_int=_int)
     except (ValueError, RecursionError) as exc:
         raise ProtocolError(f"not valid JSON: {getattr(exc, 'msg', exc)} "
                             f"(line {getattr(exc, 'lineno', '?')}, column {getattr(exc, 'colno', '?')})") from None
     if not isinstance(value, dict):
         raise ProtocolError(f"a message must be a JSON object with a `type`, got {_type_name(value)}")
     kind = value.get("type")
+    if isinstance(kind, _Unfit):
+        raise ProtocolError(f"type: {kind.problem}")
     if kind not in CLIENT_TYPES:
         if kind in SERVER_TYPES:
             raise ProtocolError(f"`type` {kind!r} is a server message; a client sends {', '.join(CLIENT_TYPES)}")
@@ -239,3 +274,7 @@ class RateLimiter:
             self.tokens -= 1.0
             return True
         return False
+
+    def refusal(self) -> str:
+        """The ``error`` reply to a message over the limit."""
+        return f"rate limit: more than {self.rate:g} messages/s (bursts of {self.burst:g}); message dropped"
