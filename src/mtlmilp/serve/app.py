@@ -283,33 +283,41 @@ class LiveServer:
 
     # --- the simulated plant in real time -----------------------------------------------------
     async def simulate_loop(self) -> None:
-        """Every ``dt / speed`` seconds: one controller step on the simulated plant, pushed to all clients."""
+        """Every ``dt / speed`` seconds: one controller step on the simulated plant, pushed to all clients.
+
+        A step is due one period after the previous one was due; a step that overran its tick delays the
+        next (no catching up).  A pause and a resume leave the schedule alone (a client toggling them
+        cannot make the plant run faster than real time); a reset starts the new run at once.
+        """
         s = self.session
         period = s.dt / s.speed
-        next_tick = time.perf_counter()
+        due = time.perf_counter()
         while True:
             if s.paused or s.finished or not self.clients:  # the plant moves while someone watches
                 self.wake.clear()
                 await self.wake.wait()
-                next_tick = time.perf_counter()
+                due = max(due, time.perf_counter())  # a step due during a short pause is still due then
                 continue
+            delay = due - time.perf_counter()
+            if delay > 0:
+                try:
+                    await asyncio.wait_for(self.restart.wait(), timeout=delay)
+                    self.restart.clear()
+                    due = time.perf_counter()  # a reset: the new run starts now
+                except asyncio.TimeoutError:
+                    pass
+                continue  # paused meanwhile? look again
+            self.restart.clear()
             reply = await asyncio.to_thread(s.simulate_step)
             if reply is not None:
                 self.steps_pushed += 1
                 self.broadcast(reply)
                 if s.finished or reply["regions_changed"]:
                     self.broadcast(s.world())
-            next_tick += period
-            delay = next_tick - time.perf_counter()
-            if delay < 0:  # a step overran its tick: start the next one now, without catching up
-                next_tick = time.perf_counter()
-                delay = 0.0
-            try:
-                await asyncio.wait_for(self.restart.wait(), timeout=delay)
+            due = max(due + period, time.perf_counter())
+            if self.restart.is_set():  # reset during the step
                 self.restart.clear()
-                next_tick = time.perf_counter()
-            except asyncio.TimeoutError:
-                pass
+                due = time.perf_counter()
 
     async def startup(self) -> None:
         if self.session.simulate:
@@ -323,10 +331,11 @@ class LiveServer:
             except (asyncio.CancelledError, Exception):  # noqa: BLE001 - shutting down
                 pass
 
-    def poke(self) -> None:
-        """Wake the loop after a pause, resume or reset."""
+    def poke(self, restart: bool = False) -> None:
+        """Wake the loop after a resume; ``restart``: a reset, so the new run's first step is due now."""
         self.wake.set()
-        self.restart.set()
+        if restart:
+            self.restart.set()
 
     # --- messages ---------------------------------------------------------------------------
     async def handle(self, conn: Connection, raw: str | bytes) -> None:
@@ -357,7 +366,7 @@ class LiveServer:
             elif kind == "reset":
                 await asyncio.to_thread(s.reset)
                 ack["message"] = "back to t = 0"
-                self.poke()
+                self.poke(restart=True)
             elif kind == "pause":
                 paused = bool(msg.get("paused", True))
                 # a pause of a paused run (or a resume of a running one) changes nothing: no early tick

@@ -13,8 +13,9 @@ Limits (why): :data:`MAX_MESSAGE_BYTES` 64 KiB is ~100x the largest sane message
 polytope); the transport itself refuses messages above :data:`TRANSPORT_MAX_BYTES` 16 MiB by
 closing the socket (code 1009), everything in between gets an ``error`` reply and is dropped
 unparsed.  The rate limit is a token bucket per connection (:data:`RATE_PER_S` messages per second,
-bursts up to :data:`RATE_BURST`): a robot at 100 Hz and a user dragging regions stay far below it,
-a flood is answered with one ``error`` line per message and never reaches the controller.
+bursts up to :data:`RATE_BURST`; a message over it earns no refill, :class:`RateLimiter`): a robot
+at 10 Hz and a user dragging regions stay far below it, a flood is answered with one ``error`` line
+per message and never reaches the controller.
 """
 
 from __future__ import annotations
@@ -259,7 +260,13 @@ def parse_client_message(data: str | bytes) -> dict:
 
 
 class RateLimiter:
-    """Token bucket: ``burst`` messages at once, refilled at ``rate`` per second."""
+    """Token bucket: ``burst`` messages at once, refilled at ``rate`` per second.
+
+    A message over the limit earns no refill: the time since the previous message is not credited, so a
+    client that keeps sending faster than ``rate`` stays refused until it slows down.  So a flood that
+    the server reads later than it came (queued behind other work) is refused as a whole, as it would
+    have been on arrival, instead of being let through at ``rate`` for as long as its backlog lasts.
+    """
 
     def __init__(self, rate: float = RATE_PER_S, burst: int = RATE_BURST, clock=time.monotonic) -> None:
         self.rate, self.burst, self.clock = float(rate), float(burst), clock
@@ -268,10 +275,10 @@ class RateLimiter:
 
     def allow(self) -> bool:
         now = self.clock()
-        self.tokens = min(self.burst, self.tokens + (now - self.last) * self.rate)
+        tokens = min(self.burst, self.tokens + (now - self.last) * self.rate)
         self.last = now
-        if self.tokens >= 1.0:
-            self.tokens -= 1.0
+        if tokens >= 1.0:
+            self.tokens = tokens - 1.0
             return True
         return False
 

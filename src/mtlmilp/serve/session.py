@@ -125,6 +125,7 @@ class LiveSession:
         self._solving = False
         self.names = tuple(sorted(base.regions))  # the scenario's own regions
         self.unsafe = set(problem.unsafe_regions)
+        self._vertices: dict[int, tuple[Polytope, list | None]] = {}  # id -> (polytope, vertices), see regions_view
         ws = scenario.workspace
         if ws is None:
             lo, hi = problem.system.output_bounds()
@@ -268,6 +269,9 @@ class LiveSession:
 
     def regions_view(self) -> dict[str, dict]:
         out = {}
+        # the vertices of the regions present, kept while they are (each `world` message needs them;
+        # computing them is ~2 ms per region, a flood of pauses would pay it with every reply)
+        cache, self._vertices = self._vertices, {}
         for name, poly in self.present.items():
             if poly is None:
                 continue
@@ -275,10 +279,15 @@ class LiveSession:
                                      "kind": "unsafe" if (name in self.unsafe or name in self.user) else "safe",
                                      "user": name in self.user}
             if poly.dim == 2:
-                try:
-                    shape["vertices"] = poly.vertices().tolist()
-                except MtlMilpError:
-                    pass
+                kept = cache.get(id(poly))
+                if kept is None or kept[0] is not poly:
+                    try:
+                        kept = (poly, poly.vertices().tolist())
+                    except MtlMilpError:
+                        kept = (poly, None)
+                self._vertices[id(poly)] = kept
+                if kept[1] is not None:
+                    shape["vertices"] = kept[1]
             out[name] = shape
         return out
 
