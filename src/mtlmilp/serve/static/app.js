@@ -5,6 +5,7 @@
   const svg = document.getElementById("workspace");
   const $ = (id) => document.getElementById(id);
   const token = new URLSearchParams(location.search).get("token");
+  let gesture = null; // the mouse gesture in progress: {kind: draw | drag, ...}
   const state = { world: null, last: null, frames: 0, executed: [], plan: [], ws: null, errors: [], drawn: 0 };
   window.mtl = state; // for tests and the curious: the latest world, frame and counts
 
@@ -32,13 +33,55 @@
 
   // --- drawing ---------------------------------------------------------------------------------
   let layers = null;
+  const shapes = new Map(); // region name -> {poly, label}: kept across redraws, so a double-click finds the same element
+  function niceStep(range, target) { // 1, 2 or 5 times a power of ten, nearest to `range / target`
+    const raw = range / target, mag = Math.pow(10, Math.floor(Math.log10(raw)));
+    let best = mag;
+    for (const m of [1, 2, 5, 10]) if (Math.abs(Math.log(m * mag / raw)) < Math.abs(Math.log(best / raw))) best = m * mag;
+    return best;
+  }
+  function ticks(lo, hi, step) {
+    const digits = Math.max(0, -Math.floor(Math.log10(step) + 1e-9));
+    const out = [];
+    for (let k = Math.ceil(lo / step - 1e-9); k * step <= hi + 1e-9 * step; k += 1) {
+      const value = k * step; // k * step, not a running sum: no drift
+      out.push({ value: Math.abs(value) < 1e-12 * step ? 0 : value, text: value.toFixed(digits) });
+    }
+    return out;
+  }
+  function drawAxes(world, x0, x1, y0, y1, parent) {
+    // ticks and grid lines at round values of the outputs, their names along the axes
+    const names = world.output_names || ["y0", "y1"], fs = 0.026 * state.span, tick = 0.012 * state.span;
+    const step = niceStep(state.span, 6); // one step for both axes: the plot has equal scales
+    for (const t of ticks(x0, x1, step)) {
+      el("line", { x1: t.value, x2: t.value, y1: -y1, y2: -y0, class: "grid" }, parent);
+      el("line", { x1: t.value, x2: t.value, y1: -y0, y2: -y0 + tick, class: "tick" }, parent);
+      el("text", { x: t.value, y: -y0 + tick + fs, class: "tick x", "text-anchor": "middle", "font-size": fs,
+                   "data-value": t.value }, parent).textContent = t.text;
+    }
+    for (const t of ticks(y0, y1, step)) {
+      el("line", { x1: x0, x2: x1, y1: -t.value, y2: -t.value, class: "grid" }, parent);
+      el("line", { x1: x0 - tick, x2: x0, y1: -t.value, y2: -t.value, class: "tick" }, parent);
+      el("text", { x: x0 - 1.5 * tick, y: -t.value + 0.35 * fs, class: "tick y", "text-anchor": "end", "font-size": fs,
+                   "data-value": t.value }, parent).textContent = t.text;
+    }
+    el("text", { x: (x0 + x1) / 2, y: -y0 + tick + 2.3 * fs, class: "axis-name x", "text-anchor": "middle",
+                 "font-size": fs }, parent).textContent = names[0];
+    const yx = x0 - 1.5 * tick - 3.2 * fs, yy = -(y0 + y1) / 2;
+    el("text", { x: yx, y: yy, class: "axis-name y", "text-anchor": "middle", "font-size": fs,
+                 transform: `rotate(-90 ${yx} ${yy})` }, parent).textContent = names[1];
+  }
   function setup(world) {
     svg.textContent = "";
+    shapes.clear();
     const ws = world.workspace || [[-1, 1], [-1, 1]];
     const [x0, x1] = ws[0], [y0, y1] = ws[1];
-    const w = x1 - x0, h = y1 - y0, pad = 0.04 * Math.max(w, h);
-    svg.setAttribute("viewBox", `${x0 - pad} ${-y1 - pad} ${w + 2 * pad} ${h + 2 * pad}`);
-    state.span = Math.max(w, h);
+    const w = x1 - x0, h = y1 - y0, span = Math.max(w, h);
+    const pad = 0.03 * span, left = 0.13 * span, bottom = 0.10 * span; // room for the tick labels and names
+    svg.setAttribute("viewBox", `${x0 - left} ${-y1 - pad} ${w + left + pad} ${h + pad + bottom}`);
+    state.span = span;
+    const axes = el("g", { class: "axes" });
+    drawAxes(world, x0, x1, y0, y1, axes);
     el("rect", { x: x0, y: -y1, width: w, height: h, class: "frame" });
     layers = { regions: el("g", {}), labels: el("g", {}), executed: el("polyline", { class: "executed", points: "" }),
                plan: el("polyline", { class: "plan", points: "" }),
@@ -46,20 +89,35 @@
                drawing: el("rect", { class: "drawing", visibility: "hidden" }) };
   }
   function drawRegions() {
+    // update the polygons in place: one rebuilt between the two clicks of a double-click gets no dblclick
     const regions = state.world.regions;
-    layers.regions.textContent = "";
-    layers.labels.textContent = "";
     for (const name of Object.keys(regions)) {
       const r = regions[name];
       if (!r.vertices) continue;
-      const poly = el("polygon", { points: points(r.vertices), class: `region ${r.kind}${r.user ? " user" : ""}`,
-                                   "data-name": name }, layers.regions);
-      poly.addEventListener("mousedown", (ev) => startDrag(ev, name));
-      poly.addEventListener("dblclick", (ev) => { ev.preventDefault(); if (r.user) send({ type: "remove", name }); });
+      let shape = shapes.get(name);
+      if (!shape) {
+        const poly = el("polygon", { "data-name": name }, layers.regions);
+        poly.addEventListener("mousedown", (ev) => startDrag(ev, name));
+        poly.addEventListener("dblclick", (ev) => {
+          ev.preventDefault();
+          const now = state.world.regions[name];
+          if (now && now.user) send({ type: "remove", name });
+        });
+        const label = el("text", { class: "label", "text-anchor": "middle" }, layers.labels);
+        label.textContent = name;
+        shape = { poly, label };
+        shapes.set(name, shape);
+      }
+      shape.poly.setAttribute("class", `region ${r.kind}${r.user ? " user" : ""}`);
+      if (!(gesture && gesture.kind === "drag" && gesture.name === name)) { // not under the user's mouse
+        shape.poly.setAttribute("points", points(r.vertices));
+      }
       const c = r.vertices.reduce((a, p) => [a[0] + p[0] / r.vertices.length, a[1] + p[1] / r.vertices.length], [0, 0]);
-      const t = el("text", { x: toSvg(c)[0], y: toSvg(c)[1], class: "label", "text-anchor": "middle",
-                             "font-size": 0.028 * state.span }, layers.labels);
-      t.textContent = name;
+      Object.entries({ x: toSvg(c)[0], y: toSvg(c)[1], "font-size": 0.028 * state.span })
+        .forEach(([k, v]) => shape.label.setAttribute(k, v));
+    }
+    for (const [name, shape] of shapes) {
+      if (!regions[name] || !regions[name].vertices) { shape.poly.remove(); shape.label.remove(); shapes.delete(name); }
     }
   }
   function drawPaths() {
@@ -151,7 +209,6 @@
   }
 
   // --- mouse: draw an obstacle, drag a region ---------------------------------------------------
-  let gesture = null;
   svg.addEventListener("mousedown", (ev) => {
     if (gesture || !state.world) return;
     const p = eventWorld(ev);
