@@ -47,8 +47,8 @@ def _launch(playwright):
                     "or point MTLMILP_CHROMIUM at a Chromium binary", pytrace=False)
 
 
-def _wait(page, expression: str, timeout: float = 30.0, what: str = ""):
-    """Poll a JS expression until truthy (bounded)."""
+def _wait(page, expression: str, timeout: float = 120.0, what: str = ""):
+    """Poll a JS expression until truthy (the bound turns a hang into a failure; it is not a timing claim)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         value = page.evaluate(expression)
@@ -65,8 +65,10 @@ def _inside(poly: Polytope, points) -> np.ndarray:
 def test_the_page_shows_the_robot_and_a_drawn_obstacle_is_avoided(tmp_path):
     from playwright.sync_api import sync_playwright
 
-    # phi2 at twice real time, with a generous compute budget so that a loaded CI machine still plans in time
-    with serve("phi2", "--speed", "2", "--budget", "2") as (address, _), sync_playwright() as pw:
+    # phi2 at twice real time, with a budget no step reaches: every step solves to completion, so what the
+    # test asserts (a re-plan around the obstacle, `infeasible` for an obstacle over the goal) does not
+    # depend on how loaded the machine is; load only makes the run slower (the waits are bounds, not clocks)
+    with serve("phi2", "--speed", "2", "--budget", "600") as (address, _), sync_playwright() as pw:
         browser = _launch(pw)
         try:
             page = browser.new_page(viewport={"width": 1120, "height": 680})
@@ -111,16 +113,18 @@ def test_the_page_shows_the_robot_and_a_drawn_obstacle_is_avoided(tmp_path):
             page.click("#pause")
             _wait(page, "window.mtl.world.phase === 'running'", what="running again")
             step0 = frame["step"]
-            # within a few steps the plan goes around it
-            for _ in range(200):
+            # within a few steps the plan goes around it (counted in steps, not seconds)
+            deadline = time.monotonic() + 300
+            while True:
                 now = page.evaluate("window.mtl.last")
                 if now["step"] > step0 and not _inside(obstacle, now["plan_y"]).any():
                     break
                 assert now["step"] <= step0 + 3, "the plan still crosses the obstacle 3 steps after it was drawn"
+                assert time.monotonic() < deadline, "no step in 300 s"
                 time.sleep(0.05)
             assert now["status"] in ("replanned", "kept") and now["robustness"] >= 0.5 - 1e-6
             page.screenshot(path=str(tmp_path / "serve_page.png"))
-            _wait(page, "window.mtl.world.phase === 'finished'", timeout=60, what="the end of the run")
+            _wait(page, "window.mtl.world.phase === 'finished'", timeout=300, what="the end of the run")
             banner = page.inner_text("#banner")
             assert "Run over" in banner and "satisfies" in banner
             page.screenshot(path=str(tmp_path / "serve_page_end.png"))

@@ -257,3 +257,12 @@ def test_absurd_numbers_over_the_socket_get_one_line_and_the_run_goes_on():
             ws.send(json.dumps({"type": "state", "t": 0, "x": X0}))
             reply = recv(ws, timeout=120)
             assert reply["type"] == "input" and reply["step"] == 0 and reply["status"] == "replanned"
+
+
+def test_allow_host_takes_a_bare_name(capsys):
+    from mtlmilp.cli import main
+
+    for bad in ("evil.example:80", "http://evil.example", "*.example", ""):
+        assert main(["serve", "phi2", "--allow-host", bad]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--allow-host" in err, err
