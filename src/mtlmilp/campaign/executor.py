@@ -23,7 +23,7 @@ import os
 from typing import Iterable, Iterator, Sequence
 
 from ..errors import CampaignError
-from .guard import THREAD_ENV, Outcome, Task, close_runner, run_guarded
+from .guard import THREAD_ENV, CaseStatus, Outcome, Task, close_runner, run_guarded
 
 __all__ = ["SerialExecutor", "DaskExecutor", "make_executor", "map_calls", "dask_available", "default_scheduler"]
 
@@ -180,8 +180,8 @@ class DaskExecutor:
         except Exception as err:  # noqa: BLE001 - a cancelled future raises here
             exc = err
         if isinstance(exc, KilledWorker):
-            return Outcome("worker_died", message="the workers running this case died (the case ran twice)")
-        return Outcome("lost", message=f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:300])
+            return Outcome(CaseStatus.WORKER_DIED, message="the workers running this case died (the case ran twice)")
+        return Outcome(CaseStatus.LOST, message=f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:300])
 
 
 def make_executor(scheduler: str | None = None, workers: int | None = None, dashboard: bool = True):
@@ -211,4 +211,4 @@ def map_calls(target: str, calls: Sequence[tuple[tuple, dict]], *, scheduler: st
             outcomes[i] = outcome
             if on_result is not None:
                 on_result(i, outcome)
-    return [o if o is not None else Outcome("lost", message="never finished") for o in outcomes]
+    return [o if o is not None else Outcome(CaseStatus.LOST, message="never finished") for o in outcomes]

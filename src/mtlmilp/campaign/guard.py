@@ -29,7 +29,9 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["Task", "Outcome", "CaseRunner", "run_guarded", "THREAD_ENV"]
+from ..status import StrEnum
+
+__all__ = ["Task", "Outcome", "CaseStatus", "CaseRunner", "run_guarded", "THREAD_ENV"]
 
 #: Environment of every process that runs a solver: one thread each, so N workers use N cores.
 THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
@@ -52,20 +54,42 @@ class Task:
     args: tuple = ()
 
 
-@dataclass(frozen=True)
-class Outcome:
-    """What became of a task.
+class CaseStatus(StrEnum):
+    """What became of a task (a ``str`` enum: ``outcome.status == "ok"`` holds, the CSV carries the value).
 
-    ``status``: ``ok`` (``value`` is what the target returned), ``error`` (it raised; ``message``),
-    ``wall_limit`` (killed after ``wall_limit`` s), ``crashed`` (the child died), ``worker_died`` (the
-    Dask worker running it died twice), ``lost`` (any other failure of the executor).
+    ``OK``          ``value`` is what the target returned.
+    ``ERROR``       the target raised (``message``).
+    ``WALL_LIMIT``  killed after the task's ``wall_limit`` seconds.
+    ``CRASHED``     the child process died on its own (a crash, the out-of-memory killer).
+    ``WORKER_DIED`` the Dask workers running it died, twice.
+    ``LOST``        any other failure of the executor: not a result of the case, which ``--resume`` runs again.
     """
 
-    status: str
+    OK = "ok"
+    ERROR = "error"
+    WALL_LIMIT = "wall_limit"
+    CRASHED = "crashed"
+    WORKER_DIED = "worker_died"
+    LOST = "lost"
+
+    @property
+    def recorded(self) -> bool:
+        """Whether the outcome is a result of the case (a row of ``results.csv``); only ``lost`` is not."""
+        return self is not CaseStatus.LOST
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What became of a task: its :class:`CaseStatus` (a string is converted, an unknown one refused)."""
+
+    status: CaseStatus
     value: Any = None
     message: str = ""
     wall_s: float = 0.0
     worker: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "status", CaseStatus(self.status))
 
 
 def send_frame(stream, obj) -> None:
@@ -157,7 +181,7 @@ class CaseRunner:
             try:
                 self._spawn()
             except RuntimeError as exc:
-                return Outcome("crashed", message=str(exc), worker=worker)
+                return Outcome(CaseStatus.CRASHED, message=str(exc), worker=worker)
         t0 = time.monotonic()
         try:
             send_frame(self.proc.stdin, (task.target, task.args, task.kwargs))
@@ -165,7 +189,7 @@ class CaseRunner:
         except _Timeout:
             elapsed = time.monotonic() - t0
             self.close()
-            return Outcome("wall_limit", message=f"killed after the wall limit of {task.wall_limit:g} s",
+            return Outcome(CaseStatus.WALL_LIMIT, message=f"killed after the wall limit of {task.wall_limit:g} s",
                            wall_s=elapsed, worker=worker)
         except (_Closed, BrokenPipeError, OSError):
             elapsed = time.monotonic() - t0
@@ -174,7 +198,7 @@ class CaseRunner:
                    else f"exited with code {code}")
             detail = self._stderr_tail()
             self.close()
-            return Outcome("crashed", message=f"the case's process {how}" + (f": {detail}" if detail else ""),
+            return Outcome(CaseStatus.CRASHED, message=f"the case's process {how}" + (f": {detail}" if detail else ""),
                            wall_s=elapsed, worker=worker)
         except BaseException:  # KeyboardInterrupt while waiting: the case is abandoned, not reported
             self.close()
@@ -182,8 +206,8 @@ class CaseRunner:
         elapsed = time.monotonic() - t0
         kind, payload = reply
         if kind == "ok":
-            return Outcome("ok", value=payload, wall_s=elapsed, worker=worker)
-        return Outcome("error", message=payload, wall_s=elapsed, worker=worker)
+            return Outcome(CaseStatus.OK, value=payload, wall_s=elapsed, worker=worker)
+        return Outcome(CaseStatus.ERROR, message=payload, wall_s=elapsed, worker=worker)
 
     def close(self) -> None:
         """Kill the child (if any) and forget it."""

@@ -45,6 +45,13 @@ the random-world settings, its seed and its repeat number.  The id does not
 depend on the case's position, so ``--resume`` recognises a case even after
 the grid was reordered or extended, and a case whose definition changed is
 run again.
+
+A campaign has at most :data:`MAX_CASES` (100 000) cases: the count (grid
+values multiplied, times the seeds, times ``repeat``) is checked when the
+file is loaded, before any case is listed.  A grid key that lists one value
+twice (``horizon = [10.0, 10.0]``, or ``[10, 10.0]``) is refused too: it
+would be the same cases twice, under one id, so ``--resume`` could never
+complete them; ``repeat = N`` is how a campaign runs every case again.
 """
 
 from __future__ import annotations
@@ -67,8 +74,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["Campaign", "Case", "GridAxis", "JOBS", "list_campaigns", "load_campaign", "parse_campaign",
-           "method_label", "apply_overrides"]
+__all__ = ["Campaign", "Case", "GridAxis", "JOBS", "MAX_CASES", "list_campaigns", "load_campaign", "parse_campaign",
+           "method_label", "apply_overrides", "campaign_text", "select_cases"]
 
 JOBS = ("solve", "rhc")
 
@@ -96,6 +103,12 @@ FULL_CHECK_CELLS = 256
 
 #: Hex digits of a case id (64 bits: no collision to expect below a billion cases).
 ID_LENGTH = 16
+
+#: The most cases a campaign may have (grid cells x seeds x method combinations x repeat): every case is
+#: listed in memory (about 2 kB with its task: 0.2 GB and 6 s for 100 000) before the first one runs, and at a
+#: second per case a hundred thousand is already more than a day on one machine.  A larger study is several
+#: campaigns.
+MAX_CASES = 100_000
 
 
 def default_wall_limit(time_limit: float) -> float:
@@ -165,18 +178,32 @@ class Campaign:
     source: str = "<dict>"
 
     @property
+    def case_count(self) -> int:
+        """How many cases :meth:`cases` lists, counted without listing them."""
+        seeds = len(self.world.seeds) if self.world is not None else 1
+        return math.prod(len(a.values) for a in self.grid) * seeds * self.repeat
+
+    @property
     def grid_columns(self) -> list[str]:
         """The grid's own columns (without method/solver/encoding, which every row has)."""
         return [a.column for a in self.grid if not a.chooses_method]
 
     def cases(self) -> list[Case]:
-        """Every case, in order: grid cell, seed, method combination, repeat."""
+        """Every case, in order: grid cell, seed, method combination, repeat.
+
+        Raises
+        ------
+        CampaignError
+            More than :data:`MAX_CASES` cases (counted before any is listed), or two cases with one id.
+        """
+        check_case_count(self.case_count)
         world_axes = [a for a in self.grid if not a.chooses_method]
         method_axes = [a for a in self.grid if a.chooses_method]
         seeds = self.world.seeds if self.world is not None else (None,)
         solver_defaults = dict(self.base_raw.get("solver", {}))
         world_def = None if self.world is None else self.world.definition()
         out: list[Case] = []
+        ids: dict[str, int] = {}
         for cell_values in itertools.product(*(a.values for a in world_axes)):
             for seed in seeds:
                 for method_values in itertools.product(*(a.values for a in method_axes)):
@@ -199,8 +226,13 @@ class Campaign:
                             "wall_limit": self.wall_limit, "overrides": sorted(([p, v] for p, v in overrides), key=lambda pv: pv[0]),
                             "rhc": rhc, "world": world_def, "seed": seed, "repeat": rep,
                         }
+                        cid = case_id(definition)
+                        if cid in ids:  # the parser rejects repeated values; this is the last line of defence
+                            raise CampaignError(f"cases {ids[cid]} and {len(out)} have the same definition "
+                                                f"(id {cid}): a grid or seed value is repeated")
+                        ids[cid] = len(out)
                         out.append(Case(
-                            id=case_id(definition), index=len(out), params=params, overrides=overrides,
+                            id=cid, index=len(out), params=params, overrides=overrides,
                             rhc_options=rhc, seed=seed, repeat=rep,
                             cell=tuple((a.column, v) for a, v in zip(world_axes, cell_values)),
                         ))
@@ -209,17 +241,93 @@ class Campaign:
     def task_kwargs(self, case: Case) -> dict[str, Any]:
         """What :func:`mtlmilp.campaign.jobs.run_case` needs to run ``case`` on any worker."""
         return {
-            "job": self.job, "base": copy.deepcopy(dict(self.base_raw)), "base_source": self.base_source,
+            # the base is shared, not copied: run_case copies it before applying the overrides
+            "job": self.job, "base": self.base_raw, "base_source": self.base_source,
             "overrides": [list(o) for o in case.overrides], "rhc_options": dict(case.rhc_options),
             "world": None if self.world is None else self.world.definition(), "seed": case.seed,
             "time_limit": self.time_limit,
         }
 
 
+def check_case_count(count: int) -> None:
+    """Refuse a campaign of more than :data:`MAX_CASES` cases (before any is listed)."""
+    if count > MAX_CASES:
+        raise CampaignError(f"the campaign has {count} cases (grid values x seeds x repeat), more than the "
+                            f"{MAX_CASES} a campaign may have: split it, or use fewer values or seeds")
+
+
 def case_id(definition: Mapping[str, Any]) -> str:
     """A stable id: the first hex digits of the SHA-256 of the definition as canonical JSON."""
     text = json.dumps(definition, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:ID_LENGTH]
+
+
+# --- choosing cases (``--only``) ----------------------------------------------------------------
+
+def select_cases(cases: list[Case], filters) -> list[Case]:
+    """The cases that every ``--only`` filter's key admits, in campaign order.
+
+    A filter is ``KEY=VALUE`` (``method=bnb``, ``seed=3``, ``horizon=12.0``, ``spec.robustness=0.5``; the
+    value is read as TOML, else taken as text) or a case id from ``results.csv`` (``case_id=ID`` or ``ID``).
+    Filters on one key are alternatives (``--only seed=1 --only seed=2``); filters on different keys must all
+    hold (``--only method=bnb --only seed=3``).  The keys are a case's columns: method, solver, encoding, the
+    grid's own keys, seed and repeat.
+
+    Raises
+    ------
+    CampaignError
+        A filter that is not ``KEY=VALUE`` or a case id, a key that is no column, a value no case has (the
+        message lists the values there are), or filters that together leave no case.
+    """
+    if not cases:
+        return []
+    columns = ["case_id", *cases[0].params]
+    wanted: dict[str, list[tuple[str, str]]] = {}
+    for text in filters:
+        key, sep, value = str(text).partition("=")
+        key, value = key.strip(), value.strip()
+        if not sep:
+            key, value = "case_id", str(text).strip()
+        keys = ", ".join(columns[1:])
+        if key not in columns:
+            raise CampaignError(f"--only {text}: `{key}` is not a column of this campaign (keys: {keys})")
+        if key == "case_id" and not sep and not (len(value) == ID_LENGTH and all(ch in "0123456789abcdef"
+                                                                               for ch in value)):
+            raise CampaignError(f"--only {text}: expected KEY=VALUE (keys: {keys}) or a case id "
+                                f"({ID_LENGTH} hex digits, the case_id column of results.csv)")
+        have = {_canonical(_column(c, key)): _column(c, key) for c in cases}
+        canonical = _canonical(value if key == "case_id" else _filter_value(value))
+        if canonical not in have:
+            shown = sorted(have.values(), key=_order)
+            listed = ", ".join("(none)" if v is None else _short(v) for v in shown[:8])
+            listed += f", ... ({len(shown)} in all)" if len(shown) > 8 else ""
+            raise CampaignError(f"--only {text}: no case of this campaign has {key} = {value}"
+                                + ("" if key == "case_id" else f" ({key} takes {listed})"))
+        wanted.setdefault(key, []).append((canonical, text))
+    chosen = [c for c in cases
+              if all(_canonical(_column(c, key)) in {v for v, _ in alts} for key, alts in wanted.items())]
+    if not chosen:
+        raise CampaignError("--only " + " --only ".join(t for alts in wanted.values() for _, t in alts)
+                            + ": no case matches all of these (filters on different keys must all hold)")
+    return chosen
+
+
+def _order(value):
+    """Numbers by value, before everything else by its text."""
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    return (0, float(value), "") if number else (1, 0.0, _canonical(value))
+
+
+def _column(case: Case, key: str):
+    return case.id if key == "case_id" else case.params[key]
+
+
+def _filter_value(text: str):
+    """``3`` -> 3, ``0.5`` -> 0.5, ``true`` -> True, ``[0, 1]`` -> [0, 1], ``"bnb"`` or ``bnb`` -> "bnb"."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
 
 
 # --- loading --------------------------------------------------------------------------------------
@@ -231,6 +339,20 @@ def _bundled_dir():
 def list_campaigns() -> list[str]:
     """Names of the bundled campaigns (``mtlmilp sweep NAME``)."""
     return sorted(p.name[:-5] for p in _bundled_dir().iterdir() if p.name.endswith(".toml"))
+
+
+def campaign_text(name: str) -> str:
+    """The TOML text of the bundled campaign ``name`` (``mtlmilp show NAME``), to start a campaign of one's own.
+
+    Raises
+    ------
+    CampaignError
+        If no bundled campaign has that name (the message lists them).
+    """
+    names = list_campaigns()
+    if name not in names:
+        raise CampaignError(f"no bundled campaign is called {name!r}; bundled: {', '.join(names) or 'none'}")
+    return _bundled_dir().joinpath(f"{name}.toml").read_text(encoding="utf-8")
 
 
 def load_campaign(path_or_name: str | Path) -> Campaign:
@@ -375,6 +497,10 @@ class _Parser:
         campaign = Campaign(name=name, job=job, base=base, base_source=scenario.source, base_raw=scenario.raw,
                             base_digest=digest, time_limit=time_limit, wall_limit=wall_limit, repeat=repeat,
                             grid=grid, world=world, description=description, source=self.source)
+        try:
+            check_case_count(campaign.case_count)
+        except CampaignError as exc:
+            raise self.fail("", str(exc)) from None
         self.check_cells(campaign)
         return campaign
 
@@ -390,6 +516,7 @@ class _Parser:
                                        f'e.g. "{key}.{next(iter(values), "x")}" = [...]')
             if not isinstance(values, list) or not values:
                 raise self.fail(where, f"must be a non-empty list of values, got {_short(values)}")
+            self.distinct(values, where)
             if key in RHC_KEYS:
                 if job != "rhc":
                     raise self.fail(where, f"`{key}` is an option of the receding-horizon controller (job = \"rhc\")")
@@ -403,6 +530,18 @@ class _Parser:
             column = METHOD_PATHS.get(path, key)
             axes.append(GridAxis(key, path, column, tuple(values)))
         return tuple(axes)
+
+    def distinct(self, values, where):
+        """No value twice: two equal values would be one case twice, with one id (``repeat`` runs a case again)."""
+        seen: dict[str, Any] = {}
+        for v in values:
+            same = _canonical(v)
+            if same in seen:
+                first, again = _short(seen[same]), _short(v)
+                shown = f"{again} twice" if first == again else f"{first} and {again}, one value twice"
+                raise self.fail(where, f"lists {shown} (the same cases twice; to run every case more "
+                                       "than once, set repeat = N)")
+            seen[same] = v
 
     def rhc_values(self, key, values, where):
         if key == "budget":
@@ -457,6 +596,21 @@ class _Parser:
                 continue
             for v in a.values:
                 self.check_overrides(campaign.base_raw, [(a.path, v)], where(a, v))
+
+
+def _canonical(value) -> str:
+    """Equal grid values give equal text: ``1`` and ``1.0`` too (the scenario loader reads both as 1.0)."""
+    def norm(v):
+        if isinstance(v, bool) or v is None or isinstance(v, str):
+            return v
+        if isinstance(v, (int, float)):
+            return float(v)
+        if isinstance(v, list):
+            return [norm(x) for x in v]
+        if isinstance(v, Mapping):
+            return {k: norm(x) for k, x in v.items()}
+        return v
+    return json.dumps(norm(value), sort_keys=True, default=str)
 
 
 def _short(value) -> str:

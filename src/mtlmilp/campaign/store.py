@@ -43,14 +43,30 @@ def cell_value(v: Any) -> str:
 
 
 def read_results(path: Path) -> tuple[list[str], list[dict[str, str]], bool]:
-    """Header, complete rows, and whether a cut-off last line was dropped."""
-    with open(path, newline="", encoding="utf-8") as fh:
-        text = fh.read()
+    """Header, complete rows, and whether a cut-off last line was dropped.
+
+    Raises
+    ------
+    CampaignError
+        The file is not UTF-8 text or not CSV (one line naming the file and the line).
+    """
+    data = Path(path).read_bytes()
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise CampaignError(f"{path}: line {line} is not UTF-8 text (byte {data[exc.start]:#04x} at offset "
+                            f"{exc.start}); this file was not written by mtlmilp sweep as it is: repair or "
+                            "delete that line (its case runs again), or use another --out") from None
     if not text:
         return [], [], False
     lines_ok = text.endswith("\n")
     reader = csv.reader(text.splitlines(keepends=True))
-    rows = list(reader)
+    try:
+        rows = list(reader)
+    except csv.Error as exc:
+        raise CampaignError(f"{path}: line {reader.line_num} is not a CSV row ({exc}); repair or delete that "
+                            "line (its case runs again), or use another --out") from None
     header = rows[0]
     body = rows[1:]
     dropped = False

@@ -14,25 +14,27 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-from .guard import Outcome, Task
+from ..errors import CampaignError
+from .guard import CaseStatus, Outcome, Task
 from .jobs import MEASURED_COLUMNS
-from .spec import Campaign, Case
+from .spec import Campaign, Case, select_cases
 from .store import ResultStore
 
 __all__ = ["run_campaign", "CampaignRun", "campaign_columns", "case_row", "case_tasks", "write_summary"]
 
 #: Outcomes that are results of the case (recorded); anything else (``lost``) leaves the case to --resume.
-RECORDED = ("ok", "error", "wall_limit", "crashed", "worker_died")
+RECORDED = tuple(s for s in CaseStatus if s.recorded)
 
 
 @dataclass
 class CampaignRun:
-    """What a run did: cases in the campaign, already recorded before, recorded now, not recorded."""
+    """What a run did: cases in the campaign, already recorded before, chosen to run now, recorded now, lost."""
 
     campaign: Campaign
     out: Path
     total: int
     skipped: int
+    to_run: int = 0
     recorded: int = 0
     lost: list[str] = field(default_factory=list)
     interrupted: bool = False
@@ -61,7 +63,7 @@ def case_tasks(campaign: Campaign, cases) -> list[Task]:
 def case_row(campaign: Campaign, case: Case, outcome: Outcome) -> dict[str, Any]:
     """The row of ``case``: its parameters, then the job's measurements or what stopped it."""
     row: dict[str, Any] = {"case_id": case.id, "index": case.index, "job": campaign.job, **case.params}
-    if outcome.status == "ok":
+    if outcome.status is CaseStatus.OK:
         row.update(outcome.value)
     else:
         row.update(status=outcome.status, success=False, message=outcome.message)
@@ -73,11 +75,15 @@ def case_row(campaign: Campaign, case: Case, outcome: Outcome) -> dict[str, Any]
 def run_campaign(campaign: Campaign, out: Path, *, executor=None, scheduler: str | None = None,
                  workers: int | None = None, resume: bool = False, progress_stream=None,
                  on_row: Callable[[Mapping[str, Any]], None] | None = None, summary: bool = True,
-                 announce: Callable[[str], None] | None = None) -> CampaignRun:
+                 announce: Callable[[str], None] | None = None, only=(), limit: int | None = None) -> CampaignRun:
     """Run ``campaign``'s cases not yet in ``out/results.csv``; write the summary.
 
     Parameters
     ----------
+    only : sequence of str, optional
+        ``--only`` filters (:func:`~mtlmilp.campaign.spec.select_cases`): run only the cases they select.
+    limit : int, optional
+        Run at most this many of the cases still to run (in campaign order); ``--resume`` runs the next ones.
     executor : SerialExecutor or DaskExecutor, optional
         An executor already entered (kept open); default: ``make_executor(scheduler, workers)``, opened
         and closed here.
@@ -90,11 +96,17 @@ def run_campaign(campaign: Campaign, out: Path, *, executor=None, scheduler: str
     from .executor import make_executor
 
     out = Path(out)
+    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit < 1):
+        raise CampaignError(f"--limit must be a whole number of cases >= 1, got {limit!r}")
     cases = campaign.cases()
+    chosen = select_cases(cases, only) if only else cases  # a bad filter fails before the results file exists
     by_id = {c.id: c for c in cases}
     store = ResultStore(out, campaign_columns(campaign), resume=resume)
-    pending = [c for c in cases if c.id not in store.done]
-    run = CampaignRun(campaign, out, total=len(cases), skipped=len(cases) - len(pending))
+    pending = [c for c in chosen if c.id not in store.done]
+    if limit is not None:
+        pending = pending[:limit]
+    run = CampaignRun(campaign, out, total=len(cases), skipped=sum(c.id in store.done for c in cases),
+                      to_run=len(pending))
     t0 = time.perf_counter()
     own = executor is None
     try:
@@ -109,14 +121,18 @@ def run_campaign(campaign: Campaign, out: Path, *, executor=None, scheduler: str
             try:
                 run.executor = ex.description
                 if announce is not None:
+                    chose = ", ".join(p for p in (
+                        f"--only chose {len(chosen)}" if only else "", f"--limit {limit}" if limit is not None else "")
+                        if p)
                     announce(f"{campaign.name}: {len(pending)} of {len(cases)} cases to run "
-                             f"({run.skipped} already in {store.path}), job {campaign.job}, on {ex.description}")
+                             f"({run.skipped} already in {store.path}{'; ' + chose if chose else ''}), "
+                             f"job {campaign.job}, on {ex.description}")
                     if ex.dashboard_link:
                         announce(f"dashboard: {ex.dashboard_link}")
                 bar = Progress(len(pending), campaign.name, progress_stream)
                 for task, outcome in ex.run(case_tasks(campaign, pending)):
                     case = by_id[task.id]
-                    if outcome.status not in RECORDED:
+                    if not outcome.status.recorded:
                         run.lost.append(f"{case.id} ({outcome.status}: {outcome.message})")
                         bar.advance(f"{case.label} {outcome.status}")
                         continue

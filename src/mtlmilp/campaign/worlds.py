@@ -52,7 +52,7 @@ import copy
 import math
 import time
 from dataclasses import asdict, dataclass
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -78,7 +78,7 @@ class NoWorldError(CampaignError):
 class WorldSpec:
     """The validated ``[random_world]`` table; sizes are absolute (output units), ``None`` = the default."""
 
-    seeds: tuple[int, ...]
+    seeds: Sequence[int]  # a range for ``seeds = N`` (counted without being listed), else a tuple
     obstacles: int = 2
     events: int = 0
     obstacle_size: tuple[float, float] | None = None
@@ -158,11 +158,14 @@ def parse_world(table, scenario, job: str, fail: Callable[[str, str], Exception]
     if isinstance(seeds, int) and not isinstance(seeds, bool):
         if seeds < 1:
             raise fail(key("seeds"), f"must be at least 1, got {seeds}")
-        seeds = tuple(range(seeds))
+        seeds = range(seeds)  # not a tuple: a huge count is refused by its length, never listed
     elif isinstance(seeds, list) and seeds and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0
                                                    for s in seeds):
-        if len(set(seeds)) != len(seeds):
-            raise fail(key("seeds"), "has duplicates")
+        seen: set[int] = set()
+        for s in seeds:
+            if s in seen:
+                raise fail(key("seeds"), f"lists seed {s} twice (its cases would share one id)")
+            seen.add(s)
         seeds = tuple(seeds)
     else:
         raise fail(key("seeds"), f"must be a count or a non-empty list of non-negative integers, got {seeds!r}")

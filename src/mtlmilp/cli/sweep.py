@@ -19,7 +19,13 @@ method and cost ratios to the best method per grid cell, and plots.
 
 Each case runs in a child process killed at the campaign's hard wall limit; a case that errors,
 crashes or hits a limit is recorded as such and the campaign goes on.  --resume skips the cases
-already in DIR/results.csv (matched by a stable case id).
+already in DIR/results.csv (matched by a stable case id).  A campaign has at most 100000 cases.
+
+Fewer cases: --only KEY=VALUE runs the cases with that value in that column (method, solver, encoding,
+a grid key, seed, repeat; --only seed=3 --only seed=4 runs both seeds, --only method=bnb --only seed=3
+one case per other grid value), --only ID one case by its id in results.csv; --limit N runs the first N
+cases still to run.  Run the same command with --resume for the next ones, or without --only/--limit
+(and with --resume) for all the rest.
 
 schedulers:
   local             a Dask LocalCluster on 127.0.0.1: --workers processes, one solver thread each
@@ -45,8 +51,24 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="output folder (default ./sweep-out/NAME)")
     p.add_argument("--resume", action="store_true",
                    help="continue the campaign in DIR: skip the cases already in DIR/results.csv")
+    p.add_argument("--only", action="append", default=[], metavar="KEY=VALUE|ID",
+                   help="run only the cases with this value in this column (or this case id); repeatable: "
+                        "one key's values are alternatives, different keys must all hold")
+    p.add_argument("--limit", type=_count, default=None, metavar="N",
+                   help="run at most N of the cases still to run, in campaign order (--resume runs the next N)")
     p.set_defaults(func=run)
     return p
+
+
+def _count(text: str) -> int:
+    """``--limit``'s value: a whole number >= 1 (argparse turns the ValueError into a one-line usage error)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of cases, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
+    return n
 
 
 def run(args: argparse.Namespace) -> int:
@@ -65,12 +87,18 @@ def run(args: argparse.Namespace) -> int:
     def announce(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
 
-    result = run_campaign(campaign, out, scheduler=args.scheduler, workers=args.workers, resume=args.resume, announce=announce)
+    try:
+        result = run_campaign(campaign, out, scheduler=args.scheduler, workers=args.workers, resume=args.resume,
+                              announce=announce, only=args.only, limit=args.limit)
+    except KeyboardInterrupt:  # while the executor starts or stops, or the summary is written (the loop stops itself)
+        error(f"interrupted: the cases recorded so far stay in {out / 'results.csv'}; run the same command with "
+              "--resume to finish")
+        return EXIT_INTERRUPTED
     if result.interrupted:
         error(f"interrupted: {result.skipped + result.recorded} of {result.total} cases are recorded in "
               f"{out / 'results.csv'}; run the same command with --resume to finish")
         return EXIT_INTERRUPTED
-    print(_report(result))
+    print(_report(result, narrowed=bool(args.only) or args.limit is not None))
     if result.lost:
         error(f"{len(result.lost)} cases were not recorded (the executor lost them: {result.lost[0]}); "
               "run again with --resume")
@@ -78,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _report(result) -> str:
+def _report(result, narrowed: bool = False) -> str:
     from ..campaign.summary import SummaryTables
 
     rows = result.rows
@@ -88,5 +116,9 @@ def _report(result) -> str:
     for _, method, n, k, rate, lo, hi, counts in tables.success():
         lines.append(f"  {method:<14} success {k}/{n} = {100 * rate:5.1f} % (95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)"
                      f"  {', '.join(f'{s} {c}' for s, c in counts.items())}")
+    left = result.total - len(rows)
+    if left:
+        lines.append(f"{left} of {result.total} cases not run yet: run the same command with --resume"
+                     + (" (without --only and --limit for all of them)" if narrowed else ""))
     lines += [f"wrote {p}" for p in [result.out / "results.csv", *result.summary_paths]]
     return "\n".join(lines)
