@@ -10,6 +10,8 @@ the task's wall limit), and both are driven the same way::
 ``SerialExecutor`` runs in this process's thread (the default when Dask is not installed).
 ``DaskExecutor("local", workers=N)`` starts a ``dask.distributed.LocalCluster`` on 127.0.0.1 with N
 worker processes of one thread each (and one solver thread each: :data:`~mtlmilp.campaign.guard.THREAD_ENV`);
+Its workers never act on a terminal's Ctrl-C (they start with SIGINT ignored, and a preload,
+:mod:`._dask_worker`, ignores it in restarted ones too): an interrupt is the sweep's to handle, in one line.
 ``DaskExecutor("tcp://host:port")`` connects to a running scheduler (its workers need mtlmilp installed).
 Every task is one Dask task.  A task whose worker dies is run again on another worker once; if that worker
 dies too, the outcome is ``worker_died`` (the local cluster sets the scheduler's ``allowed-failures`` to 1;
@@ -18,14 +20,21 @@ a scheduler you run yourself applies its own setting, Dask's default is 3).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+import signal
+import threading
 from typing import Iterable, Iterator, Sequence
 
 from ..errors import CampaignError
 from .guard import THREAD_ENV, CaseStatus, Outcome, Task, close_runner, run_guarded
 
 __all__ = ["SerialExecutor", "DaskExecutor", "make_executor", "map_calls", "dask_available", "default_scheduler"]
+
+
+#: The local cluster's worker preload: the workers ignore a terminal's Ctrl-C (see its docstring).
+WORKER_SETUP = "mtlmilp.campaign._dask_worker"
 
 
 def dask_available() -> bool:
@@ -67,6 +76,25 @@ def _local_env() -> dict[str, str]:
     return env
 
 
+@contextlib.contextmanager
+def _sigint_ignored_while_starting():
+    """SIGINT ignored (in the main thread) while the local cluster starts: its workers inherit that.
+
+    A spawned process keeps an ignored signal ignored (a handled one is reset), so the worker processes never
+    die of a terminal's Ctrl-C while they import, before their preload (:mod:`._dask_worker`) runs; and an
+    interrupt cannot leave a half-started cluster behind (Dask's exit handler then fails on it with a traceback).
+    The price: a Ctrl-C during the start-up (a few seconds) is lost; the next one stops the sweep.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield  # only the main thread may set handlers; a thread's caller handles its own interrupts
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 class DaskExecutor:
     """Tasks on a Dask cluster: a local one (``"local"``) or a running scheduler's address."""
 
@@ -95,11 +123,16 @@ class DaskExecutor:
                 logging.getLogger(name).setLevel(logging.ERROR)
         if self.scheduler == "local":
             n = self.requested_workers or max(1, os.cpu_count() or 1)
-            with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
-                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                            dashboard_address="127.0.0.1:0", env=_local_env(),
-                                            silence_logs=logging.ERROR if self.quiet else logging.WARNING)
-            self.client = Client(self.cluster)
+            try:
+                with _sigint_ignored_while_starting(), dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+                    self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                host="127.0.0.1", dashboard_address="127.0.0.1:0", env=_local_env(),
+                                                silence_logs=logging.ERROR if self.quiet else logging.WARNING,
+                                                preload=[WORKER_SETUP])
+                    self.client = Client(self.cluster)
+            except BaseException:  # a failed start leaves nothing running
+                self.__exit__(None, None, None)
+                raise
         else:
             try:
                 self.client = Client(self.scheduler, timeout="10s")
