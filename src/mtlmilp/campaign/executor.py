@@ -13,7 +13,9 @@ worker processes of one thread each (and one solver thread each: :data:`~mtlmilp
 Its workers never act on a terminal's Ctrl-C (they start with SIGINT ignored, and a preload,
 :mod:`._dask_worker`, ignores it in restarted ones too): an interrupt is the sweep's to handle, in one line.
 ``DaskExecutor("tcp://host:port")`` connects to a running scheduler (its workers need mtlmilp installed).
-Every task is one Dask task.  A task whose worker dies is run again on another worker once; if that worker
+Every task is one Dask task, but tasks with one ``group`` are one Dask task that runs them in turn in one
+worker's child process (a campaign's cases of one random world: the world is drawn once, not once per
+worker that gets one of its methods).  A task whose worker dies is run again on another worker once; if that worker
 dies too, the outcome is ``worker_died`` (the local cluster sets the scheduler's ``allowed-failures`` to 1;
 a scheduler you run yourself applies its own setting, Dask's default is 3).
 """
@@ -28,7 +30,7 @@ import threading
 from typing import Iterable, Iterator, Sequence
 
 from ..errors import CampaignError
-from .guard import THREAD_ENV, CaseStatus, Outcome, Task, close_runner, run_guarded
+from .guard import THREAD_ENV, CaseStatus, Outcome, Task, close_runner, run_guarded, run_guarded_group
 
 __all__ = ["SerialExecutor", "DaskExecutor", "make_executor", "map_calls", "dask_available", "default_scheduler"]
 
@@ -188,22 +190,32 @@ class DaskExecutor:
     def run(self, tasks: Sequence[Task]) -> Iterator[tuple[Task, Outcome]]:
         from distributed import as_completed
 
-        tasks = list(tasks)
+        groups: dict[object, list[Task]] = {}
+        for i, task in enumerate(tasks):
+            groups.setdefault(task.group if task.group is not None else ("alone", i), []).append(task)
         futures = {}
-        for task in tasks:
-            fut = self.client.submit(run_guarded, task, key=f"mtlmilp-case-{task.id}", pure=False)
-            futures[fut] = task
+        for members in groups.values():
+            if len(members) == 1:
+                fut = self.client.submit(run_guarded, members[0], key=f"mtlmilp-case-{members[0].id}", pure=False)
+            else:
+                fut = self.client.submit(run_guarded_group, members, key=f"mtlmilp-cases-{members[0].id}",
+                                         pure=False)
+            futures[fut] = members
         try:
             for fut in as_completed(list(futures)):
-                task = futures.pop(fut)
-                yield task, self._outcome(fut)
+                members = futures.pop(fut)
+                result = self._outcome(fut)
+                # a group's list of outcomes; or one outcome, also when a group failed as a whole (then each's)
+                outcomes = result if isinstance(result, list) else [result] * len(members)
+                for task, one in zip(members, outcomes):
+                    yield task, one
                 fut.release()
         finally:
             if futures:  # interrupted: drop what is still queued or running
                 self.client.cancel(list(futures))
 
     @staticmethod
-    def _outcome(fut) -> Outcome:
+    def _outcome(fut) -> Outcome | list[Outcome]:
         from distributed import KilledWorker
 
         if fut.status == "finished":

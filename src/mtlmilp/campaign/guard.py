@@ -31,7 +31,7 @@ from typing import Any
 
 from ..status import StrEnum
 
-__all__ = ["Task", "Outcome", "CaseStatus", "CaseRunner", "run_guarded", "THREAD_ENV"]
+__all__ = ["Task", "Outcome", "CaseStatus", "CaseRunner", "run_guarded", "run_guarded_group", "THREAD_ENV"]
 
 #: Environment of every process that runs a solver: one thread each, so N workers use N cores.
 THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
@@ -52,6 +52,8 @@ class Task:
     kwargs: dict = field(default_factory=dict)
     wall_limit: float = 60.0
     args: tuple = ()
+    #: Tasks with one group run one after the other in one worker's child (they share what it cached).
+    group: str | None = None
 
 
 class CaseStatus(StrEnum):
@@ -235,6 +237,11 @@ def run_guarded(task: Task) -> Outcome:
     if runner is None:
         runner = _local.runner = CaseRunner()
     return runner.run(task)
+
+
+def run_guarded_group(tasks) -> list[Outcome]:
+    """:func:`run_guarded` for each task in turn, in this thread's runner (each under its own wall limit)."""
+    return [run_guarded(task) for task in tasks]
 
 
 def close_runner() -> None:

@@ -9,6 +9,7 @@ was recorded stays, and ``--resume`` runs the rest.
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -56,8 +57,16 @@ def campaign_columns(campaign: Campaign) -> list[str]:
 
 
 def case_tasks(campaign: Campaign, cases) -> list[Task]:
+    """One task per case; with random worlds, the cases of one world (cell and seed) form a group.
+
+    A group runs in one worker's child, which draws the world once (:mod:`.jobs` caches it): drawing costs
+    solves, as much as a third of a run of the bundled campaign when each worker drew the worlds of its cases.
+    """
+    def group(c: Case) -> str | None:
+        return None if campaign.world is None else json.dumps([c.cell, c.seed], default=str)
+
     return [Task(id=c.id, target="mtlmilp.campaign.jobs:run_case", kwargs=campaign.task_kwargs(c),
-                 wall_limit=campaign.wall_limit) for c in cases]
+                 wall_limit=campaign.wall_limit, group=group(c)) for c in cases]
 
 
 def case_row(campaign: Campaign, case: Case, outcome: Outcome) -> dict[str, Any]:

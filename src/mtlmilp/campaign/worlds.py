@@ -271,7 +271,9 @@ def build_world(raw: Mapping[str, Any], spec: WorldSpec, seed: int, time_limit: 
     def reference(boxes, start_x0, goal, events=()):
         world = _world_raw(raw, start_x0, goal, boxes, events, T, sz["goal_hold"])
         sc = parse_scenario(world, source="")
-        return sc, solve(sc.problem, "auto", time_limit=time_limit)
+        # sequential and single-threaded: a world must not depend on which entrant of a portfolio won a tie
+        # between optima, and a case has one core
+        return sc, solve(sc.problem, "auto", time_limit=time_limit, parallel=False, threads=1)
 
     for draw in range(1, spec.max_draws + 1):
         # goal
