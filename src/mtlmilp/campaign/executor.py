@@ -10,22 +10,33 @@ the task's wall limit), and both are driven the same way::
 ``SerialExecutor`` runs in this process's thread (the default when Dask is not installed).
 ``DaskExecutor("local", workers=N)`` starts a ``dask.distributed.LocalCluster`` on 127.0.0.1 with N
 worker processes of one thread each (and one solver thread each: :data:`~mtlmilp.campaign.guard.THREAD_ENV`);
+Its workers never act on a terminal's Ctrl-C (they start with SIGINT ignored, and a preload,
+:mod:`._dask_worker`, ignores it in restarted ones too): an interrupt is the sweep's to handle, in one line.
 ``DaskExecutor("tcp://host:port")`` connects to a running scheduler (its workers need mtlmilp installed).
-Every task is one Dask task.  A task whose worker dies is run again on another worker once; if that worker
+Every task is one Dask task, but tasks with one ``group`` are one Dask task that runs them in turn in one
+worker's child process (a campaign's cases of one random world: the world is drawn once, not once per
+worker that gets one of its methods).  A task whose worker dies is run again on another worker once; if that worker
 dies too, the outcome is ``worker_died`` (the local cluster sets the scheduler's ``allowed-failures`` to 1;
 a scheduler you run yourself applies its own setting, Dask's default is 3).
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+import signal
+import threading
 from typing import Iterable, Iterator, Sequence
 
 from ..errors import CampaignError
-from .guard import THREAD_ENV, Outcome, Task, close_runner, run_guarded
+from .guard import THREAD_ENV, CaseStatus, Outcome, Task, close_runner, run_guarded, run_guarded_group
 
 __all__ = ["SerialExecutor", "DaskExecutor", "make_executor", "map_calls", "dask_available", "default_scheduler"]
+
+
+#: The local cluster's worker preload: the workers ignore a terminal's Ctrl-C (see its docstring).
+WORKER_SETUP = "mtlmilp.campaign._dask_worker"
 
 
 def dask_available() -> bool:
@@ -67,6 +78,25 @@ def _local_env() -> dict[str, str]:
     return env
 
 
+@contextlib.contextmanager
+def _sigint_ignored_while_starting():
+    """SIGINT ignored (in the main thread) while the local cluster starts: its workers inherit that.
+
+    A spawned process keeps an ignored signal ignored (a handled one is reset), so the worker processes never
+    die of a terminal's Ctrl-C while they import, before their preload (:mod:`._dask_worker`) runs; and an
+    interrupt cannot leave a half-started cluster behind (Dask's exit handler then fails on it with a traceback).
+    The price: a Ctrl-C during the start-up (a few seconds) is lost; the next one stops the sweep.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield  # only the main thread may set handlers; a thread's caller handles its own interrupts
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 class DaskExecutor:
     """Tasks on a Dask cluster: a local one (``"local"``) or a running scheduler's address."""
 
@@ -95,11 +125,16 @@ class DaskExecutor:
                 logging.getLogger(name).setLevel(logging.ERROR)
         if self.scheduler == "local":
             n = self.requested_workers or max(1, os.cpu_count() or 1)
-            with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
-                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                            dashboard_address="127.0.0.1:0", env=_local_env(),
-                                            silence_logs=logging.ERROR if self.quiet else logging.WARNING)
-            self.client = Client(self.cluster)
+            try:
+                with _sigint_ignored_while_starting(), dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+                    self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                host="127.0.0.1", dashboard_address="127.0.0.1:0", env=_local_env(),
+                                                silence_logs=logging.ERROR if self.quiet else logging.WARNING,
+                                                preload=[WORKER_SETUP])
+                    self.client = Client(self.cluster)
+            except BaseException:  # a failed start leaves nothing running
+                self.__exit__(None, None, None)
+                raise
         else:
             try:
                 self.client = Client(self.scheduler, timeout="10s")
@@ -155,22 +190,32 @@ class DaskExecutor:
     def run(self, tasks: Sequence[Task]) -> Iterator[tuple[Task, Outcome]]:
         from distributed import as_completed
 
-        tasks = list(tasks)
+        groups: dict[object, list[Task]] = {}
+        for i, task in enumerate(tasks):
+            groups.setdefault(task.group if task.group is not None else ("alone", i), []).append(task)
         futures = {}
-        for task in tasks:
-            fut = self.client.submit(run_guarded, task, key=f"mtlmilp-case-{task.id}", pure=False)
-            futures[fut] = task
+        for members in groups.values():
+            if len(members) == 1:
+                fut = self.client.submit(run_guarded, members[0], key=f"mtlmilp-case-{members[0].id}", pure=False)
+            else:
+                fut = self.client.submit(run_guarded_group, members, key=f"mtlmilp-cases-{members[0].id}",
+                                         pure=False)
+            futures[fut] = members
         try:
             for fut in as_completed(list(futures)):
-                task = futures.pop(fut)
-                yield task, self._outcome(fut)
+                members = futures.pop(fut)
+                result = self._outcome(fut)
+                # a group's list of outcomes; or one outcome, also when a group failed as a whole (then each's)
+                outcomes = result if isinstance(result, list) else [result] * len(members)
+                for task, one in zip(members, outcomes):
+                    yield task, one
                 fut.release()
         finally:
             if futures:  # interrupted: drop what is still queued or running
                 self.client.cancel(list(futures))
 
     @staticmethod
-    def _outcome(fut) -> Outcome:
+    def _outcome(fut) -> Outcome | list[Outcome]:
         from distributed import KilledWorker
 
         if fut.status == "finished":
@@ -180,8 +225,8 @@ class DaskExecutor:
         except Exception as err:  # noqa: BLE001 - a cancelled future raises here
             exc = err
         if isinstance(exc, KilledWorker):
-            return Outcome("worker_died", message="the workers running this case died (the case ran twice)")
-        return Outcome("lost", message=f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:300])
+            return Outcome(CaseStatus.WORKER_DIED, message="the workers running this case died (the case ran twice)")
+        return Outcome(CaseStatus.LOST, message=f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:300])
 
 
 def make_executor(scheduler: str | None = None, workers: int | None = None, dashboard: bool = True):
@@ -211,4 +256,4 @@ def map_calls(target: str, calls: Sequence[tuple[tuple, dict]], *, scheduler: st
             outcomes[i] = outcome
             if on_result is not None:
                 on_result(i, outcome)
-    return [o if o is not None else Outcome("lost", message="never finished") for o in outcomes]
+    return [o if o is not None else Outcome(CaseStatus.LOST, message="never finished") for o in outcomes]
