@@ -10,6 +10,8 @@ time limit, and prints a Markdown table of wall times, nodes, costs and
     python benchmarks/bench_bnb.py --quick         # N in {20, 40}, 2 and 4 obstacles, 20 s per solve
     python benchmarks/bench_bnb.py --time-limit 30 --methods bnb full full-gurobi
     python benchmarks/bench_bnb.py --methods bnb full auto --extra      # + stlpy scenarios and the warehouse
+    python benchmarks/bench_bnb.py --search --repeats 3 --time-limit 60  # issue 22: CPU s and nodes, L1 and
+                                                                          # max_robustness, bnb vs full (HiGHS, Gurobi)
 
 Every method's column has its time to the first incumbent ("1st plan s"); an ``auto`` row says which
 method of the portfolio won.
@@ -110,6 +112,92 @@ def targets(rows) -> list[str]:
     return lines
 
 
+#: The disjunction-heavy stlpy cases of issue 22 (``--search``).
+SEARCH_SCENARIOS = ("stlpy_door_puzzle", "stlpy_stepping_stones", "stlpy_multitarget", "stlpy_narrow_passage")
+
+
+def _parse_variant(text: str):
+    """``bnb`` or ``bnb:opt=value,opt=value`` (bnb options, e.g. ``bnb:relaxation=False``); ``full``, ``full-gurobi``."""
+    import ast
+
+    label, _, rest = text.partition(":")
+    opts = {}
+    for item in filter(None, rest.split(",")):
+        k, _, v = item.partition("=")
+        try:
+            opts[k] = ast.literal_eval(v)
+        except (ValueError, SyntaxError):
+            opts[k] = v
+    return text, label, opts
+
+
+def search_bench(variants, scenarios, objectives, repeats: int, limit: float) -> list[dict]:
+    """Every (scenario, objective) with every variant, interleaved (A, B, A, B), ``repeats`` times.
+
+    Each run records the CPU seconds of the solve call (``time.process_time``; 1 solver thread, so
+    the process's CPU is the solve's), its wall seconds, nodes, status and cost.
+    """
+    import time
+
+    from mtlmilp import solve
+    from mtlmilp.errors import SolverLicenseError
+    from mtlmilp.scenarios import load_scenario
+
+    runs = []
+    parsed = [_parse_variant(v) for v in variants]
+    for rep in range(repeats):
+        for name in scenarios:
+            base = load_scenario(name).problem
+            for obj in objectives:
+                p = base if obj == "l1" else base.with_objective(obj)
+                for text, label, opts in parsed:
+                    method = "full" if label.startswith("full") else label
+                    solver = "gurobi" if label.endswith("-gurobi") else "highs"
+                    c0, w0 = time.process_time(), time.perf_counter()
+                    try:
+                        r = solve(p, method=method, solver=solver, time_limit=limit, threads=1, **opts)
+                        row = {"status": r.status.value, "nodes": r.counts.nodes, "cost": r.cost, "bound": r.bound}
+                    except SolverLicenseError as exc:
+                        row = {"status": "licence", "nodes": None, "cost": None, "bound": None,
+                               "message": str(exc).splitlines()[0]}
+                    row.update(case=name, objective=obj, variant=text, rep=rep,
+                               cpu=time.process_time() - c0, wall=time.perf_counter() - w0)
+                    runs.append(row)
+                    print(f"  {name} {obj} {text}: {row['status']} cpu {row['cpu']:.2f} s wall {row['wall']:.2f} s "
+                          f"nodes {row['nodes']} cost {row['cost']}", file=sys.stderr, flush=True)
+    return runs
+
+
+def search_table(runs, variants, limit: float) -> str:
+    """Medians per (case, objective, variant): CPU s, wall s, nodes; ``x`` = CPU / CPU of the first variant."""
+    cells: dict = {}
+    for r in runs:
+        cells.setdefault((r["case"], r["objective"]), {}).setdefault(r["variant"], []).append(r)
+    head = ["case", "objective"]
+    for v in variants:
+        head += [f"{v} CPU s", f"{v} wall s", f"{v} nodes", f"{v} status"]
+    head += [f"{v} / {variants[0]}" for v in variants[1:]]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for (case, obj), per in cells.items():
+        row = [case.removeprefix("stlpy_"), obj]
+        med = {}
+        for v in variants:
+            rs = per.get(v, [])
+            if not rs or all(r["status"] == "licence" for r in rs):
+                row += ["licence" if rs else "", "", "", rs[0]["status"] if rs else ""]
+                continue
+            cpu = float(np.median([r["cpu"] for r in rs]))
+            med[v] = cpu
+            nodes = [r["nodes"] for r in rs if r["nodes"] is not None]
+            statuses = sorted({r["status"] for r in rs})
+            row += [f"{cpu:.2f}", f"{np.median([r['wall'] for r in rs]):.2f}",
+                    "" if not nodes else f"{int(np.median(nodes))}", "/".join(statuses)]
+        for v in variants[1:]:
+            row.append(f"{med[v] / med[variants[0]]:.2f}" if v in med and variants[0] in med and med[variants[0]] else "")
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="N in {20, 40}, 2 and 4 obstacles, 20 s per solve")
@@ -120,7 +208,27 @@ def main(argv=None) -> int:
     ap.add_argument("--obstacles", type=int, nargs="+", default=None)
     ap.add_argument("--extra", action="store_true",
                     help="also the bundled scenarios where bnb's search is hardest: the stlpy suite and the warehouse")
+    ap.add_argument("--search", action="store_true",
+                    help="issue 22: CPU seconds and nodes on the stlpy cases, L1 and max_robustness, --variants")
+    ap.add_argument("--variants", nargs="+", default=["bnb", "full", "full-gurobi"],
+                    help="--search: bnb, full, full-gurobi, or bnb:option=value,... (bnb options)")
+    ap.add_argument("--scenarios", nargs="+", default=list(SEARCH_SCENARIOS), help="--search: bundled scenarios")
+    ap.add_argument("--objectives", nargs="+", default=["l1", "max_robustness"], choices=["l1", "max_robustness"])
+    ap.add_argument("--repeats", type=int, default=1, help="--search: interleaved repeats (medians reported)")
     args = ap.parse_args(argv)
+    if args.search:
+        import os
+
+        limit = args.time_limit or 60.0
+        runs = search_bench(args.variants, args.scenarios, args.objectives, args.repeats, limit)
+        print(f"Per-solve time limit {limit:g} s, 1 thread, medians of {args.repeats}; CPU = process time of "
+              f"the solve call; load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}.\n")
+        print(search_table(runs, args.variants, limit))
+        for r in runs:
+            if r.get("message"):
+                print(f"\n{r['variant']} on {r['case']} {r['objective']}: {r['message']}")
+                break
+        return 0
     limit = args.time_limit or (20.0 if args.quick else 60.0)
     Ns = args.N or ([20, 40] if args.quick else [20, 40, 60, 80])
     obs = args.obstacles or ([2, 4] if args.quick else [1, 2, 4, 8])
