@@ -170,11 +170,12 @@ from ..backends import SolverOptions
 from ..registry import check
 from ..result import Counts, SynthesisResult, Timings, WarmStart, verified_result
 from .heuristic import latest_step_dive
+from .relax import RELAXATIONS
 from .search import NODE_SELECTIONS, Search
 from .teams import decomposes, solve_team
 from .warmstart import describe_state, external_incumbent, hint_node
 
-__all__ = ["solve_bnb", "NODE_SELECTIONS"]
+__all__ = ["solve_bnb", "NODE_SELECTIONS", "RELAXATIONS"]
 
 #: With a time limit, the share of it a team's independence detection gets before one search over the stack.
 TEAM_SHARE = 0.5
@@ -194,6 +195,7 @@ def solve_bnb(
     heuristics: bool = True,
     warm_start: WarmStart | None = None,
     decompose: bool = True,
+    relaxation: str = "auto",
 ) -> SynthesisResult:
     """Critical-point branch-and-bound over LPs (see the module docstring for the search).
 
@@ -239,6 +241,14 @@ def solve_bnb(
         step): a dive through those that fit this problem is tried first, as
         a heuristic (the search stays exact).  ``active`` and ``iterate`` are
         not used.
+    relaxation : {"auto", "off", "step", "hull", "hull-all"}
+        A convex relaxation of the undecided disjunctions (:mod:`.relax`): the convex hull of the
+        alternatives of an instance the formula requires whatever is decided, within the static
+        output box, enters the node LP the first time a node's LP point violates it (valid at
+        every node, so the search stays exact).  ``step``: the instances whose alternatives all
+        constrain their own step (``G (p1 | ... | pm)``); ``hull``: also ``F``, ``U`` and ``|``
+        across steps; ``hull-all``: also ``!p``; ``off``: none.  ``auto`` (default): ``step`` for
+        ``max_robustness`` (there it bounds the robustness column), ``off`` otherwise.
     decompose : bool
         A team (:attr:`Problem.team`, cost a sum over the agents): solve groups of agents
         separately and merge two groups only when the plans of both violate a separation
@@ -256,6 +266,8 @@ def solve_bnb(
         ``warm_start``: the commitments and decisions of the incumbent's node.
     """
     options = options or SolverOptions()
+    if not isinstance(relaxation, str) or relaxation not in RELAXATIONS:
+        raise SolverOptionsError(f"`relaxation` must be one of {', '.join(RELAXATIONS)}, got {relaxation!r}")
     if node_selection not in NODE_SELECTIONS:
         raise SolverOptionsError(f"`node_selection` must be one of {', '.join(NODE_SELECTIONS)}, got {node_selection!r}")
     check("bnb", problem, solver, encoding)  # HiGHS, a linear system, the Boolean semantics (or the default)
@@ -263,7 +275,7 @@ def solve_bnb(
         def group(sub, opts, hint):
             return solve_bnb(sub, solver=solver, options=opts, node_selection=node_selection, plunge=plunge,
                              reachability=reachability, implied_bounds=implied_bounds, learning=learning,
-                             warm_start=hint, decompose=False)
+                             warm_start=hint, decompose=False, relaxation=relaxation)
 
         if options.time_limit is None:
             return solve_team(problem, options, group, warm_start)
@@ -281,13 +293,14 @@ def solve_bnb(
         rest = max(options.time_limit - (time.perf_counter() - t0), 1e-3)
         out = solve_bnb(problem, solver=solver, options=replace(options, time_limit=rest),
                         node_selection=node_selection, plunge=plunge, reachability=reachability,
-                        implied_bounds=implied_bounds, learning=learning, warm_start=hint, decompose=False)
+                        implied_bounds=implied_bounds, learning=learning, warm_start=hint, decompose=False,
+                        relaxation=relaxation)
         note = (f"independence detection was unproven after {TEAM_SHARE * options.time_limit:g} s "
                 f"({first.extra_stats.get('merges', 0):.0f} merges); then one search over the stack")
         return replace(out, message=f"{note}; {out.message}" if out.message else note)
     t_start = time.perf_counter()
     deadline = math.inf if options.time_limit is None else t_start + options.time_limit
-    search = Search(problem, options, node_selection, plunge, reachability, implied_bounds, learning)
+    search = Search(problem, options, node_selection, plunge, reachability, implied_bounds, learning, relaxation)
     warm_start = warm_start or WarmStart()
     ext_incumbent = None
     if warm_start.incumbent is not None:
@@ -353,6 +366,8 @@ def solve_bnb(
                      "conflicts": search.conflicts, "resolvents": search.resolvents,
                      "nogoods": len(search.nogoods) + int(search.nogoods.empty),
                      "pruned_by_nogood": search.pruned_by_nogood, "pruned_by_box": search.pruned_by_box,
-                     "heuristic_nodes": search.heuristic_nodes},
+                     "heuristic_nodes": search.heuristic_nodes,
+                     "hull_blocks": 0 if search.hull is None else search.hull.blocks,
+                     "hull_rows": 0 if search.hull is None else search.hull.rows_added},
         message=message, warm_start=describe_state(search, search.best_state),
     )

@@ -249,6 +249,19 @@ class LiveLP:
     def n_cols(self) -> int:
         return self.lp.n_cols
 
+    def add_cols(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Append columns (cost 0, no entries) that every node's LP keeps (:mod:`.relax`); their indices."""
+        return self.lp.add_cols(lo, hi)
+
+    def add_rows(self, rows, cols, vals, lo, hi) -> np.ndarray:
+        """Append rows valid at every node (no owner: conflict analysis treats them as base rows)."""
+        return self.lp.add_rows(rows, cols, vals, lo, hi)
+
+    def invalidate(self) -> None:
+        """The LP changed for every row set (rows added): drop the cached results and the last ray's owner."""
+        self.cache.clear()
+        self.solved = None
+
     def _switch_rows(self, rows: frozenset) -> None:
         """Bring the live rows to the sides ``rows`` (one live row per bank row, both sides on its bounds)."""
         bank = self.bank

@@ -37,7 +37,9 @@ from ..full import base_model, robustness_column
 from .bank import LiveLP, build_bank
 from .bounds import implied_output_box, output_box
 from .conflict import Branch, NogoodStore
+from .kinds import K_AND, K_ATOM, K_CONST, K_F, K_G, K_NOT, K_OR, K_R, K_U
 from .propagate import StepBoxes
+from .relax import DisjunctiveHull, resolve_relaxation
 
 __all__ = ["NODE_SELECTIONS", "Node", "Search", "Walk"]
 
@@ -48,7 +50,7 @@ NODE_SELECTIONS = ("hybrid", "best", "depth")
 _VIOLATION_TOL = 5e-7
 
 # node kinds of the integer tables
-_K_ATOM, _K_NOT, _K_CONST, _K_AND, _K_OR, _K_G, _K_F, _K_U, _K_R = range(9)
+_K_ATOM, _K_NOT, _K_CONST, _K_AND, _K_OR, _K_G, _K_F, _K_U, _K_R = K_ATOM, K_NOT, K_CONST, K_AND, K_OR, K_G, K_F, K_U, K_R
 
 
 class _Undecided:
@@ -347,7 +349,8 @@ class Search:
     """
 
     def __init__(self, problem: Problem, options: SolverOptions, node_selection: str, plunge: bool,
-                 reachability: bool, implied_bounds: bool = True, learning: bool = True):
+                 reachability: bool, implied_bounds: bool = True, learning: bool = True,
+                 relaxation: str = "auto"):
         self.problem = problem
         self.node_selection = node_selection
         self.plunge = plunge
@@ -378,6 +381,13 @@ class Search:
         self.lp = LiveLP(model, self.bank, traj.y, self.monitor, options, implied_steps, y_lo, y_hi, self.rho_col,
                          lazy_cols=traj.input_slack.reshape(-1) if lazy else None)
         self.walk = Walk(problem, f, self.monitor, self.bank, possible_fn)
+        # the disjunctive hull of the globally required disjunctions (.relax), added lazily
+        self.hull = None
+        relaxation = resolve_relaxation(relaxation, goal.maximises_robustness)
+        if relaxation != "off":
+            self.hull = DisjunctiveHull(self.walk, self.bank, self.lp, y_lo, y_hi, problem.rho_d, self.rho_col,
+                                        self.rho_cap, with_not=relaxation == "hull-all",
+                                        same_step=relaxation == "step")
         self.encode_s = time.perf_counter() - t0
         self.tol_rel = 0.1 * options.mip_gap
         self.nodes = 0
@@ -450,6 +460,11 @@ class Search:
                 return [], obj
             if obj >= self.prune_level():
                 return [], obj
+            hull = self.hull
+            if hull is not None and hull.pending:
+                thr = self.thr if self.rho_col is None else self._target(float(x[self.rho_col])) - _VIOLATION_TOL
+                if hull.add_violated(sig, thr):
+                    continue  # the same rows, a tighter LP (the cache was cleared)
             root = sig[walk.root][0]
             if self.rho_col is not None:
                 r_lp = float(x[self.rho_col])
