@@ -470,13 +470,18 @@ def close(a, b):
     return abs(a - b) <= max(REL * max(abs(a), abs(b)), ABS)
 
 
+#: bnb's options for every instance (``--bnb-relaxation``).
+BNB_OPTIONS: dict = {}
+
+
 def run_methods(problem, time_limit):
     out = {}
     for key, method, enc in (("full_boolean", "full", "boolean"), ("full_robustness", "full", "robustness"),
                              ("bnb", "bnb", "boolean"), ("critical", "critical", "boolean")):
         t0 = time.perf_counter()
         try:
-            r = mtlmilp.solve(problem, method=method, encoding=enc, time_limit=time_limit, mip_gap=1e-9)
+            r = mtlmilp.solve(problem, method=method, encoding=enc, time_limit=time_limit, mip_gap=1e-9,
+                              **(BNB_OPTIONS if method == "bnb" else {}))
         except Exception as exc:  # noqa: BLE001
             out[key] = ("exception", repr(exc), None)
             continue
@@ -618,7 +623,10 @@ def main(argv=None):
     ap.add_argument("--brute-all", action="store_true", help="brute force every instance (capped DNF)")
     ap.add_argument("--json", default=None, help="write discrepancies here")
     ap.add_argument("--continuous-time", action="store_true", help="require rho_d over dense time (see above)")
+    ap.add_argument("--bnb-relaxation", default=None, help="bnb's relaxation= (default: bnb's own)")
     args = ap.parse_args(argv)
+    if args.bnb_relaxation is not None:
+        BNB_OPTIONS["relaxation"] = args.bnb_relaxation
     t0 = time.perf_counter()
     cats = Counter()
     detail = Counter()

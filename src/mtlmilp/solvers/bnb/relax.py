@@ -154,6 +154,8 @@ class DisjunctiveHull:
         if kd == K_U:
             a, b = walk.win[g][k]
             out = []
+            if a >= b:
+                return out  # the window is past the horizon: no release point
             pre: list | None = []
             for i in range(k, a):
                 c = self._conj(walk.left[g], i)
