@@ -117,6 +117,18 @@ search stops with ``OPTIMAL`` when no open node has a bound below
   door puzzle 28424 -> 27623 LPs; the quick obstacle family unchanged or
   fewer LPs.
 
+**A relaxation of the undecided disjunctions** (``relaxation=``, :mod:`.relax`).  An
+instance the formula requires whatever is decided (reached through ``&`` and ``G`` only)
+gets, the first time a node's LP point violates it, the convex hull of its alternatives
+within the static output box (Balas; with the robustness column disaggregated for
+``max_robustness``) as rows and columns of the live LP, kept for every node (it is implied
+by the formula alone, so bounds, nogoods and infeasibility proofs stay sound).  Measured
+(docs/benchmarks/bnb_search.md): for ``max_robustness`` on stepping stones the single-step
+hulls of ``G (stone1 | ... | goal)`` cut the nodes 71,161 -> ~4,700 and the CPU about 4x;
+the hulls of ``F``/``U`` windows and of ``!p`` changed few node counts and made each LP
+several times dearer, so ``auto`` (the default) is ``step`` for ``max_robustness`` and
+``off`` for the other objectives.
+
 **Conflict learning** (``learning=True``, :mod:`.conflict`, :mod:`.propagate`).
 Each decision is a literal "alternative ``a`` of instance ``(psi, k)`` holds";
 each committed row side keeps its *reason*, the literals on the walk's path to
@@ -152,7 +164,8 @@ would multiply their trees.
 boxes), :mod:`.bank` (the virtual row bank and the live LP with its cache),
 :mod:`.search` (the integer formula tables, the walk and the driver),
 :mod:`.conflict` (literals, nogoods, resolution), :mod:`.propagate` (per-node
-boxes, dead faces), :mod:`.warmstart` (incumbents and earlier commitments as
+boxes, dead faces), :mod:`.relax` (the disjunctive hull of undecided disjunctions),
+:mod:`.kinds` (the node kinds of the formula tables), :mod:`.warmstart` (incumbents and earlier commitments as
 warm starts), :mod:`.teams` (independence detection for teams); this module
 validates the call and builds the result.
 """

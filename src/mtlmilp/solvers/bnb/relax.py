@@ -83,7 +83,8 @@ class DisjunctiveHull:
         self.with_not = with_not
         self.same_step = same_step
         self.T = walk.N + 1
-        kinds = {K_OR, K_F, K_U} | ({K_NOT} if with_not else set())
+        # step: only | (its alternatives may all sit at its own step; _add checks) and !p
+        kinds = ({K_OR} if same_step else {K_OR, K_F, K_U}) | ({K_NOT} if with_not else set())
         self.pending: list[tuple[int, int]] = []  # (g, k) not yet in the LP
         self.blocks = 0
         self.rows_added = 0
