@@ -425,26 +425,8 @@ def test_show_prints_a_bundled_scenario_to_start_from(tmp_path, capsys):
     assert "no bundled scenario is called 'phi9'; bundled: " in err and "infeasible, " in err
 
 
-# --- README gaps: the examples of defining a system and of the receding-horizon API run --------------------
-
-
-def test_readme_python_examples_beyond_the_first_run(capsys):
-    import pathlib
-    import re
-
-    text = (pathlib.Path(__file__).resolve().parent.parent / "README.md").read_text()
-    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
-    assert len(blocks) >= 3
-    spaces = []
-    for block in blocks[1:]:
-        namespace: dict = {}
-        exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102 - our own README
-        spaces.append(namespace)
-    own, rhc = spaces[0], spaces[1]
-    assert own["result"].method == "full" and own["result"].status.value == "optimal"
-    assert own["result"].cost == pytest.approx(19.01, abs=1e-3) and own["check"].value >= 0.1 - 1e-6
-    assert rhc["run"].ok and "planned" in [s.status for s in rhc["run"].steps[14:17]]
-    assert "full optimal 19.01 0.1" in capsys.readouterr().out
+# --- README gaps: the examples of defining a system and of the receding-horizon API run: since issue 26
+# they live in docs/guide/ and tests/conventions/test_doc_examples.py runs them ---------------------------
 
 
 def test_unicycle_warns_before_a_run_that_will_saturate(monkeypatch, capsys):
