@@ -24,17 +24,24 @@ class StrEnum(str, enum.Enum):
 class Status(StrEnum):
     """Outcome of a synthesis run, and what it proves.
 
-    ``OPTIMAL``     proven optimal (within the MIP gap).
-    ``FEASIBLE``    a verified solution, but not proven optimal: the search stopped at a limit, or the
-                    method is not exact for this formula (``critical`` outside the ``G``/``&`` fragment).
-    ``INFEASIBLE``  proven infeasible: no trajectory satisfies the formula with the required robustness.
-    ``NOT_FOUND``   no solution found and nothing proven: the problem may still be feasible
-                    (``critical`` outside the ``G``/``&`` fragment, or stopped by its iteration budget or
-                    callback).  An exact method (``full``, ``bnb``) can decide it.
-    ``TIME_LIMIT``  stopped by the time limit without any solution.
-    ``ERROR``       anything else; the result's ``message`` says why.
-    ``INTERRUPTED`` stopped by Ctrl-C; the best verified plan found until then, if any, is kept in the result
-                    (but it is no answer: ``has_solution`` is false).
+    ``OPTIMAL``
+        proven optimal (within the MIP gap).
+    ``FEASIBLE``
+        a verified solution, but not proven optimal: the search stopped at a limit, or the
+        method is not exact for this formula (``critical`` outside the ``G``/``&`` fragment).
+    ``INFEASIBLE``
+        proven infeasible: no trajectory satisfies the formula with the required robustness.
+    ``NOT_FOUND``
+        no solution found and nothing proven: the problem may still be feasible
+        (``critical`` outside the ``G``/``&`` fragment, or stopped by its iteration budget or
+        callback).  An exact method (``full``, ``bnb``) can decide it.
+    ``TIME_LIMIT``
+        stopped by the time limit without any solution.
+    ``ERROR``
+        anything else; the result's ``message`` says why.
+    ``INTERRUPTED``
+        stopped by Ctrl-C; the best verified plan found until then, if any, is kept in the result
+        (but it is no answer: ``has_solution`` is false).
     """
 
     OPTIMAL = "optimal"

@@ -3,7 +3,7 @@
 A committed row side whose face is axis-aligned, :math:`c\\, y_{k,d} \\le v` or
 :math:`c\\, y_{k,d} \\ge v` (``c`` its only nonzero coefficient), bounds one output at one
 step.  Intersected with the static box :math:`[\\underline y_k, \\overline y_k]` of
-:mod:`.bounds` (which holds for every solution), these bounds give the node's box
+:mod:`~mtlmilp.solvers.bnb.bounds` (which holds for every solution), these bounds give the node's box
 :math:`B_k(C)`, an outer bound on :math:`y_k` over the node's subtree.  Oblique faces are
 left out (an outer bound may ignore them).
 
