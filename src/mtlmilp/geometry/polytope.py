@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import RegionError
 
@@ -78,7 +78,7 @@ class Polytope:
 
     # --- construction ---------------------------------------------------------
     @classmethod
-    def box(cls, lo: Sequence[float], hi: Sequence[float], name: str = "") -> "Polytope":
+    def box(cls, lo: ArrayLike, hi: ArrayLike, name: str = "") -> "Polytope":
         """The axis-aligned box ``lo <= y <= hi`` (faces ordered +e0, -e0, +e1, -e1, ...)."""
         label = _label(name, "box")
         lo = _floats(lo, "lo", label).reshape(-1)
@@ -225,7 +225,7 @@ class Polytope:
         c[-1] = -1.0
         A_ub = np.hstack([self.A, np.ones((self.n_faces, 1))])
         res = solve_small_lp(c, A_ub, self.b, [(None, None)] * d + [(None, 1e9)])
-        if res.status != "optimal":
+        if res.status != "optimal" or res.x is None:
             return None, -np.inf
         return res.x[:d], float(res.x[-1])
 
@@ -247,7 +247,7 @@ class Polytope:
                 c = np.zeros(self.dim)
                 c[j] = -sign
                 res = solve_small_lp(c, self.A, np.zeros(self.n_faces), [(-1, 1)] * self.dim)
-                if res.status == "optimal" and -res.fun > 1e-9:
+                if res.status == "optimal" and res.fun is not None and -res.fun > 1e-9:
                     return False
         return True
 
@@ -270,7 +270,7 @@ class Polytope:
                 c = np.zeros(self.dim)
                 c[j] = sign
                 res = solve_small_lp(c, self.A, self.b, [(None, None)] * self.dim)
-                store[j] = sign * res.fun if res.status == "optimal" else (-np.inf if sign > 0 else np.inf)
+                store[j] = sign * res.fun if res.status == "optimal" and res.fun is not None else (-np.inf if sign > 0 else np.inf)
         return lo, hi
 
     def vertices(self) -> np.ndarray:

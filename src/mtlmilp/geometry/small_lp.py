@@ -65,7 +65,7 @@ def solve_small_lp(c: np.ndarray, A_ub: np.ndarray, b_ub: np.ndarray,
     try:  # the bare core: the public class prints a banner on construction
         from highspy._core import _Highs as make_highs
     except ImportError:  # pragma: no cover - other highspy layouts
-        make_highs = highspy.Highs
+        make_highs = highspy.Highs  # type: ignore[misc]  # the public class stands in for the bare core
     h = make_highs()
     h.setOptionValue("output_flag", False)
     set_highs_threads(h, 1)

@@ -337,7 +337,7 @@ class Monitor:
         for op in self._ops:
             if op.kind == "linear" and resolve:
                 cols = []
-                for name in op.node.names:  # type: ignore[union-attr]
+                for name in op.node.names:  # type: ignore[attr-defined]
                     if name not in names:
                         raise SpecError(f"unknown output '{name}' in '{op.node}' (outputs: {', '.join(names)})")
                     cols.append(names.index(name))
@@ -470,7 +470,7 @@ class Monitor:
         elif op.kind == "linear":
             atom, safe = str(node), True
         else:
-            atom, safe = str(node), bool(node.value)  # type: ignore[union-attr]
+            atom, safe = str(node), bool(node.value)  # type: ignore[attr-defined]
         return CriticalWitness(atom, node, k, face, safe, value, tuple(chain))
 
     def _until_witness(self, op: _Op, sig: list[np.ndarray], k: int, T: int) -> tuple[int | None, int]:

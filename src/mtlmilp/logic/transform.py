@@ -191,7 +191,7 @@ def polarity(formula: Formula) -> tuple[frozenset[str], frozenset[str]]:
         Any formula (its NNF decides the polarity).
     """
     normal = nnf(formula)
-    negated = {n.operand.name for n in normal.walk() if isinstance(n, Not)}  # type: ignore[union-attr]
+    negated = {n.operand.name for n in normal.walk() if isinstance(n, Not)}  # type: ignore[attr-defined]
     positive = {n.name for n in _positive_regions(normal)}
     return frozenset(positive), frozenset(negated)
 

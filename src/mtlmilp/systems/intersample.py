@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -96,9 +97,9 @@ class OutputPath:
     # per interval k and piece i (start times tau_i = i h): output, its first derivative, and for "zoh"
     # the state derivative; shapes (T-1, pieces+1, p) etc.
     _y_at: np.ndarray
-    _ydot_at: np.ndarray | None = None
-    _yddot: np.ndarray | None = None  # quadratic: (T-1, p), constant per interval
-    _zoh: tuple | None = None  # zoh: (C Ac, Ac, ||Ac||_2, xdot at the piece starts (T-1, pieces+1, n))
+    _ydot_at: Any = None  # an ndarray where kind is "quadratic" or "zoh", else None
+    _yddot: Any = None  # quadratic: (T-1, p), constant per interval
+    _zoh: Any = None  # zoh: (C Ac, Ac, ||Ac||_2, xdot at the piece starts (T-1, pieces+1, n))
     _speed: float = 0.0  # lipschitz: a bound on |dy/dt| (Euclidean)
 
     @property

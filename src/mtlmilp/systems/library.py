@@ -23,7 +23,7 @@ def _axis_bounds(value, dim: int, name: str) -> tuple[np.ndarray, np.ndarray]:
     if value is None:
         return np.full(dim, -np.inf), np.full(dim, np.inf)
     if np.isscalar(value) or (isinstance(value, np.ndarray) and value.ndim == 0):
-        b = float(value)
+        b = float(np.asarray(value))
         if not b >= 0:
             raise SystemModelError(f"`{name}` = {b} must be a non-negative half-width")
         return np.full(dim, -b), np.full(dim, b)

@@ -15,7 +15,7 @@ with box bounds on states and inputs, and the helpers shared with
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol, Sequence, runtime_checkable
+from typing import Any, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
@@ -255,14 +255,15 @@ class LinearSystem:
         If a shape or a bound is inconsistent; the message names the argument.
     """
 
+    # array_like (or None) in, a read-only numpy.ndarray after __post_init__
     A: np.ndarray
     B: np.ndarray
-    C: np.ndarray | None = None
+    C: Any = None
     dt: float = 1.0
-    state_lower: np.ndarray | None = None
-    state_upper: np.ndarray | None = None
-    input_lower: np.ndarray | None = None
-    input_upper: np.ndarray | None = None
+    state_lower: Any = None
+    state_upper: Any = None
+    input_lower: Any = None
+    input_upper: Any = None
     output_names: tuple[str, ...] | None = field(default=None)
     Ac: np.ndarray | None = field(default=None, repr=False)
     Bc: np.ndarray | None = field(default=None, repr=False)

@@ -18,6 +18,7 @@ this class offers :meth:`MLDSystem.check_trajectory`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -116,29 +117,30 @@ class MLDSystem:
         If shapes disagree; the message names the matrix.
     """
 
+    # array_like (or None) in, a read-only numpy.ndarray after __post_init__
     A: np.ndarray
     B1: np.ndarray
-    B2: np.ndarray | None = None
-    B3: np.ndarray | None = None
-    C: np.ndarray | None = None
-    D1: np.ndarray | None = None
-    D2: np.ndarray | None = None
-    D3: np.ndarray | None = None
-    E1: np.ndarray | None = None
-    E2: np.ndarray | None = None
-    E3: np.ndarray | None = None
-    E4: np.ndarray | None = None
-    E5: np.ndarray | None = None
+    B2: Any = None
+    B3: Any = None
+    C: Any = None
+    D1: Any = None
+    D2: Any = None
+    D3: Any = None
+    E1: Any = None
+    E2: Any = None
+    E3: Any = None
+    E4: Any = None
+    E5: Any = None
     dt: float = 1.0
-    state_lower: np.ndarray | None = None
-    state_upper: np.ndarray | None = None
-    input_lower: np.ndarray | None = None
-    input_upper: np.ndarray | None = None
-    aux_lower: np.ndarray | None = None
-    aux_upper: np.ndarray | None = None
-    binary_inputs: np.ndarray | None = None
-    n_delta: int | None = None
-    n_aux: int | None = None
+    state_lower: Any = None
+    state_upper: Any = None
+    input_lower: Any = None
+    input_upper: Any = None
+    aux_lower: Any = None
+    aux_upper: Any = None
+    binary_inputs: Any = None
+    n_delta: Any = None  # int | None in, an int after __post_init__
+    n_aux: Any = None
     output_names: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
