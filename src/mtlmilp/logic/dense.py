@@ -61,7 +61,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
+from typing import Any, Mapping, Sequence, cast
 
 import numpy as np
 
@@ -160,7 +160,7 @@ class _Dense:
             a = _linear_row(f, self.names)
             lo, _ = self.path.slack_bounds(a, f.bound)
             return f.bound - y @ a, lo.min(axis=1) if N else np.zeros(0)
-        node = f.operand if isinstance(f, Not) else f
+        node = cast(Region, f.operand if isinstance(f, Not) else f)  # the remaining atoms: a region or its negation
         if isinstance(self.regions, RegionSchedule):
             # a region that changes at step s is the new polytope from t = s dt on: samples k >= s and the
             # pieces [k dt, (k+1) dt] with k >= s (a piece before s is judged against the old polytope)
@@ -182,7 +182,7 @@ class _Dense:
             interval = np.zeros(0)
         elif isinstance(f, Not):
             # min over the piece of max over separating rows >= max over rows of the min (d.y - c >= ...)
-            best = None
+            best: Any = None  # an ndarray after the first row (a polytope has at least one)
             for d, c in separating_rows(poly):
                 _, hi = self.path.slack_bounds(d, c)
                 best = -hi if best is None else np.maximum(best, -hi)

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -107,7 +107,8 @@ def _until(left: np.ndarray, right: np.ndarray, lo: int, hi: int | None) -> np.n
     u_pow, m_pow = np.full(n, -np.inf), np.full(n, np.inf)
     u_pow[: T - lo], m_pow[: T - lo] = right[lo:], left[lo:]
     tmp = np.empty(n)
-    u_acc = m_acc = None
+    u_acc: Any = None  # set at the lowest set bit of width (>= 1)
+    m_acc: Any = None
     size, offset = 1, 0
     while True:
         if width & size:
@@ -210,9 +211,9 @@ class _Op:
     children: tuple[int, ...] = ()
     lo: int = 0
     hi: int | None = None
-    region: str | None = None
-    columns: np.ndarray | None = None
-    coeffs: np.ndarray | None = None
+    region: Any = None  # a str for the region kinds
+    columns: Any = None  # ndarrays for "linear"
+    coeffs: Any = None
     bound: float = 0.0
 
 
@@ -390,7 +391,7 @@ class Monitor:
                     for a, b, poly in regs.segments(op.region, T):
                         s[a:b] = self._measure(poly, Yr[a:b])
                 else:
-                    s = self._measure(regs[op.region], Yr)  # type: ignore[index]
+                    s = self._measure(regs[op.region], Yr)
                 if k == "not_region":
                     s = -s
             elif k == "linear":
@@ -440,6 +441,7 @@ class Monitor:
             if kind in ("and", "or"):
                 a, b = op.children
                 pick_left = sig[a][k] <= sig[b][k] if kind == "and" else sig[a][k] >= sig[b][k]
+                child: int | None
                 child, nk = (0, k) if pick_left else (1, k)
             elif kind in ("always", "eventually"):
                 lo = k + op.lo
@@ -463,7 +465,7 @@ class Monitor:
         face = None
         if op.kind in ("region", "not_region"):
             # Least slack: inside, the nearest face; outside, the most violated one.
-            poly = regs.at(op.region, k) if isinstance(regs, RegionSchedule) else regs[op.region]  # type: ignore[index]
+            poly = regs.at(op.region, k) if isinstance(regs, RegionSchedule) else regs[op.region]
             yk = Y[k] if self.n_outputs is None else Y[k, : self.n_outputs]
             face = int(np.argmin(poly.slacks(yk)))
             atom, safe = op.region, op.kind == "region"

@@ -19,6 +19,7 @@ import math
 import os
 import sys
 from pathlib import Path
+from typing import cast
 
 from lark import Lark, Token, Transformer, v_args
 from lark import __version__ as _LARK_VERSION
@@ -160,7 +161,7 @@ def _chain(node: Formula) -> list:
     cls, out, stack = type(node), [], [node]
     while stack:
         g = stack.pop()
-        if type(g) is cls:
+        if type(g) is cls and isinstance(g, (And, Or)):  # (node is an And or an Or)
             stack += [g.right, g.left]
         else:
             out.append(g)
@@ -187,7 +188,7 @@ def _balance(formula: Formula) -> Formula:
             continue
         new = [done[id(k)] for k in kids]
         if long_chain:
-            cls = type(node)
+            cls = cast("type[And] | type[Or]", type(node))  # a long chain is one of And, Or
             while len(new) > 1:
                 new = [cls(new[j], new[j + 1]) if j + 1 < len(new) else new[j] for j in range(0, len(new), 2)]
             done[id(node)] = new[0]
@@ -202,7 +203,7 @@ def _number(token: Token) -> float:
     value = float(str(token))
     if not math.isfinite(value):
         raise ParseError(f"line {token.line}, column {token.column}: the number {str(token)!r} is too large",
-                         token.line, token.column, ())
+                         token.line, token.column, ())  # type: ignore[arg-type]  # the lexer's tokens have positions
     return value
 
 
@@ -353,7 +354,7 @@ def parse(text: str) -> Formula:
     too_deep = ParseError(f"line 1, column 1: the formula is nested too deeply (at most {MAX_DEPTH} levels)",
                           1, 1, ())
     try:
-        formula = _parser().parse(text)
+        formula = cast(Formula, _parser().parse(text))  # the transformer builds a Formula
     except UnexpectedInput as exc:
         raise _parse_error(text, exc) from None
     except RecursionError:
@@ -387,7 +388,8 @@ def _parse_error(text: str, exc: UnexpectedInput) -> ParseError:
     elif isinstance(exc, UnexpectedCharacters):
         line, column = exc.line, exc.column
         expected = _describe(exc.allowed or ())
-        found = repr(text[exc.pos_in_stream]) if exc.pos_in_stream < len(text) else "end"
+        pos = cast(int, exc.pos_in_stream)  # set for a character the lexer rejects
+        found = repr(text[pos]) if pos < len(text) else "end"
     else:  # pragma: no cover - lark has no other kinds
         line, column, expected, found = 1, 1, (), "?"
     want = ", ".join(expected) if expected else "something else"
