@@ -33,13 +33,14 @@ with slack columns :math:`s \\ge R u`, :math:`s \\ge -R u`.  With
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
 from mtlmilp.encoding.model import MilpBuilder
 from mtlmilp.errors import SystemModelError
 from mtlmilp.problem import check_weights, check_x0, check_x_ref
-from mtlmilp.systems.linear import DiscreteSystem, interval_image
+from mtlmilp.systems.linear import DiscreteSystem, LinearSystem, interval_image
 from mtlmilp.systems.mld import MLDSystem
 
 __all__ = ["TrajectoryVars", "encode_dynamics"]
@@ -119,8 +120,9 @@ def _apply(M: np.ndarray, cols: np.ndarray, stride: int, sign: float = 1.0):
     return rows, cols[:, ci].ravel(), np.tile(sign * M[ri, ci], K)
 
 
-def _stack(*triplets):
-    return tuple(np.concatenate(parts) for parts in zip(*triplets))
+def _stack(*triplets) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rows, cols, vals = (np.concatenate(parts) for parts in zip(*triplets))
+    return rows, cols, vals
 
 
 def encode_dynamics(
@@ -177,13 +179,12 @@ def encode_dynamics(
         raise SystemModelError(f"`horizon_steps` must be a positive integer, got {horizon_steps}")
     x0 = check_x0(system, x0)  # the rules of Problem's validator, for callers that build a model directly
     n, m, p = system.n_states, system.n_inputs, system.n_outputs
-    mld = isinstance(system, MLDSystem)
-    if mld:
+    if isinstance(system, MLDSystem):
         B1, B2, B3 = system.B1, system.B2, system.B3
         r_l, r_c = system.n_delta, system.n_aux
         binary_u = system.binary_inputs
     else:
-        B1 = system.B
+        B1 = cast(LinearSystem, system).B
         r_l = r_c = 0
         binary_u = np.zeros(m, dtype=bool)
 
@@ -195,7 +196,7 @@ def encode_dynamics(
         N * m, np.tile(system.input_lower, N), np.tile(system.input_upper, N),
         integer=np.tile(binary_u, N), name="u",
     ).reshape(N, m)
-    if mld:
+    if isinstance(system, MLDSystem):
         delta = builder.add_vars(N * r_l, 0.0, 1.0, integer=True, name="delta").reshape(N, r_l)
         z = builder.add_vars(
             N * r_c, np.tile(system.aux_lower, N), np.tile(system.aux_upper, N), name="z"
@@ -204,7 +205,7 @@ def encode_dynamics(
         delta = np.zeros((N, 0), dtype=np.int64)
         z = np.zeros((N, 0), dtype=np.int64)
     y_lo, y_hi = system.output_bounds()
-    if mld and system.has_feedthrough:
+    if isinstance(system, MLDSystem) and system.has_feedthrough:
         # y_N = C x_N has no input terms, so its range is that of C x alone
         c_lo, c_hi = interval_image(system.C, system.state_lower, system.state_upper)
         yN_lo, yN_hi = np.minimum(y_lo, c_lo), np.maximum(y_hi, c_hi)
@@ -220,13 +221,13 @@ def encode_dynamics(
         _apply(system.A, x[:-1], n, -1.0),
         _apply(B1, u, n, -1.0),
     ]
-    if mld:
+    if isinstance(system, MLDSystem):
         parts += [_apply(B2, delta, n, -1.0), _apply(B3, z, n, -1.0)]
     builder.add_rows(*_stack(*parts), 0.0, 0.0, name="dynamics", n_rows=N * n)
 
     # -- outputs: y_k - C x_k - D1 u_k - D2 delta_k - D3 z_k = 0 ----------
     parts = [_apply(np.eye(p), y, p), _apply(system.C, x, p, -1.0)]
-    if mld and system.has_feedthrough:
+    if isinstance(system, MLDSystem) and system.has_feedthrough:
         parts += [
             _apply(system.D1, u, p, -1.0),
             _apply(system.D2, delta, p, -1.0),
@@ -235,7 +236,7 @@ def encode_dynamics(
     builder.add_rows(*_stack(*parts), 0.0, 0.0, name="outputs", n_rows=(N + 1) * p)
 
     # -- MLD inequalities: E2 delta + E3 z - E1 u - E4 x <= E5 -----------
-    if mld and system.n_inequalities:
+    if isinstance(system, MLDSystem) and system.n_inequalities:
         q = system.n_inequalities
         parts = [
             _apply(system.E2, delta, q),
@@ -245,12 +246,12 @@ def encode_dynamics(
         ]
         builder.add_rows(*_stack(*parts), -np.inf, np.tile(system.E5, N), name="mld", n_rows=N * q)
 
-    R = check_weights(1.0 if input_weights is None else input_weights, m, "input_weights")
+    R = cast(np.ndarray, check_weights(1.0 if input_weights is None else input_weights, m, "input_weights"))
     ref = None
     if state_weights is not None:
-        Q = check_weights(state_weights, n, "state_weights")
+        Q = cast(np.ndarray, check_weights(state_weights, n, "state_weights"))  # not None: weights given
         ref = np.zeros((N + 1, n)) if x_ref is None else check_x_ref(x_ref, n, N)
-        ref = np.broadcast_to(ref, (N + 1, n))
+        ref = np.broadcast_to(cast(np.ndarray, ref), (N + 1, n))
     input_slack = np.zeros((N, 0), dtype=np.int64)
     state_slack = _EMPTY
     if cost == "l1":

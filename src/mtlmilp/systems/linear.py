@@ -55,6 +55,7 @@ class DiscreteSystem(Protocol):
     @property
     def n_outputs(self) -> int: ...
 
+    A: np.ndarray
     dt: float
     state_lower: np.ndarray
     state_upper: np.ndarray
