@@ -89,7 +89,7 @@ def _predicate(names: Sequence[str], a: np.ndarray, c: float) -> LinearPredicate
     return LinearPredicate(terms, float(c))
 
 
-def _disjunction(parts: list[Formula]) -> Formula:
+def _disjunction(parts: Sequence[Formula]) -> Formula:
     # A left-nested chain, faces first (a balanced tree was not faster for bnb on four_obstacles).
     out = parts[0]
     for p in parts[1:]:
@@ -97,7 +97,7 @@ def _disjunction(parts: list[Formula]) -> Formula:
     return out
 
 
-def _conjunction(parts: list[Formula]) -> Formula:
+def _conjunction(parts: Sequence[Formula]) -> Formula:
     out = parts[0]
     for p in parts[1:]:
         out = And(out, p)
@@ -143,7 +143,7 @@ class _Strengthen:
             if kind == "P":
                 return f
             poly = self.regions[f.name]
-            faces = [_predicate(self.names, a, b - self.delta(a, f"for region '{f.name}'"))
+            faces: list[Formula] = [_predicate(self.names, a, b - self.delta(a, f"for region '{f.name}'"))
                      for a, b in zip(np.asarray(poly.A), np.asarray(poly.b))]
             return Always(_conjunction(faces), self.step)
         if isinstance(f, Not):
@@ -166,7 +166,7 @@ class _Strengthen:
             return And(self._get(f.left, kind), self._get(f.right, kind))
         if isinstance(f, Or):
             return Or(self._get(f.left, kind), self._get(f.right, kind))
-        lo, hi = interval_steps(f.interval, self.dt)
+        lo, hi = interval_steps(f.interval, self.dt)  # type: ignore[attr-defined]  # the temporal operators remain
         point = hi is not None and hi == lo
         if isinstance(f, Always):
             if kind == "I":

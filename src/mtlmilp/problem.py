@@ -708,7 +708,7 @@ class Problem:
             A name the problem has no region for, a step outside ``1 .. N``, steps not increasing,
             or a polytope of the wrong dimension.
         """
-        return replace(self, region_history=history or None)  # checked by the validator
+        return replace(self, region_history=history or None)  # type: ignore[arg-type]  # the validator checks and converts it
 
     def with_fixed_inputs(self, inputs) -> "Problem":
         """The same problem with the first ``len(inputs)`` inputs fixed (the past of Algorithm 2)."""

@@ -362,7 +362,8 @@ def multi_agent(agents: Sequence[Agent], regions: Mapping[str, Polytope] | None 
     if not isinstance(agents, list) or not agents:
         raise SpecError("`agents` must be a non-empty list of Agent")
     seen: dict[str, int] = {}
-    systems, x0s = [], []
+    systems: list[Any] = []
+    x0s: list[Any] = []
     for i, ag in enumerate(agents):
         if not isinstance(ag, Agent):
             raise SpecError(f"`agents[{i}]` must be an Agent, got {type(ag).__name__}")

@@ -24,11 +24,12 @@ The robustness column of a ``max_robustness`` model lives in
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
 from ..errors import SpecError
-from ..logic import LinearPredicate, Not, Region
+from ..logic import Formula, LinearPredicate, Not, Region
 from .predicates import atom_halfspaces, box_extremes
 
 __all__ = ["robustness_upper_bound", "robustness_cap"]
@@ -62,7 +63,7 @@ def _safe_region_bound(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndar
     res = solve_small_lp(c, A_ub, b, bounds)
     if res.status == "unbounded":
         return math.inf
-    if res.status != "optimal":
+    if res.status != "optimal" or res.fun is None:
         return -math.inf
     return float(-res.fun)
 
@@ -80,14 +81,14 @@ def robustness_upper_bound(formula, regions, output_names, y_lower: np.ndarray, 
     p = len(output_names)
     lo = np.broadcast_to(np.asarray(y_lower, float), (T, p))
     hi = np.broadcast_to(np.asarray(y_upper, float), (T, p))
-    changing = getattr(regions, "changing", frozenset())  # a RegionSchedule: regions that change over time
+    changing: frozenset[str] = getattr(regions, "changing", frozenset())  # a RegionSchedule: regions that change over time
     box_keys = [lo[k].tobytes() + hi[k].tobytes() for k in range(T)]
     monitor = Monitor(formula, regions, dt, output_names, n_outputs=n_outputs)
-    signals = {}
+    signals: dict[Formula, np.ndarray] = {}
     for node in monitor.nodes:
         if not isinstance(node, (Region, Not, LinearPredicate)):
             continue
-        positive = node.operand if isinstance(node, Not) else node
+        positive: Any = node.operand if isinstance(node, Not) else node  # a Region or a LinearPredicate
         moving = isinstance(positive, Region) and positive.name in changing
         # steps with the same box (and the same polytope) share one value
         groups: dict[tuple, list[int]] = {}

@@ -22,7 +22,7 @@ needs is an :class:`~mtlmilp.errors.EncodingError` naming it.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Mapping
+from typing import Mapping, cast
 
 import numpy as np
 
@@ -214,7 +214,7 @@ class AtomEncoder:
     def _safe_with_column(self, node, hs: HalfSpaces, k: int, guard: int | None) -> None:
         """``a_i . y_k + r <= b_i`` for every row, switched on by ``guard``; ``M_i = max a_i.y + rho_hi - b_i``."""
         cols_k = self.y[k]
-        r = self.rho_col
+        r = cast(int, self.rho_col)  # this encoding has the robustness column
         for a, b, (nz, a_nz) in zip(hs.A, hs.b, self._face_nonzeros(node, hs, k)):
             cols, vals = np.append(cols_k[nz], r), np.append(a_nz, 1.0)
             if guard is None:
