@@ -182,7 +182,7 @@ def plot_suffixes() -> tuple[str, ...]:
     return ("", *sorted(f".{ext}" for ext in Figure().canvas.get_supported_filetypes()))
 
 
-def error(message: str) -> None:
+def error(message: object) -> None:
     """Print the one-line error the CLI uses for every failure."""
     print(f"mtlmilp: error: {' '.join(str(message).split())}", file=sys.stderr)
 

@@ -53,6 +53,7 @@ integrator's tolerance.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -87,7 +88,7 @@ class ModelPlant:
         if not is_linear(system):
             raise SystemModelError("`system` must be a LinearSystem (with A and B) for ModelPlant")
         self.system = system
-        self._x = None
+        self._x: Any = None  # an ndarray from reset() on
 
     def reset(self, x0) -> np.ndarray:
         self._x = np.array(x0, dtype=float).reshape(-1)
@@ -145,7 +146,7 @@ class UnicyclePlant:
         self.L = float(wheel_speed_limit)
         self.v_min = float(v_min)
         self.rtol, self.atol = rtol, atol
-        self._s = None
+        self._s: Any = None  # (x, y, theta, v) from reset() on
         self.saturated_s = 0.0
         self.wheel_log: list[tuple[float, float]] = []  # (v_r, v_l) at each sample start
 

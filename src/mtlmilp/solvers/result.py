@@ -9,7 +9,7 @@ the dynamics residual, and turns a solution that fails either into an
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Any, Hashable, Mapping
+from typing import Any, Hashable, Mapping, cast
 
 import numpy as np
 
@@ -315,11 +315,11 @@ def problem_cost(problem: Problem, x: np.ndarray, u: np.ndarray, robustness: flo
     if kind == "l1":
         cost = float(np.abs(u * R[None, :]).sum())
         if ref is not None:
-            cost += float(np.abs((x[1:] - ref[1:]) * problem.state_weights[None, :]).sum())
+            cost += float(np.abs((x[1:] - ref[1:]) * cast(np.ndarray, problem.state_weights)[None, :]).sum())
     elif kind == "quadratic":
         cost = float((u * u * R[None, :]).sum())
         if ref is not None:
-            cost += float(((x[1:] - ref[1:]) ** 2 * problem.state_weights[None, :]).sum())
+            cost += float(((x[1:] - ref[1:]) ** 2 * cast(np.ndarray, problem.state_weights)[None, :]).sum())
     if goal.maximises_robustness:
         if robustness is None:
             raise ValueError("the max_robustness objective needs the trajectory's robustness")
@@ -384,7 +384,7 @@ def verified_result(
     (with their feed-through terms) and the residual of every MLD equation,
     inequality, bound and integrality come from the system itself.
     """
-    base = dict(method=method, solver=solver, encoding=encoding, horizon_steps=problem.horizon_steps,
+    base: dict[str, Any] = dict(method=method, solver=solver, encoding=encoding, horizon_steps=problem.horizon_steps,
                 dt=problem.dt, rho_d=problem.rho_d, name=problem.name, objective=problem.objective.kind,
                 continuous_time=problem.continuous_time, team=problem.team)
     if not status.has_solution or x is None or u is None:

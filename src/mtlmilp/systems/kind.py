@@ -7,6 +7,8 @@ registry, the verification of a solution, the plants -- asks
 
 from __future__ import annotations
 
+from typing import TypeGuard
+
 from mtlmilp.systems.linear import LinearSystem
 from mtlmilp.systems.mld import MLDSystem
 
@@ -32,11 +34,11 @@ def system_kind(system) -> str:
     return "other"
 
 
-def is_linear(system) -> bool:
+def is_linear(system) -> TypeGuard[LinearSystem]:
     """``x_{k+1} = A x_k + B u_k`` with no auxiliary variables (a :class:`LinearSystem`)."""
     return system_kind(system) == "linear"
 
 
-def is_mld(system) -> bool:
+def is_mld(system) -> TypeGuard[MLDSystem]:
     """A hybrid model with binary and continuous auxiliaries (an :class:`MLDSystem`)."""
     return system_kind(system) == "mld"
