@@ -24,7 +24,7 @@ infinity-norm distance ``>= d``).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -215,7 +215,7 @@ def plot_regions(ax, regions: Mapping[str, Polytope], rho_d: float = 0.0, safe: 
                                            va="center", fontsize=9))
             if tight is not None and rho_d:
                 t_lo, t_hi = tight.bounding_box() if not tight.is_empty() else (None, None)
-                if t_lo is not None:
+                if t_lo is not None and t_hi is not None:
                     for v in (t_lo[0], t_hi[0]):
                         if np.isfinite(v):
                             artists.append(ax.axhline(v, color=color, ls="--", lw=1))
@@ -638,19 +638,19 @@ def panel_axes(ax, specs, *, figsize=None) -> tuple:
     rows, cols = (n, 1) if time_stack else (1, n)
     if ax is None:
         size = figsize or ((7, 2.2 + 1.6 * n) if time_stack else (4.2 * n if n > 1 else 6.4, 4.8))
-        fig, axes = plt.subplots(rows, cols, figsize=size, squeeze=False, sharex=time_stack and n > 1)
-        return tuple(axes.flat)
+        fig, grid_axes = plt.subplots(rows, cols, figsize=size, squeeze=False, sharex=time_stack and n > 1)
+        return tuple(grid_axes.flat)
     if isinstance(ax, (list, tuple, np.ndarray)):
-        axes = tuple(np.asarray(ax, dtype=object).flat)
-        if len(axes) != n:
-            raise ValueError(f"this problem is drawn on {n} panels, {len(axes)} axes were given")
-        return axes
+        given = tuple(np.asarray(ax, dtype=object).flat)
+        if len(given) != n:
+            raise ValueError(f"this problem is drawn on {n} panels, {len(given)} axes were given")
+        return given
     if n == 1:
         return (ax,)
     fig = ax.figure
     grid = ax.get_subplotspec().subgridspec(rows, cols, hspace=0.35 if time_stack else 0.3)
     ax.remove()
-    axes = []
+    axes: list[Any] = []
     for k in range(n):
         share = axes[0] if (time_stack and axes) else None
         axes.append(fig.add_subplot(grid[k // cols, k % cols], sharex=share))

@@ -218,7 +218,7 @@ class LiveServer:
 
 
 def _static(name: str) -> str:
-    return resources.files("mtlmilp.serve").joinpath("static", name).read_text(encoding="utf-8")
+    return resources.files("mtlmilp.serve").joinpath("static").joinpath(name).read_text(encoding="utf-8")
 
 
 def make_app(session: LiveSession, token: str | None = None) -> Starlette:

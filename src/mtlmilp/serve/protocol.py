@@ -111,7 +111,7 @@ def validate(value: Any, node: dict | None = None, path: str = "", root: dict | 
         # the protocol's alternatives are told apart by their `type` constant: report that branch's error
         branches = [_resolve(b, root) for b in node["oneOf"]]
         if isinstance(value, dict) and all("type" in b.get("properties", {}) for b in branches):
-            kinds = {b["properties"]["type"].get("const"): b for b in branches}
+            kinds: Any = {b["properties"]["type"].get("const"): b for b in branches}  # (a list below, for "type")
             if value.get("type") not in kinds:
                 known = ", ".join(k for k in kinds if k)
                 raise ProtocolError(f"{where}.type: is {_short(value.get('type'))}, expected one of {known}")

@@ -366,7 +366,7 @@ class LiveSession:
                 i, x = self.next_step, self.x.copy()
             reply = self._advance(i * self.dt, x)
             try:
-                x_next = self.plant.step(np.asarray(reply["u"]))
+                x_next = self.plant.step(np.asarray(reply["u"]))  # type: ignore[union-attr]  # simulate mode has a plant
             except MtlMilpError as exc:  # pragma: no cover - plant failure: hold the state
                 x_next = x
                 reply["message"] = f"{reply['message']}; plant: {exc}"
