@@ -79,7 +79,7 @@ import numpy as np
 from ..encoding.instances import reachable_atom_steps
 from ..encoding.predicates import AtomEncoder
 from ..errors import SpecError
-from ..logic import Always, And, Constant, LinearPredicate, Not, Region
+from ..logic import Always, And, Constant, Formula, LinearPredicate, Not, Region
 from ..problem import Problem
 from ..status import Status
 from ..systems.kind import is_mld
@@ -103,7 +103,7 @@ _NOT_OPTIMAL = "Algorithm 1 is optimal only for G/& formulas"
 # --- the pairs the formula can ask for ---------------------------------------------
 
 
-def candidate_steps(formula, dt: float, N: int) -> dict[Hashable, frozenset[int]]:
+def candidate_steps(formula, dt: float, N: int) -> dict[Formula, frozenset[int]]:
     """``atom -> steps`` at which the NNF ``formula`` (evaluated at step 0) can ask about the atom.
 
     The reachable (atom, step) pairs of :func:`mtlmilp.encoding.instances.reachable_atom_steps`
@@ -146,7 +146,7 @@ def _atom_label(node) -> str:
     return inner.name if isinstance(inner, Region) else str(inner)
 
 
-def _pre_encode(problem: Problem, builder, traj) -> dict[tuple[Hashable, int], _Pair]:
+def _pre_encode(problem: Problem, builder, traj) -> dict[tuple[Formula, int], _Pair]:
     """Encode every candidate pair once into ``builder``, with its rows switched off."""
     y_lo, y_hi = big_m_box(problem, traj.y_lower, traj.y_upper)
     enc = AtomEncoder(builder, traj.y, y_lo, y_hi, problem.region_schedule, problem.signal_names,
@@ -253,6 +253,7 @@ def solve_critical(
     pairs = _pre_encode(problem, builder, traj)
     model = builder.build()
     encode_s = time.perf_counter() - t_start  # as for `full`: loading into the solver counts as solving
+    pair: _Pair | None
     for pair in pairs.values():  # keep the face binaries only (not a column fixed to 0 by an impossible face)
         pair.binaries = pair.binaries[model.integrality[pair.binaries]]
     # the inner MILPs report nothing themselves: progress is per iteration of Algorithm 1

@@ -20,11 +20,12 @@ from __future__ import annotations
 
 import signal
 import threading
+from typing import Any
 from contextlib import contextmanager
 
 __all__ = ["catching_sigint", "note", "requested", "stop_check", "stoppable", "user_requested"]
 
-_flag = {"requested": False, "depth": 0}
+_flag: dict[str, Any] = {"requested": False, "depth": 0}
 _thread = threading.local()  # .stop: the Event of the method this thread runs (stoppable), or None
 
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 import abc
 from dataclasses import dataclass, replace
 from numbers import Real
+from typing import Any, Callable
 
 import numpy as np
 
@@ -66,7 +67,7 @@ class SolverOptions:
     seed: int = 0
     mip_gap: float = 1e-6
     verbose: bool = False
-    progress: object = None
+    progress: Callable[[Any], None] | None = None
 
     def __post_init__(self) -> None:
         for name in ("time_limit", "mip_gap"):

@@ -17,6 +17,7 @@ interrupt callback enforces our own wall-clock deadline.
 from __future__ import annotations
 
 import time
+from typing import Any, cast
 
 import numpy as np
 
@@ -38,10 +39,11 @@ from mtlmilp.status import Status
 
 __all__ = ["HighsBackend", "HIGHS_STATUS_MAP"]
 
+_RawHighs: Any  # highspy's bare core, or its public class
 try:  # pragma: no cover - import guard
     import highspy
 except ImportError:  # pragma: no cover
-    highspy = None
+    highspy = None  # type: ignore[assignment]  # the backend then refuses to start
     _RawHighs = None
 else:
     try:  # the bare core: no banner, no Python callbacks
@@ -173,7 +175,7 @@ class HighsBackend(Backend):
         _check(self._h.passModel(lp), "passModel")
         if model.is_quadratic:
             # HiGHS minimises c'x + 1/2 x'Hx: H = 2 diag(q), lower triangle by columns
-            cols = np.flatnonzero(model.q).astype(np.int32)
+            cols = np.flatnonzero(cast(np.ndarray, model.q)).astype(np.int32)
             start = np.searchsorted(cols, np.arange(model.n_cols + 1)).astype(np.int32)
             _check(self._h.passHessian(model.n_cols, cols.size, int(highspy.HessianFormat.kTriangular), start,
                                        cols, 2.0 * np.asarray(model.q, float)[cols]), "passHessian")
