@@ -55,14 +55,30 @@ class DiscreteSystem(Protocol):
     @property
     def n_outputs(self) -> int: ...
 
-    A: np.ndarray
-    dt: float
-    state_lower: np.ndarray
-    state_upper: np.ndarray
-    input_lower: np.ndarray
-    input_upper: np.ndarray
-    output_names: tuple[str, ...]
-    C: np.ndarray
+    # read-only: the systems are frozen dataclasses
+    @property
+    def A(self) -> np.ndarray: ...
+
+    @property
+    def dt(self) -> float: ...
+
+    @property
+    def state_lower(self) -> np.ndarray: ...
+
+    @property
+    def state_upper(self) -> np.ndarray: ...
+
+    @property
+    def input_lower(self) -> np.ndarray: ...
+
+    @property
+    def input_upper(self) -> np.ndarray: ...
+
+    @property
+    def output_names(self) -> tuple[str, ...]: ...
+
+    @property
+    def C(self) -> np.ndarray: ...
 
     def output_bounds(self) -> tuple[np.ndarray, np.ndarray]: ...
 
@@ -265,7 +281,7 @@ class LinearSystem:
     state_upper: Any = None
     input_lower: Any = None
     input_upper: Any = None
-    output_names: tuple[str, ...] | None = field(default=None)
+    output_names: Any = field(default=None)  # a tuple of str after __post_init__
     Ac: np.ndarray | None = field(default=None, repr=False)
     Bc: np.ndarray | None = field(default=None, repr=False)
 
