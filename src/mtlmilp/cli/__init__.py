@@ -188,7 +188,7 @@ def warn_unused_regions(scenario) -> None:
         print(f"mtlmilp: warning: region '{name}' is not used by the formula of {scenario.name}", file=sys.stderr)
 
 
-def error(message: str) -> None:
+def error(message: object) -> None:
     """Print the one-line error the CLI uses for every failure."""
     print(f"mtlmilp: error: {' '.join(str(message).split())}", file=sys.stderr)
 
