@@ -147,6 +147,12 @@ class HighsBackend(Backend):
         h.setOptionValue("mip_abs_gap", 1e-9)
         if self.relax:
             h.setOptionValue("solver", "simplex")
+        if model.is_quadratic:
+            # HiGHS adds qp_regularization_value (1e-7) to the Hessian's diagonal: the optimum of another
+            # problem.  And on a singular Hessian (a zero input weight) the perturbed active-set method
+            # cycled at one objective value without end (doorway2 with input weights [1, 0]: 120,000
+            # iterations in 2 s), where the QP as stated takes 83.
+            h.setOptionValue("qp_regularization_value", 0.0)
         self._h = h
         self._integrality = np.zeros(model.n_cols, dtype=bool) if self.relax else model.integrality.copy()
         self._n_cols = model.n_cols
@@ -218,7 +224,7 @@ class HighsBackend(Backend):
         if limit is None:
             self._h.setOptionValue("time_limit", np.inf)
             self._deadline[0] = np.inf
-            if progress is None and not self._integrality.any():
+            if progress is None and not self._integrality.any() and not self.model.is_quadratic:
                 return  # an LP: no callback per simplex iteration (Ctrl-C is polled between LPs)
         else:
             self._h.setOptionValue("time_limit", float(limit))
@@ -232,6 +238,9 @@ class HighsBackend(Backend):
             self._callback_state = (self._deadline, ticker, interrupt.stop_check())
             _check(self._h.setCallback(_guard_callback, self._callback_state), "setCallback")
             kinds = [cb.kCallbackSimplexInterrupt, cb.kCallbackIpmInterrupt, cb.kCallbackMipInterrupt]
+            qp_kind = getattr(cb, "kHighsCallbackQpInterrupt", getattr(cb, "kCallbackQpInterrupt", None))
+            if qp_kind is not None:  # the active-set QP solver polls it every iteration (a QP has no other)
+                kinds.append(qp_kind)
             if ticker is not None:
                 kinds.append(cb.kCallbackMipImprovingSolution)
             for kind in kinds:

@@ -288,6 +288,7 @@ def solve_bnb(
     t_start = time.perf_counter()
     deadline = math.inf if options.time_limit is None else t_start + options.time_limit
     search = Search(problem, options, node_selection, plunge, reachability, implied_bounds, learning)
+    search.lp.deadline = deadline  # every node QP gets the time that is left (bank.LiveLP)
     warm_start = warm_start or WarmStart()
     ext_incumbent = None
     if warm_start.incumbent is not None:
@@ -296,7 +297,10 @@ def solve_bnb(
     # 1. warm-start dive through the previous commitments (heuristic only)
     hint = hint_node(search, warm_start)
     if hint is not None:
-        search.dive(hint, deadline)
+        try:
+            search.dive(hint, deadline)
+        except SolverError:
+            pass  # a node LP HiGHS could not finish (or stopped at the deadline): the exact search decides
     # 2. a first plan early: the root dive, later window steps first among ties (heuristic.py)
     if heuristics and search.best_x is None:
         try:
@@ -315,7 +319,8 @@ def solve_bnb(
     if failure:
         status = Status.FEASIBLE if have else (Status.TIME_LIMIT if time.perf_counter() >= deadline
                                                else Status.ERROR)
-        bound = None
+        # the failed node's bound is still counted (Search._active_bound): the open nodes bound the rest
+        bound = search.lower_bound()
     elif search.timed_out and open_bounds:
         status = Status.FEASIBLE if have else Status.TIME_LIMIT
         bound = min(min(open_bounds), best_cost)

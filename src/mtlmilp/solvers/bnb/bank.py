@@ -36,6 +36,7 @@ robustness signals of the LP trajectory, are cached by the set of row sides (a s
 
 from __future__ import annotations
 
+import math
 import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -50,7 +51,14 @@ from ...problem import Problem
 from ...status import Status
 from ..backends import SolverOptions, make_backend
 
-__all__ = ["LiveLP", "RowBank", "build_bank", "hi_side", "lo_side", "side_row"]
+__all__ = ["LiveLP", "NodeStopped", "RowBank", "build_bank", "hi_side", "lo_side", "side_row"]
+
+#: HiGHS statuses of a node solve that our deadline or Ctrl-C stopped (not a solver failure).
+_STOPPED = frozenset(("kTimeLimit", "kInterrupt", "kHighsInterrupt"))
+
+
+class NodeStopped(SolverError):
+    """A node QP stopped by the search's deadline or by Ctrl-C: the node stays open (its bound is kept)."""
 
 #: LP results kept (least recently used dropped first).  Each holds the node's solution and
 #: robustness signals, so an unbounded cache grew to hundreds of MB; the only re-asks are of
@@ -236,6 +244,11 @@ class LiveLP:
         self.iterations = 0
         self.lp_s = 0.0
         self.monitor_s = 0.0
+        # a node QP can take long (HiGHS's active-set method on a singular Hessian): each one gets the
+        # time left until the search's deadline (set by the caller) and polls Ctrl-C; an LP takes
+        # milliseconds and is only checked between nodes (a per-iteration callback would slow it)
+        self.quadratic = bool(model.is_quadratic)
+        self.deadline = math.inf
 
     def close(self) -> None:
         """Free the HiGHS model (the counters stay readable)."""
@@ -337,6 +350,8 @@ class LiveLP:
             self._switch_rows(rows)
         self.active = rows
         t0 = time.perf_counter()
+        if self.quadratic and self.deadline < math.inf:
+            self.lp.set_time_limit(max(self.deadline - t0, 1e-3))
         res = self.lp.solve()
         self.lp_s += time.perf_counter() - t0
         self.lps += 1
@@ -438,6 +453,8 @@ class LiveLP:
             out = (res.objective, x, sig)
         elif res.status is Status.INFEASIBLE:
             out = (None, None, None)
+        elif res.raw_status in _STOPPED:
+            raise NodeStopped(f"a node {'QP' if self.quadratic else 'LP'} was stopped ({res.raw_status})")
         else:
             why = f"; {res.message}" if res.message else ""
             raise SolverError(f"a node LP ended with status {res.status} ({res.raw_status}{why})")

@@ -34,7 +34,7 @@ from ...problem import Problem
 from ..backends import SolverOptions
 from ..progress import Ticker
 from ..full import base_model, robustness_column
-from .bank import LiveLP, build_bank
+from .bank import LiveLP, NodeStopped, build_bank
 from .bounds import implied_output_box, output_box
 from .conflict import Branch, NogoodStore
 from .propagate import StepBoxes
@@ -426,7 +426,10 @@ class Search:
 
     def process(self, node: Node):
         """Solve, tighten and branch one node; returns its children (best first) and its LP bound."""
+        is_root = node.parent is None and not node.rows and not node.D
         kids, obj = self._process(node)
+        if is_root and obj is not None:  # whoever processes the root (a dive too): a bound on everything
+            self.root_bound = obj if self.root_bound is None else max(self.root_bound, obj)
         if node.learn:
             node.rows = node.D = None  # kept only as a link of the tree (parent, lit, delta, branch)
         return kids, obj
@@ -731,7 +734,13 @@ class Search:
                 if node.bound >= self.prune_level():
                     break
                 self._active_bound = node.bound
-                kids, obj = self.process(node)
+                try:
+                    kids, obj = self.process(node)
+                except NodeStopped:  # the deadline or Ctrl-C inside its QP: the node stays open
+                    self._active_bound = None
+                    heapq.heappush(heap, node)
+                    self.timed_out = True
+                    return
                 self._active_bound = None
                 if self.root_bound is None:
                     self.root_bound = obj
