@@ -282,9 +282,7 @@ def solve_bnb(
         out = solve_bnb(problem, solver=solver, options=replace(options, time_limit=rest),
                         node_selection=node_selection, plunge=plunge, reachability=reachability,
                         implied_bounds=implied_bounds, learning=learning, warm_start=hint, decompose=False)
-        note = (f"independence detection was unproven after {TEAM_SHARE * options.time_limit:g} s "
-                f"({first.extra_stats.get('merges', 0):.0f} merges); then one search over the stack")
-        return replace(out, message=f"{note}; {out.message}" if out.message else note)
+        return _after_detection(first, out, t0, TEAM_SHARE * options.time_limit)
     t_start = time.perf_counter()
     deadline = math.inf if options.time_limit is None else t_start + options.time_limit
     search = Search(problem, options, node_selection, plunge, reachability, implied_bounds, learning)
@@ -361,3 +359,28 @@ def solve_bnb(
                      "heuristic_nodes": search.heuristic_nodes},
         message=message, warm_start=describe_state(search, search.best_state),
     )
+
+
+def _after_detection(first: SynthesisResult, out: SynthesisResult, t0: float, share: float) -> SynthesisResult:
+    """The search over the stack ``out`` that followed an unproven independence detection ``first``.
+
+    Both phases count: the timings run from ``t0`` (the whole solve), the counts add up, and the
+    bound is the larger of the two (each bounds the same optimum: the detection's is the sum over
+    its groups, a relaxation of the team).
+    """
+    bounds = [r.bound for r in (first, out) if r.bound is not None and math.isfinite(r.bound)]
+    bound = max(bounds) if bounds else None
+    gap = None
+    if out.ok and bound is not None:
+        bound = min(bound, out.cost)
+        gap = max(0.0, (out.cost - bound) / max(abs(out.cost), 1e-9))
+    total = time.perf_counter() - t0
+    encode = first.timings.encode_s + out.timings.encode_s
+    timings = Timings(encode_s=encode, solve_s=total - encode, total_s=total)
+    counts = replace(out.counts, nodes=first.counts.nodes + out.counts.nodes, lps=first.counts.lps + out.counts.lps,
+                     iterations=first.counts.iterations + out.counts.iterations)
+    note = (f"independence detection was unproven after {share:g} s "
+            f"({first.extra_stats.get('merges', 0):.0f} merges); then one search over the stack")
+    return replace(out, bound=bound, gap=gap, timings=timings, counts=counts,
+                   message=f"{note}; {out.message}" if out.message else note)
+

@@ -314,6 +314,16 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
             u[:, _index(parts, "inputs")] = solved[g].u
         return x, u
 
+    def group_bound(g):
+        """A lower bound on the optimum of group ``g``: its own solve's, or the sum over the groups it was
+        merged from (each solved to optimality; a relaxation of ``g``), the larger; ``None`` if neither."""
+        r = solved.get(g)
+        best = r.bound if r is not None and r.bound is not None and math.isfinite(r.bound) else None
+        parts = [group_bound(h) for h in merged_from.get(g, ())]
+        if parts and all(b is not None for b in parts):
+            best = sum(parts) if best is None else max(best, sum(parts))
+        return best
+
     x = u = bound = None
     if failed is None:
         bound = sum(solved[g].bound if solved[g].bound is not None else solved[g].cost for g in current)
@@ -338,7 +348,14 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
                     status = Status.FEASIBLE
                 else:
                     x = u = None
-    gap = None if bound is None or x is None else 0.0
+            # the groups of the current partition relax the team problem: the sum of their bounds bounds it
+            parts = [group_bound(g) for g in current]
+            bound = sum(parts) if parts and all(b is not None for b in parts) else None
+    gap = None
+    if bound is not None and x is not None:
+        cost = sum(solved[g].cost for g in current)  # the cost is a sum over the agents (decomposes)
+        bound = min(bound, cost)
+        gap = max(0.0, (cost - bound) / max(abs(cost), 1e-9))
     t_end = time.perf_counter()
     largest = max(len(g) for g in current)
     counts = Counts(binaries=0, rows=sum(solved[g].counts.rows for g in current if g in solved),
