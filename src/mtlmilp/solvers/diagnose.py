@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..logic import And, Eventually, LinearPredicate, Not, Region, Until
+from ..logic import And, Constant, Eventually, LinearPredicate, Not, Region, Until
 from ..problem import Problem
 
 __all__ = ["InfeasibilityCause", "conflicting_parts", "explain_infeasible", "reachable_output_box"]
@@ -230,7 +230,8 @@ def explain_infeasible(problem: Problem) -> InfeasibilityCause | None:
     checker = _Atoms(problem)
     T = problem.horizon_steps + 1
     masks = {atom: checker.false_steps(atom) for atom in _atoms_of(f)}
-    if not any(m.any() for m in masks.values()):
+    required_false = any(isinstance(g, Constant) and not g.value for g in f.walk())
+    if not required_false and not any(m.any() for m in masks.values()):
         return None
     signals = {atom: np.where(m, -1.0, 1.0) for atom, m in masks.items()}
     result = problem.monitor().evaluate(np.zeros((T, len(problem.signal_names))), atom_signals=signals)
@@ -248,6 +249,8 @@ def explain_infeasible(problem: Problem) -> InfeasibilityCause | None:
             lo, hi = interval_steps(parent.node.interval, problem.dt)
             end = T - 1 if hi is None else min(parent.step + hi, T - 1)
             window = (parent.step + lo, end)
+    if isinstance(atom, Constant):  # the witness ends at a `false` the formula requires
+        return InfeasibilityCause(str(part), str(atom), step, "it requires 'false', which no trajectory satisfies")
     return InfeasibilityCause(str(part), str(atom), step, checker.reason(atom, step, masks[atom], window))
 
 

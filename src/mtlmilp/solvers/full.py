@@ -27,6 +27,7 @@ rows hold iff :math:`\\rho_\\varphi \\ge r`; in the robustness encoding
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -106,7 +107,9 @@ def build_full_model(problem: Problem, encoding: str | None = "boolean") -> tupl
         enc = RobustnessEncoder(builder, traj.y, y_lo, y_hi, problem.region_schedule, problem.signal_names,
                                 problem.dt, problem.horizon_steps)
         root = enc.require(problem.normal_form, problem.rho_d)
-        if rho_col is not None:  # r <= r_{phi,0}
+        # r <= r_{phi,0}; a constant root needs no row: +inf bounds nothing, and -inf (a formula that is
+        # `false`) already made require() add an infeasible column -- a row "r <= -inf" is one HiGHS rejects
+        if rho_col is not None and (root.cols or math.isfinite(root.const)):
             enc.sink.add([rho_col, *root.cols], [1.0, *(-v for v in root.vals)], -np.inf, root.const)
         enc.sink.flush(builder, "formula")
     return builder.build(), traj
