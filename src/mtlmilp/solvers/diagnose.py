@@ -14,6 +14,13 @@ can satisfy with margin ``rho_d``, because
   contains the whole box, or a linear atom ``a.y <= c - rho_d`` whose least value over the
   box is above ``c - rho_d`` is false at ``k`` for every input sequence.
 
+**Continuous time** (:mod:`mtlmilp.continuous`): the methods solve the strengthened formula, in
+which a safe region ``p`` read over a sample interval is the conjunction of its faces, each
+tightened by the between-samples allowance ``delta_i``.  Such a conjunction is read back as the
+region ``p`` shrunk by ``delta`` (face by face) and checked as a region, so a pad emptied by
+``rho_d + delta`` is named as it would be in sample mode, and so is a part of the formula as the
+user wrote it.
+
 Each atom instance then gets the signal ``-1`` (proven false) or ``+1`` (not proven), and
 the robustness monitor combines them with the formula's own min/max semantics
 (``Monitor.evaluate(atom_signals=...)``).  A negative value at step 0 proves the problem
@@ -27,11 +34,12 @@ infeasible for reasons that need the search (a combination of requirements).
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from ..logic import And, Constant, Eventually, LinearPredicate, Not, Region, Until
+from ..geometry import Polytope, RegionSchedule
+from ..logic import And, Constant, Eventually, Formula, LinearPredicate, Monitor, Not, Region, Until, nnf
 from ..problem import Problem
 
 __all__ = ["InfeasibilityCause", "conflicting_parts", "explain_infeasible", "reachable_output_box"]
@@ -114,10 +122,16 @@ def _fmt(v) -> str:
 
 
 class _Atoms:
-    """Per atom instance: proven false or not, and the words for why."""
+    """Per atom instance: proven false or not, and the words for why.
 
-    def __init__(self, problem: Problem):
+    ``schedule`` (default the problem's) holds the regions, with the continuous-time ones
+    :func:`_between_samples` adds; ``between`` maps such a region's name to ``(region, delta)``.
+    """
+
+    def __init__(self, problem: Problem, schedule: RegionSchedule | None = None, between=None):
         self.problem = problem
+        self.schedule = problem.region_schedule if schedule is None else schedule
+        self.between = between or {}
         self.rho = problem.rho_d
         self.dt = problem.dt
         lo, hi = reachable_output_box(problem)
@@ -145,7 +159,7 @@ class _Atoms:
             name = atom.name if isinstance(atom, Region) else atom.operand.name
             lo, hi = self.lo[:, : self.p], self.hi[:, : self.p]
             out = np.zeros(len(lo), bool)
-            for a, b, poly in self.problem.region_schedule.segments(name, len(lo)):
+            for a, b, poly in self.schedule.segments(name, len(lo)):
                 out[a:b] = self._region_false(atom, poly, lo[a:b], hi[a:b])
             return out
         return self._linear_false(atom)
@@ -187,8 +201,18 @@ class _Atoms:
             where = f"between t = {window[0] * dt:g} s and {window[1] * dt:g} s"
         else:
             where = f"at t = {step * dt:g} s"
+        if isinstance(atom, Region) and atom.name in self.between:
+            name, delta = self.between[atom.name]
+            poly = self.schedule.at(atom.name, step)
+            radius = _inradius(poly)
+            what = (f"region '{name}' shrunk by rho_d = {rho:g} and by the allowance for the path between "
+                    f"samples (delta up to {delta:.4g}, --continuous-time)")
+            if radius < rho - PROOF_TOLERANCE:
+                return (f"{what} is empty; the largest rho_d it allows in continuous time is "
+                        f"{max(radius, 0.0):.4g} (in sample mode {_inradius(self.problem.regions[name]):.4g})")
+            return f"the outputs cannot be in {what} {where}{self._earliest(possible)}"
         if isinstance(atom, Region):
-            poly = self.problem.region_schedule.at(atom.name, step)
+            poly = self.schedule.at(atom.name, step)
             radius = _inradius(poly)
             if radius < rho - PROOF_TOLERANCE:
                 return (f"region '{atom.name}' is empty once shrunk by rho_d = {rho:g}; the largest rho_d it "
@@ -220,6 +244,68 @@ def _atoms_of(formula):
             if isinstance(g, (Region, LinearPredicate)) or (isinstance(g, Not) and isinstance(g.operand, Region))}
 
 
+def _leaves(f) -> list:
+    """The operands of the ``&`` chain ``f``, left to right (``f`` itself when it is no ``&``)."""
+    return _leaves(f.left) + _leaves(f.right) if isinstance(f, And) else [f]
+
+
+def _between_samples(problem: Problem, f):
+    """``f`` with each conjunction of a safe region's tightened faces (the continuous-time strengthening,
+    :mod:`mtlmilp.continuous`) replaced by a region of its own: that region shrunk by ``delta``.
+
+    Returns ``(formula, {name: polytope}, {name: (region, largest delta)})``; a formula without such a
+    conjunction comes back unchanged.
+    """
+    names = problem.signal_names
+    faces = {}
+    for name, poly in problem.regions.items():
+        A = np.asarray(poly.A, float)
+        faces.setdefault(A.shape[0], []).append((name, A, np.asarray(poly.b, float)))
+    added: dict = {}
+    between: dict = {}
+    memo: dict = {}  # by id: the strengthened formula shares subtrees, and hashing a node walks all of it
+
+    def region_of(g):
+        leaves = _leaves(g)
+        if len(leaves) < 2 or not all(isinstance(x, LinearPredicate) for x in leaves):
+            return None
+        a = np.zeros((len(leaves), len(names)))
+        for i, x in enumerate(leaves):
+            for term, coeff in x.terms:
+                if term not in names:
+                    return None
+                a[i, names.index(term)] += coeff
+        c = np.array([x.bound for x in leaves])
+        for name, A, b in faces.get(len(leaves), ()):
+            if A.shape[1] <= a.shape[1] and np.allclose(a[:, : A.shape[1]], A) and not a[:, A.shape[1]:].any():
+                delta = b - c
+                if np.all(delta >= -PROOF_TOLERANCE):
+                    tag = f"{name} (between samples)"
+                    added[tag] = Polytope(A, c, tag)
+                    between[tag] = (name, float(delta.max()))
+                    return Region(tag)
+        return None
+
+    def sub(g):
+        hit = memo.get(id(g))
+        if hit is not None:
+            return hit[1]
+        out = region_of(g) if isinstance(g, And) else None
+        if out is None:
+            changes = {}
+            for fld in fields(g):
+                v = getattr(g, fld.name)
+                if isinstance(v, Formula):
+                    w = sub(v)
+                    if w is not v:
+                        changes[fld.name] = w
+            out = replace(g, **changes) if changes else g
+        memo[id(g)] = (g, out)  # g kept alive: its id stays its own
+        return out
+
+    return sub(f), added, between
+
+
 def explain_infeasible(problem: Problem) -> InfeasibilityCause | None:
     """A cheap proof that ``problem`` is infeasible, or ``None`` when none is found.
 
@@ -227,18 +313,33 @@ def explain_infeasible(problem: Problem) -> InfeasibilityCause | None:
     and a few LPs per region (cached on the polytope).
     """
     f = problem.normal_form
-    checker = _Atoms(problem)
+    added = between = None
+    if problem.continuous_time:
+        f, added, between = _between_samples(problem, f)
+    if added:
+        schedule = RegionSchedule({**problem.regions, **added}, problem.region_history)
+        monitor = Monitor(f, schedule, problem.dt, problem.signal_names)
+        if monitor.horizon_steps is not None:  # as Problem.monitor: the strengthened horizon may read one step on
+            monitor.horizon_steps = min(monitor.horizon_steps, problem.horizon_steps)
+    else:
+        schedule, monitor = None, problem.monitor()
+    checker = _Atoms(problem, schedule, between)
     T = problem.horizon_steps + 1
     masks = {atom: checker.false_steps(atom) for atom in _atoms_of(f)}
     required_false = any(isinstance(g, Constant) and not g.value for g in f.walk())
     if not required_false and not any(m.any() for m in masks.values()):
         return None
     signals = {atom: np.where(m, -1.0, 1.0) for atom, m in masks.items()}
-    result = problem.monitor().evaluate(np.zeros((T, len(problem.signal_names))), atom_signals=signals)
+    result = monitor.evaluate(np.zeros((T, len(problem.signal_names))), atom_signals=signals)
     if not result.value < 0 or result.critical is None:
         return None
     chain = result.critical.chain
     part = next((link.node for link in chain if not isinstance(link.node, And)), chain[-1].node)
+    if problem.continuous_time:
+        # strengthening maps & to &: the i-th top-level conjunct is the i-th of the formula as written
+        mine, given = _conjuncts(f), _conjuncts(nnf(problem.formula))
+        if len(mine) == len(given):
+            part = next((g for m, g in zip(mine, given) if m == part), part)
     atom, step = chain[-1].node, chain[-1].step
     window = None
     if len(chain) >= 2 and isinstance(chain[-2].node, (Eventually, Until)) and chain[-2].child in (0, 1):
@@ -251,7 +352,8 @@ def explain_infeasible(problem: Problem) -> InfeasibilityCause | None:
             window = (parent.step + lo, end)
     if isinstance(atom, Constant):  # the witness ends at a `false` the formula requires
         return InfeasibilityCause(str(part), str(atom), step, "it requires 'false', which no trajectory satisfies")
-    return InfeasibilityCause(str(part), str(atom), step, checker.reason(atom, step, masks[atom], window))
+    name = checker.between[atom.name][0] if isinstance(atom, Region) and atom.name in checker.between else str(atom)
+    return InfeasibilityCause(str(part), name, step, checker.reason(atom, step, masks[atom], window))
 
 
 def _conjuncts(f) -> list:
