@@ -351,7 +351,7 @@ class LiveLP:
         self.active = rows
         t0 = time.perf_counter()
         if self.quadratic and self.deadline < math.inf:
-            self.lp.set_time_limit(max(self.deadline - t0, 1e-3))
+            self.lp.set_time_limit(max(self.deadline - t0, 1e-9))  # past the deadline: stop at once
         res = self.lp.solve()
         self.lp_s += time.perf_counter() - t0
         self.lps += 1
