@@ -191,7 +191,7 @@ horizon = 10.0
 
 
 @pytest.mark.parametrize("formula", ["F[0,5] false", "G[0,10] !goal | F[0,5] (goal & false)",
-                                     "F[0,5] (goal & false)"])
+                                     "F[0,5] (goal & false)", "G[0,10] !goal & F[0,5] (goal & false)"])
 @pytest.mark.parametrize("args", [("--method", "full", "--encoding", "robustness"),
                                   ("--method", "full", "--encoding", "boolean"), ("--method", "bnb")])
 def test_false_under_eventually_is_infeasible_for_every_method(tmp_path, capsys, formula, args):
@@ -207,6 +207,8 @@ def test_false_under_eventually_is_infeasible_for_every_method(tmp_path, capsys,
             continue
         assert rc == 3, out
         assert "infeasible" in out
+        if "(goal & false)" in formula:  # the diagnosis names the `false` (the part is solved on its own)
+            assert "requires 'false'" in out, out
 
 
 # -- 4. a team's timings cover both phases ----------------------------------------------------------------
