@@ -384,6 +384,7 @@ class Search:
         self.heuristic_nodes = 0       # nodes processed by the primal heuristics (heuristic.py)
         self.ticker = Ticker(options.progress, "bnb")
         self._active_bound = None      # bound of the node being processed (for progress reports)
+        self._exact = False            # the exact search (run) has started: its open nodes bound the rest
         # the incumbent
         self.best_cost = math.inf
         self.best_x = None
@@ -681,6 +682,8 @@ class Search:
         """The least bound of the open nodes (capped by the incumbent), or None before the root is solved."""
         if self.root_bound is None:
             return None
+        if not self._exact:  # a dive before the exact search: its open nodes are not tracked, the root bounds all
+            return min(self.root_bound, self.best_cost)
         bounds = [n.bound for n in itertools.chain(self.stack, self.heap)]
         if self._active_bound is not None:  # the node being processed is in neither list
             bounds.append(self._active_bound)
@@ -702,6 +705,7 @@ class Search:
         """The exact search from the root until it is exhausted, proven optimal or the deadline."""
         self.stack = [self.root_node(learn=True)]
         self.heap = []
+        self._exact = True
         try:
             self._select(deadline)
         except SolverError as exc:
