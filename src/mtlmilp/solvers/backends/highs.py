@@ -11,7 +11,10 @@ Facts this module relies on (``shared/reference/solver-facts.md``): the
 ``threads`` option only takes effect after ``resetGlobalScheduler(True)``
 once a solve has run in the process; a time-limit stop may leave no primal
 solution; HiGHS does not always honour its time limit promptly, so an
-interrupt callback enforces our own wall-clock deadline.
+interrupt callback enforces our own wall-clock deadline.  A QP (HiGHS's
+active-set solver) reads its time limit and its own interrupt callback every
+iteration, so a QP always has the callback armed (Ctrl-C), and is solved with
+``qp_regularization_value = 0`` (the default perturbs the Hessian).
 """
 
 from __future__ import annotations
