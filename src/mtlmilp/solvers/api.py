@@ -161,7 +161,7 @@ def _dense_infeasibility(problem: Problem, result: SynthesisResult, run, method_
                                        "a certified robustness >= rho_d between samples (the dense bound is never "
                                        "above the sampled robustness)".lstrip("; "))
     why = ("no plan with the between-sample guarantee: the strengthened formula (a sufficient condition for dense "
-           "time) is infeasible")
+           "time) is infeasible" + (f" (its search: {result.message})" if result.message else ""))
     if sampled is not None and sampled.status.has_solution:
         optimum = sampled.status is Status.OPTIMAL
         return replace(result, status=Status.NOT_FOUND, bound=sampled.cost if optimum else None,

@@ -308,12 +308,11 @@ def solve_bnb(
                         node_selection=node_selection, plunge=plunge, reachability=reachability,
                         implied_bounds=implied_bounds, learning=learning, warm_start=hint, decompose=False,
                         relaxation=relaxation)
-        note = (f"independence detection was unproven after {TEAM_SHARE * options.time_limit:g} s "
-                f"({first.extra_stats.get('merges', 0):.0f} merges); then one search over the stack")
-        return replace(out, message=f"{note}; {out.message}" if out.message else note)
+        return _after_detection(first, out, t0, TEAM_SHARE * options.time_limit)
     t_start = time.perf_counter()
     deadline = math.inf if options.time_limit is None else t_start + options.time_limit
     search = Search(problem, options, node_selection, plunge, reachability, implied_bounds, learning, relaxation)
+    search.lp.deadline = deadline  # every node QP gets the time that is left (bank.LiveLP)
     warm_start = warm_start or WarmStart()
     ext_incumbent = None
     if warm_start.incumbent is not None:
@@ -322,7 +321,10 @@ def solve_bnb(
     # 1. warm-start dive through the previous commitments (heuristic only)
     hint = hint_node(search, warm_start)
     if hint is not None:
-        search.dive(hint, deadline)
+        try:
+            search.dive(hint, deadline)
+        except SolverError:
+            pass  # a node LP HiGHS could not finish (or stopped at the deadline): the exact search decides
     # 2. a first plan early: the root dive, later window steps first among ties (heuristic.py)
     if heuristics and search.best_x is None:
         try:
@@ -341,7 +343,8 @@ def solve_bnb(
     if failure:
         status = Status.FEASIBLE if have else (Status.TIME_LIMIT if time.perf_counter() >= deadline
                                                else Status.ERROR)
-        bound = None
+        # the failed node's bound is still counted (Search._active_bound): the open nodes bound the rest
+        bound = search.lower_bound()
     elif search.timed_out and open_bounds:
         status = Status.FEASIBLE if have else Status.TIME_LIMIT
         bound = min(min(open_bounds), best_cost)
@@ -384,3 +387,28 @@ def solve_bnb(
                      "hull_rows": 0 if search.hull is None else search.hull.rows_added},
         message=message, warm_start=describe_state(search, search.best_state),
     )
+
+
+def _after_detection(first: SynthesisResult, out: SynthesisResult, t0: float, share: float) -> SynthesisResult:
+    """The search over the stack ``out`` that followed an unproven independence detection ``first``.
+
+    Both phases count: the timings run from ``t0`` (the whole solve), the counts add up, and the
+    bound is the larger of the two (each bounds the same optimum: the detection's is the sum over
+    its groups, a relaxation of the team).
+    """
+    bounds = [r.bound for r in (first, out) if r.bound is not None and math.isfinite(r.bound)]
+    bound = max(bounds) if bounds else None
+    gap = None
+    if out.ok and bound is not None:
+        bound = min(bound, out.cost)
+        gap = max(0.0, (out.cost - bound) / max(abs(out.cost), 1e-9))
+    total = time.perf_counter() - t0
+    encode = first.timings.encode_s + out.timings.encode_s
+    timings = Timings(encode_s=encode, solve_s=total - encode, total_s=total)
+    counts = replace(out.counts, nodes=first.counts.nodes + out.counts.nodes, lps=first.counts.lps + out.counts.lps,
+                     iterations=first.counts.iterations + out.counts.iterations)
+    note = (f"independence detection was unproven after {share:g} s "
+            f"({first.extra_stats.get('merges', 0):.0f} merges); then one search over the stack")
+    return replace(out, bound=bound, gap=gap, timings=timings, counts=counts,
+                   message=f"{note}; {out.message}" if out.message else note)
+

@@ -34,7 +34,7 @@ from ...problem import Problem
 from ..backends import SolverOptions
 from ..progress import Ticker
 from ...encoding.base import base_model, robustness_column
-from .bank import LiveLP, build_bank
+from .bank import LiveLP, NodeStopped, build_bank
 from .bounds import implied_output_box, output_box
 from .conflict import Branch, NogoodStore
 from .kinds import K_AND, K_ATOM, K_CONST, K_F, K_G, K_NOT, K_OR, K_R, K_U
@@ -394,6 +394,7 @@ class Search:
         self.heuristic_nodes = 0       # nodes processed by the primal heuristics (heuristic.py)
         self.ticker = Ticker(options.progress, "bnb")
         self._active_bound = None      # bound of the node being processed (for progress reports)
+        self._exact = False            # the exact search (run) has started: its open nodes bound the rest
         # the incumbent
         self.best_cost = math.inf
         self.best_x = None
@@ -436,7 +437,10 @@ class Search:
 
     def process(self, node: Node):
         """Solve, tighten and branch one node; returns its children (best first) and its LP bound."""
+        is_root = node.parent is None and not node.rows and not node.D
         kids, obj = self._process(node)
+        if is_root and obj is not None:  # whoever processes the root (a dive too): a bound on everything
+            self.root_bound = obj if self.root_bound is None else max(self.root_bound, obj)
         if node.learn:
             node.rows = node.D = None  # kept only as a link of the tree (parent, lit, delta, branch)
         return kids, obj
@@ -693,6 +697,8 @@ class Search:
         """The least bound of the open nodes (capped by the incumbent), or None before the root is solved."""
         if self.root_bound is None:
             return None
+        if not self._exact:  # a dive before the exact search: its open nodes are not tracked, the root bounds all
+            return min(self.root_bound, self.best_cost)
         bounds = [n.bound for n in itertools.chain(self.stack, self.heap)]
         if self._active_bound is not None:  # the node being processed is in neither list
             bounds.append(self._active_bound)
@@ -714,6 +720,7 @@ class Search:
         """The exact search from the root until it is exhausted, proven optimal or the deadline."""
         self.stack = [self.root_node(learn=True)]
         self.heap = []
+        self._exact = True
         try:
             self._select(deadline)
         except SolverError as exc:
@@ -746,7 +753,13 @@ class Search:
                 if node.bound >= self.prune_level():
                     break
                 self._active_bound = node.bound
-                kids, obj = self.process(node)
+                try:
+                    kids, obj = self.process(node)
+                except NodeStopped:  # the deadline or Ctrl-C inside its QP: the node stays open
+                    self._active_bound = None
+                    heapq.heappush(heap, node)
+                    self.timed_out = True
+                    return
                 self._active_bound = None
                 if self.root_bound is None:
                     self.root_bound = obj
