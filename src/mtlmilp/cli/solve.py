@@ -165,28 +165,62 @@ def with_continuous_time(problem):
     return replace(problem, continuous_time=True)
 
 
+#: The warning lists at most this many stretches of time per atom (then "and N more").
+WARNING_SPANS_SHOWN = 3
+
+
 def continuous_warning(result) -> str | None:
-    """One line when a sample-mode answer does not meet ``rho_d`` between samples, else ``None``."""
+    """One line when a sample-mode answer does not meet ``rho_d`` between samples, else ``None``.
+
+    It names every atom where the path falls below ``rho_d`` (:attr:`SynthesisResult.continuous_dips`:
+    each wall a chord cuts, not only the deepest), in the order the path meets them, each with its
+    worst value and when (consecutive sample intervals merged).
+    """
     r = result
     if r.continuous_time or r.robustness_continuous is None or not r.ok:
         return None
     if r.robustness_continuous >= r.rho_d - 1e-6:
         return None
-    v, dip = r.robustness_continuous, r.continuous_dip
-    if dip is None:
+    v = r.robustness_continuous
+    dips = r.continuous_dips or ((r.continuous_dip,) if r.continuous_dip is not None else ())
+    if not dips:
         return (f"warning: the continuous-time robustness is {v:.3g} < rho_d = {r.rho_d:g} between samples; "
                 "use --continuous-time")
+    by_atom: dict[tuple[str, bool], list] = {}
+    for dip in dips:  # in time order: the first atom met is named first
+        by_atom.setdefault((dip.atom, dip.safe), []).append(dip)
+    parts = [f"{_how(group[0], min(d.value for d in group))} {_when(group)}" for group in by_atom.values()]
+    said = parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + ", and " + parts[-1]
+    return (f"warning: the path {said} (continuous-time robustness {v:.3g} < rho_d = {r.rho_d:g}); "
+            "use --continuous-time")
+
+
+def _how(dip, v: float) -> str:
+    """What the path does to ``dip``'s atom at worst (``v``): "comes 0.27 inside 'wall1'", ..."""
     name = f"'{dip.atom}'"
     if dip.region is None:
-        how = f"violates {name} by {-v:.3g}" if v < 0 else f"meets {name} with only {v:.3g}"
-    elif dip.safe:
-        how = f"is {-v:.3g} outside {name}" if v < 0 else f"is only {v:.3g} inside {name}"
-    else:
-        how = f"comes {-v:.3g} inside {name}" if v < 0 else f"comes within {v:.3g} of {name}"
-    when = (f"between t={dip.t_start:g} s and {dip.t_end:g} s (steps {dip.step}-{dip.step + 1})" if dip.between
-            else f"at t={dip.t_start:g} s (step {dip.step})")
-    return (f"warning: {when} the path {how} (continuous-time robustness {v:.3g} < rho_d = {r.rho_d:g}); "
-            "use --continuous-time")
+        return f"violates {name} by {-v:.3g}" if v < 0 else f"meets {name} with only {v:.3g}"
+    if dip.safe:
+        return f"is {-v:.3g} outside {name}" if v < 0 else f"is only {v:.3g} inside {name}"
+    return f"comes {-v:.3g} inside {name}" if v < 0 else f"comes within {v:.3g} of {name}"
+
+
+def _when(dips) -> str:
+    """The stretches of time of ``dips`` (one atom's, in time order), consecutive intervals merged."""
+    spans: list[list] = []  # [first dip, last dip]
+    for d in dips:
+        if spans and d.between == spans[-1][1].between and d.step <= spans[-1][1].step + 1 and d.between:
+            spans[-1][1] = d
+        else:
+            spans.append([d, d])
+    words = []
+    for first, last in spans[:WARNING_SPANS_SHOWN]:
+        if first.between:
+            words.append(f"between t={first.t_start:g} s and {last.t_end:g} s (steps {first.step}-{last.step + 1})")
+        else:
+            words.append(f"at t={first.t_start:g} s (step {first.step})")
+    more = len(spans) - WARNING_SPANS_SHOWN
+    return " and ".join(words) + (f" and {more} more time{'s' if more > 1 else ''}" if more > 0 else "")
 
 
 def summary(result, scenario, verbose: bool = False) -> str:

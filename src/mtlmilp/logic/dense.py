@@ -128,6 +128,20 @@ class DenseRobustness:
     dip: DenseDip | None
     path_kind: str
     signals: Mapping[Formula, tuple[np.ndarray, np.ndarray]] = field(repr=False, default_factory=dict)
+    _evaluator: "_Dense | None" = field(repr=False, compare=False, default=None)
+
+    def dips_below(self, threshold: float) -> tuple[DenseDip, ...]:
+        """Every atom and sample interval that keeps the value below ``threshold``, in time order.
+
+        :attr:`dip` names one place (the minimum); a path that cuts two walls between samples has
+        two.  From the root: under a *for all* (``G``, ``&``, ``R``) every term below ``threshold``
+        is a cause, and of its disjuncts the nearest to ``threshold``; under an *exists* (``F``,
+        ``|``, ``U``) the best witness, and each of its conjuncts below ``threshold``.  Empty
+        when the value is at least ``threshold`` (or for a value built without the evaluator).
+        """
+        if self._evaluator is None or not self.value < threshold:
+            return ()
+        return self._evaluator.dips_below(threshold)
 
 
 def _linear_row(node: LinearPredicate, names: Sequence[str]) -> np.ndarray:
@@ -287,6 +301,47 @@ class _Dense:
         return min(vals) if outer == "min" else max(vals)
 
     # --- where the value comes from -----------------------------------------
+    def _leaf_dip(self, f, kind: str, k: int) -> DenseDip | None:
+        """The :class:`DenseDip` of atom ``f`` at sample ``k`` (``kind`` "P") or on interval ``k`` ("I")."""
+        if isinstance(f, Constant):
+            return None
+        P, I = self.sig[f]
+        node = f.operand if isinstance(f, Not) else f
+        region = node.name if isinstance(node, Region) else None
+        atom = region if region is not None else str(f)
+        if kind == "P":
+            return DenseDip(atom, region, not isinstance(f, Not), k, k * self.dt, k * self.dt, float(P[k]), False)
+        between = bool(I[k] < min(P[k], P[k + 1]) - 1e-12)
+        return DenseDip(atom, region, not isinstance(f, Not), k, k * self.dt, (k + 1) * self.dt, float(I[k]), between)
+
+    def dips_below(self, threshold: float) -> tuple[DenseDip, ...]:
+        """See :meth:`DenseRobustness.dips_below`; each (subformula, kind, index) is visited once."""
+        seen: set = set()
+        found: dict[tuple, DenseDip] = {}
+        stack = [(self.root, "P", 0)]
+        while stack:
+            ref = stack.pop()
+            if ref in seen:
+                continue
+            seen.add(ref)
+            f, kind, k = ref
+            if isinstance(f, (Constant, Region, Not, LinearPredicate)):
+                d = self._leaf_dip(f, kind, k)
+                if d is not None and d.value < threshold:
+                    found[(d.atom, d.safe, kind, k)] = d
+                continue
+            outer, groups = self.terms(f, kind, k)
+            if outer == "min":  # every failing term; of its disjuncts the one nearest to holding
+                for group in groups:
+                    inner = [self._ref(r) for r in group]
+                    if max(inner) < threshold:
+                        stack.append(group[int(np.argmax(inner))])
+            elif groups:  # the best witness; each of its failing conjuncts
+                vals = [self._group(outer, g) for g in groups]
+                group = groups[int(np.argmax(vals))]
+                stack.extend(r for r in group if self._ref(r) < threshold)
+        return tuple(sorted(found.values(), key=lambda d: (d.t_start, d.t_end, d.atom)))
+
     def dip(self) -> DenseDip | None:
         f, kind, k = self.root, "P", 0
         for _ in range(10_000):
@@ -301,16 +356,7 @@ class _Dense:
             inner = [self._ref(r) for r in group]
             ri = int(np.argmax(inner) if outer == "min" else np.argmin(inner))
             f, kind, k = group[ri]
-        if isinstance(f, Constant):
-            return None
-        P, I = self.sig[f]
-        node = f.operand if isinstance(f, Not) else f
-        region = node.name if isinstance(node, Region) else None
-        atom = region if region is not None else str(f)
-        if kind == "P":
-            return DenseDip(atom, region, not isinstance(f, Not), k, k * self.dt, k * self.dt, float(P[k]), False)
-        between = bool(I[k] < min(P[k], P[k + 1]) - 1e-12)
-        return DenseDip(atom, region, not isinstance(f, Not), k, k * self.dt, (k + 1) * self.dt, float(I[k]), between)
+        return self._leaf_dip(f, kind, k)
 
 
 def dense_robustness(
@@ -359,4 +405,4 @@ def dense_robustness(
     names = tuple(output_names) if output_names is not None else default_output_names(y.shape[1])
     ev = _Dense(f, regions, float(dt), path, names)
     P, I = ev.signals(f)
-    return DenseRobustness(float(P[0]), P, I, ev.dip(), path.kind, dict(ev.sig))
+    return DenseRobustness(float(P[0]), P, I, ev.dip(), path.kind, dict(ev.sig), ev)

@@ -151,6 +151,9 @@ class SynthesisResult:
         reported in every mode (``None`` for a formula with predicates on inputs).
     continuous_dip : DenseDip, optional
         Where the dense bound is decided (atom, sample interval, value).
+    continuous_dips : tuple of DenseDip
+        Every atom and sample interval where the dense bound is below ``rho_d``, in time order
+        (:meth:`~mtlmilp.logic.dense.DenseRobustness.dips_below`): each wall a chord cuts, not only the deepest.
     continuous_time : bool
         The plan was required to meet ``rho_d`` over dense time.
     critical : CriticalWitness, optional
@@ -202,6 +205,7 @@ class SynthesisResult:
     robustness_euclidean: float | None = None
     robustness_continuous: float | None = None
     continuous_dip: DenseDip | None = None
+    continuous_dips: tuple[DenseDip, ...] = ()
     continuous_time: bool = False
     critical: CriticalWitness | None = None
     timings: Timings = field(default_factory=Timings)
@@ -283,6 +287,7 @@ class SynthesisResult:
             "robustness_continuous": num(self.robustness_continuous),
             "continuous_time": self.continuous_time,
             "continuous_dip": None if self.continuous_dip is None else asdict(self.continuous_dip),
+            "continuous_dips": [asdict(d) for d in self.continuous_dips],
             "bound": num(self.bound),
             "gap": num(self.gap),
             "critical": crit,
@@ -425,5 +430,7 @@ def verified_result(
     return SynthesisResult(
         status=status, t=problem.times, x=x, u=u, y=y, cost=cost, robustness=rob.value,
         robustness_euclidean=rob_e, robustness_continuous=None if dense is None else dense.value,
-        continuous_dip=None if dense is None else dense.dip, critical=rob.critical, message=message, **base, **fields,
+        continuous_dip=None if dense is None else dense.dip,
+        continuous_dips=() if dense is None else dense.dips_below(problem.rho_d - problem.robustness_tolerance),
+        critical=rob.critical, message=message, **base, **fields,
     )
