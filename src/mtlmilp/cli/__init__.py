@@ -79,14 +79,48 @@ def _named_command(argv: Sequence[str]) -> list[str] | None:
     return [first] if first in SUBCOMMANDS else None
 
 
-def write_record(record: dict, scenario, destination: str) -> None:
+class Report:
+    """What a subcommand prints, where a reader that went away (``| head -1``) stops nothing else.
+
+    ``solve`` and ``rhc`` print their summary before they write the files asked for (``--json PATH``,
+    ``--plot``, ``--animate``).  A closed pipe used to raise there and lose those files (issue 27);
+    here it is remembered, the stream is pointed at ``/dev/null`` (so that no later write or the
+    final flush raises again), later lines to it are dropped, and :meth:`exit_code` then reports
+    the closed pipe (:data:`EXIT_BROKEN_PIPE`) once the files are written.
+    """
+
+    def __init__(self) -> None:
+        self._closed: list = []
+
+    @property
+    def closed(self) -> bool:
+        """A stream this report printed to had lost its reader."""
+        return bool(self._closed)
+
+    def print(self, text: str, file=None) -> None:
+        """``print(text, file=file)`` (default stdout), unless ``file``'s reader has gone."""
+        file = sys.stdout if file is None else file
+        if any(f is file for f in self._closed):
+            return
+        try:
+            print(text, file=file)
+        except BrokenPipeError:
+            self._closed.append(file)
+            _point_at_devnull(file)
+
+    def exit_code(self, code: int) -> int:
+        """``code``, or :data:`EXIT_BROKEN_PIPE` when a reader went away (as ``| head`` shows for Unix tools)."""
+        return EXIT_BROKEN_PIPE if self._closed else code
+
+
+def write_record(record: dict, scenario, destination: str, report: Report | None = None) -> None:
     """Write a result's JSON record (with the scenario's name and source) to a file, or stdout for ``-``."""
     import json
 
     record = {**record, "scenario": {"name": scenario.name, "source": scenario.source}}
     text = json.dumps(record, indent=2)
     if destination == "-":
-        print(text)
+        (report or Report()).print(text)
     else:
         with atomic_output(destination) as tmp:
             with open(tmp, "w", encoding="utf-8") as fh:
@@ -187,17 +221,25 @@ def error(message: str) -> None:
     print(f"mtlmilp: error: {' '.join(str(message).split())}", file=sys.stderr)
 
 
+def _point_at_devnull(stream) -> None:
+    """Point ``stream``'s file descriptor at ``/dev/null``: what is still buffered for a closed pipe goes nowhere."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, stream.fileno())
+        finally:
+            os.close(devnull)
+    except (OSError, ValueError):  # already closed or not a real file: nothing left to flush
+        pass
+
+
 def _closed_pipe() -> int:
     """The reader of stdout went away (``| head -3``, ``| true``): stop quietly, as Unix tools do.
 
     Standard output is pointed at ``/dev/null`` so that the interpreter's final flush does not
     raise a second ``BrokenPipeError`` ("Exception ignored ...") on the way out.
     """
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-    except (OSError, ValueError):  # stdout already closed or not a real file: nothing left to flush
-        pass
+    _point_at_devnull(sys.stdout)
     return EXIT_BROKEN_PIPE
 
 
@@ -215,7 +257,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_BAD_INPUT
     try:
-        return int(args.func(args))
+        code = int(args.func(args))
+        sys.stdout.flush()  # a block-buffered summary meets a closed pipe here, after the files are written
+        return code
     except BrokenPipeError:
         return _closed_pipe()
     except SolverOptionsError as exc:

@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from . import (
-    ANIMATION_SUFFIXES, EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_OK, add_objective_option,
+    ANIMATION_SUFFIXES, EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_OK, Report, add_objective_option,
     atomic_output, check_output, error, plot_suffixes, with_objective, write_record,
 )
 
@@ -85,13 +85,14 @@ def run(args: argparse.Namespace) -> int:
         controller = controller_for_scenario(scenario, method=args.method, budget=args.budget, plant=args.plant,
                                              solver=args.solver, progress=progress,
                                              continuous_time=args.continuous_time)
+    report = Report()  # a closed stdout (`| head -1`) must not cost the files asked for
     for why in controller.warnings:  # before the run: it may take a while and then end "violated"
-        print(f"mtlmilp: warning: {why}", file=sys.stderr)
+        report.print(f"mtlmilp: warning: {why}", file=sys.stderr)
     result = controller.run()
     out = sys.stderr if args.json == "-" else sys.stdout
-    print(summary(result, scenario, verbose=args.verbose), file=out)
+    report.print(summary(result, scenario, verbose=args.verbose), file=out)
     if args.json is not None:
-        write_record(result.to_dict(), scenario, args.json)
+        write_record(result.to_dict(), scenario, args.json, report)
     if args.plot is not None:
         import matplotlib
 
@@ -112,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
 
         with atomic_output(args.animate) as tmp:
             animate_rhc(result, scenario, tmp)
-    return EXIT_OK if result.ok else EXIT_INFEASIBLE
+    return report.exit_code(EXIT_OK if result.ok else EXIT_INFEASIBLE)
 
 
 def summary(result, scenario, verbose: bool = False) -> str:

@@ -7,8 +7,8 @@ import sys
 
 from . import (
     ANIMATION_SUFFIXES, EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_INTERRUPTED, EXIT_NOT_FOUND, EXIT_OK, EXIT_SOLVER_ERROR,
-    EXIT_TIME_LIMIT, add_objective_option, atomic_output, check_output, error, plot_suffixes, with_objective,
-    write_record,
+    EXIT_TIME_LIMIT, Report, add_objective_option, atomic_output, check_output, error, plot_suffixes,
+    with_objective, write_record,
 )
 from ..status import Status
 
@@ -93,11 +93,12 @@ def run(args: argparse.Namespace) -> int:
     problem = scenario.problem
     if args.continuous_time and not problem.continuous_time:
         problem = with_continuous_time(problem)
+    report = Report()  # a closed stdout (`| head -1`) must not cost the files asked for
     if args.write_model is not None:
         write_full_model(problem, args.write_model, encoding=encoding,
                          solver=backend if backend in ("highs", "gurobi") else "highs")
-        print(f"{scenario.name}: wrote the full MILP ({encoding or 'boolean'} encoding) to {args.write_model}",
-              file=sys.stderr)
+        report.print(f"{scenario.name}: wrote the full MILP ({encoding or 'boolean'} encoding) to {args.write_model}",
+                     file=sys.stderr)
     live = sys.stderr.isatty()
     printer = ProgressPrinter(sys.stderr, live=live, log=args.verbose, label=scenario.name)
     try:
@@ -113,26 +114,26 @@ def run(args: argparse.Namespace) -> int:
     if result.status is Status.INFEASIBLE and "cannot be met" not in result.message:
         result = _with_conflict(result, scenario.problem)
     out = sys.stderr if args.json == "-" else sys.stdout
-    print(summary(result, scenario, verbose=args.verbose), file=out)
+    report.print(summary(result, scenario, verbose=args.verbose), file=out)
     warning = continuous_warning(result)
     if warning:  # right under the summary, where the robustness is read
-        print(warning, file=out)
+        report.print(warning, file=out)
     if result.status is Status.INTERRUPTED:
         return STATUS_EXIT[result.status]  # Ctrl-C: the summary says what was found; no files written
     if args.json is not None:
-        write_record(result.to_dict(), scenario, args.json)
+        write_record(result.to_dict(), scenario, args.json, report)
     if args.plot is not None:
         save_plot(result, scenario, args.plot)
     if args.animate is not None:
         if result.y is None:
-            print(f"{scenario.name}: no trajectory to animate ({result.status}); {args.animate} not written",
-                  file=sys.stderr)
+            report.print(f"{scenario.name}: no trajectory to animate ({result.status}); {args.animate} not written",
+                         file=sys.stderr)
         else:
             from ..plotting.animation import animate_result
 
             with atomic_output(args.animate) as tmp:
                 animate_result(result, scenario.problem, tmp, workspace=scenario.workspace)
-    return STATUS_EXIT[result.status]
+    return report.exit_code(STATUS_EXIT[result.status])
 
 
 #: Seconds the CLI spends, at most, looking for the part of an infeasible formula that cannot be met.

@@ -128,6 +128,12 @@ class ProgressPrinter:
         self._shown = 0
 
     def __call__(self, p: Progress) -> None:
+        try:
+            self._show(p)
+        except BrokenPipeError:  # stderr's reader went away (`2>&1 | head`): stop showing, keep solving
+            self.live = self.log = False
+
+    def _show(self, p: Progress) -> None:
         if self.log and p.event in ("incumbent", "iteration"):
             self._clear()
             if p.event == "incumbent":
@@ -151,5 +157,8 @@ class ProgressPrinter:
 
     def close(self) -> None:
         """Remove the live line (before the summary is printed)."""
-        self._clear()
-        self.stream.flush()
+        try:
+            self._clear()
+            self.stream.flush()
+        except BrokenPipeError:
+            self.live = self.log = False
