@@ -101,9 +101,8 @@ def run(args: argparse.Namespace) -> int:
 
         from ..plotting.animation import plot_rhc
 
-        fig, ax = plt.subplots(figsize=(7, 5.5))
+        fig = plot_rhc(result, scenario).figure  # sized for the summary and the worlds below it
         try:
-            plot_rhc(result, scenario, ax=ax)
             with atomic_output(args.plot) as tmp:
                 fig.savefig(tmp, dpi=120, bbox_inches="tight")  # the legend sits outside the axes
         finally:

@@ -147,6 +147,25 @@ def closest_approach(problem, y) -> tuple[str, str, int, float] | None:
     return best
 
 
+def legend_beside(axes, *, fontsize=8, extra=(), ncol: int = 1):
+    """The first panel's legend (and the ``extra`` handles) to the right of the rightmost panel of the top row.
+
+    Projections side by side share one legend beyond the last of them, not on the second.
+    """
+    axes = list(axes)
+    handles, labels = axes[0].get_legend_handles_labels()
+    for h in extra:
+        handles.append(h)
+        labels.append(h.get_label())
+    if not handles:
+        return None
+    top = max(a.get_position().y1 for a in axes)
+    row = [a for a in axes if a.get_position().y1 >= top - 1e-6]
+    anchor = max(row, key=lambda a: a.get_position().x1)
+    return anchor.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0,
+                         fontsize=fontsize, ncol=ncol)
+
+
 def _new_ax(ax):
     if ax is None:
         import matplotlib.pyplot as plt
@@ -734,9 +753,8 @@ def plot_scenario(result_or_none, problem, ax=None, workspace=None, *, title: st
         if a != "t":
             axk.set_aspect("equal", adjustable="box")
         axk.grid(True, lw=0.3, alpha=0.5)
-    if team is not None and paths:  # the agents by name, outside the map
-        axes[0].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0,
-                       fontsize=7 if len(groups) > 8 else 8, ncol=1 + len(groups) // 17)
+    if team is not None and paths:  # the agents by name, outside the map (beyond the last projection)
+        legend_beside(axes, fontsize=7 if len(groups) > 8 else 8, ncol=1 + len(groups) // 17)
     if title is None:
         title = problem.name or ""
         if result_or_none is not None:
