@@ -22,7 +22,7 @@ import numpy as np
 from ..geometry import Polytope
 from .labels import place_labels
 from .trajectory import (
-    SAFE_COLOR, UNSAFE_COLOR, ScenarioPlot, _clip, _coords, _label_axes, _region_artists, _role, _threshold_artists,
+    REGION_LABEL, SAFE_COLOR, UNSAFE_COLOR, ScenarioPlot, _clip, _coords, _label_axes, _region_artists, _role, _threshold_artists,
     axis_specs, drawn_output_names, legend_beside, output_path, panel_axes, path_groups, separation_squares,
     world_polarity, world_regions,
 )
@@ -227,6 +227,7 @@ def _frame(axes, specs, result, scenario, step: int):
                 if d is not None and spec[0] != "t":
                     drawn += separation_squares(ax, spec, [here], [g.color], d, ls="-", lw=0.8)
         _limits(ax, spec, ws, problem)
+        place_labels(ax, [t for t in ax.texts if t.get_gid() == REGION_LABEL])
     extra = f", {rec.fallback}" if rec.fallback else ""
     changed = f", new: {', '.join(rec.regions_changed)}" if rec.regions_changed else ""
     axes[0].set_title(f"t = {rec.time:.1f} s  step {rec.step}: {rec.status}{extra}{changed}", fontsize=9)
@@ -517,6 +518,7 @@ class _SolutionFrames:
                     square = ax.add_patch(Rectangle((0, 0), self.d, self.d, fill=False, edgecolor=g.color, lw=0.8))
                 panel.append((g, line, marker, square))
             _limits(ax, spec, ws, problem)
+            place_labels(ax, [t for t in ax.texts if t.get_gid() == REGION_LABEL])
             self.moving.append(panel)
         self.title = axes[0].set_title("", fontsize=9)
         _legend_outside(axes, fontsize=7 if len(self.groups) > 8 else 8)

@@ -15,6 +15,8 @@ __all__ = ["place_labels", "overlapping_pairs"]
 
 #: Offsets tried, in multiples of the label's own height / width, nearest first.
 _RINGS = 4
+#: Points of clearance around each label: two labels that only touch still read as one.
+PAD_POINTS = 1.5
 
 
 def _candidates(width: float, height: float):
@@ -63,8 +65,8 @@ def place_labels(ax, movable: Sequence, fixed: Sequence = ()) -> None:
     """Move each annotation of ``movable`` (in order: earlier ones keep their place first) clear of the others.
 
     A label is tried at offsets around its own position (nearest first, within four label sizes);
-    it takes the first where its box meets no label already placed and no artist of ``fixed``,
-    else the one with the least overlap.  Only annotations move; ``fixed`` may hold any artist
+    it takes the first where its box meets no label already placed and no artist of ``fixed`` and
+    stays inside the panel, else the one with the least overlap (area outside the panel counted as overlap).  Only annotations move; ``fixed`` may hold any artist
     with a window extent.
     """
     movable = [a for a in movable if a is not None and a.get_visible()]
@@ -73,25 +75,27 @@ def place_labels(ax, movable: Sequence, fixed: Sequence = ()) -> None:
     fig = ax.figure
     renderer = _renderer(fig)
     ax.apply_aspect()
-    placed = [a.get_window_extent(renderer) for a in fixed if a.get_visible()]
+    pad = PAD_POINTS * fig.dpi / 72.0
+    frame = ax.get_window_extent(renderer)  # a label is kept inside its panel where it can be
+    placed = [a.get_window_extent(renderer).padded(pad) for a in fixed if a.get_visible()]
     for ann in movable:
         base = _offset_points(ann)
         if base is None:
-            placed.append(ann.get_window_extent(renderer))
+            placed.append(ann.get_window_extent(renderer).padded(pad))
             continue
         box = ann.get_window_extent(renderer)
         scale = 72.0 / fig.dpi
         best, best_cost = base, None
         for dx, dy in _candidates(box.width * scale, box.height * scale):
             ann.xyann = (base[0] + dx, base[1] + dy)
-            ext = ann.get_window_extent(renderer)
-            cost = sum(_area(ext, p) for p in placed)
+            ext = ann.get_window_extent(renderer).padded(pad)
+            cost = sum(_area(ext, p) for p in placed) + (ext.width * ext.height - _area(ext, frame))  # + outside
             if best_cost is None or cost < best_cost - 1e-9:
                 best, best_cost = ann.xyann, cost
             if cost == 0.0:
                 break
         ann.xyann = best
-        placed.append(ann.get_window_extent(renderer))
+        placed.append(ann.get_window_extent(renderer).padded(pad))
 
 
 def overlapping_pairs(texts: Sequence, renderer=None) -> list[tuple[str, str]]:

@@ -29,6 +29,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ..geometry import Polytope
+from .labels import place_labels
 
 __all__ = ["PathGroup", "ScenarioPlot", "axis_specs", "closest_approach", "output_path", "path_groups",
            "plot_inputs", "plot_layout", "plot_regions", "plot_scenario", "plot_trajectory", "world_polarity",
@@ -50,6 +51,9 @@ AGENT_COLORS = ("tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:pink",
 AGENT_CMAP = "turbo"
 #: Step labels ("k") are written on the paths of teams of at most this many agents.
 LABELLED_TEAM = 3
+#: The ``gid`` of each kind of label: region names and the critical point's text move clear of one another
+#: and of the step numbers (:func:`~mtlmilp.plotting.labels.place_labels`).
+REGION_LABEL, STEP_LABEL, CRITICAL_LABEL = "region-label", "step-label", "critical-label"
 
 
 @dataclass(frozen=True)
@@ -159,9 +163,10 @@ def legend_beside(axes, *, fontsize=8, extra=(), ncol: int = 1):
         labels.append(h.get_label())
     if not handles:
         return None
-    top = max(a.get_position().y1 for a in axes)
-    row = [a for a in axes if a.get_position().y1 >= top - 1e-6]
-    anchor = max(row, key=lambda a: a.get_position().x1)
+    box = [a.get_position(original=True) for a in axes]  # the grid's cells (an equal aspect shrinks panels)
+    top = max(b.y1 for b in box)
+    row = [k for k, b in enumerate(box) if b.y1 >= top - 1e-6]
+    anchor = axes[max(row, key=lambda k: box[k].x1)]
     return anchor.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0,
                          fontsize=fontsize, ncol=ncol)
 
@@ -231,7 +236,7 @@ def plot_regions(ax, regions: Mapping[str, Polytope], rho_d: float = 0.0, safe: 
             artists.append(ax.axhspan(lo[0], hi[0], color=color, alpha=0.25, lw=0, label=name if labels else None))
             if labels and np.isfinite(lo[0]) and np.isfinite(hi[0]):
                 artists.append(ax.annotate(name, (0.01, 0.5 * (lo[0] + hi[0])), xycoords=("axes fraction", "data"),
-                                           va="center", fontsize=9))
+                                           va="center", fontsize=9, gid=REGION_LABEL))
             if tight is not None and rho_d:
                 t_lo, t_hi = tight.bounding_box() if not tight.is_empty() else (None, None)
                 if t_lo is not None:
@@ -248,7 +253,7 @@ def plot_regions(ax, regions: Mapping[str, Polytope], rho_d: float = 0.0, safe: 
                                             lw=1.2, label=name if labels else None)))
         if labels:
             c = verts.mean(axis=0)
-            artists.append(ax.annotate(name, c, ha="center", va="center", fontsize=9, color="black"))
+            artists.append(ax.annotate(name, c, ha="center", va="center", fontsize=9, color="black", gid=REGION_LABEL))
         if tight is not None and rho_d:
             tv = _outline(tight, clip)
             if tv is not None:
@@ -401,7 +406,7 @@ def _region_artists(ax, spec, regions, rho_d, safe, unsafe, clip, labels=True) -
             artists.append(ax.axhspan(lo[b], hi[b], color=color, alpha=0.2, lw=0, label=name if labels else None))
             if labels:
                 artists.append(ax.annotate(name, (0.01, 0.5 * (lo[b] + hi[b])), xycoords=("axes fraction", "data"),
-                                           va="center", fontsize=8))
+                                           va="center", fontsize=8, gid=REGION_LABEL))
             if tight is not None and rho_d and not _clip(tight, clip).is_empty():
                 t_lo, t_hi = _clip(tight, clip).bounding_box()
                 for v in (t_lo[b], t_hi[b]):
@@ -414,7 +419,7 @@ def _region_artists(ax, spec, regions, rho_d, safe, unsafe, clip, labels=True) -
         artists.append(ax.add_patch(Polygon(verts, closed=True, facecolor=color, alpha=0.25, edgecolor=color,
                                             lw=1.0, label=name if labels else None)))
         if labels:
-            artists.append(ax.annotate(name, verts.mean(axis=0), ha="center", va="center", fontsize=8))
+            artists.append(ax.annotate(name, verts.mean(axis=0), ha="center", va="center", fontsize=8, gid=REGION_LABEL))
         if tight is not None and rho_d:
             tv = _projected_outline(tight, (a, b), clip)
             if tv is not None:
@@ -502,7 +507,7 @@ def _draw_path(ax, spec, t, Y, t_path, Y_path, *, color, label, label_every: int
         ks = sorted(set(range(0, len(Y), label_every)) | {len(Y) - 1})
         for k in ks:
             artists.append(ax.annotate(str(k), (px[k], py[k]), xytext=(3, 3), textcoords="offset points",
-                                       fontsize=7, color=color))
+                                       fontsize=7, color=color, gid=STEP_LABEL))
     return artists
 
 
@@ -551,7 +556,8 @@ def _team_critical(ax, spec, result, problem, groups, t, Y) -> list:
         if n == 0:
             text = f"{'' if crit.safe else '!'}{crit.atom} @ k={crit.step}\nrho={crit.value:.3g}"
             artists.append(ax.annotate(text, at, xytext=(10, -18), textcoords="offset points", fontsize=8,
-                                       color=CRITICAL_COLOR, arrowprops=dict(arrowstyle="-", color=CRITICAL_COLOR)))
+                                       color=CRITICAL_COLOR, arrowprops=dict(arrowstyle="-", color=CRITICAL_COLOR),
+                                       gid=CRITICAL_LABEL))
     return artists
 
 
@@ -640,7 +646,8 @@ def plot_trajectory(ax, result, *, label_every: int = 4, label: str | None = "tr
                            label="critical point", zorder=5)
         text = f"{'' if crit.safe else '!'}{crit.atom} @ k={crit.step}\nrho={crit.value:.3g}"
         artists.append(ax.annotate(text, at, xytext=(10, -18), textcoords="offset points", fontsize=8,
-                                   color=CRITICAL_COLOR, arrowprops=dict(arrowstyle="-", color=CRITICAL_COLOR)))
+                                   color=CRITICAL_COLOR, arrowprops=dict(arrowstyle="-", color=CRITICAL_COLOR),
+                                       gid=CRITICAL_LABEL))
     return artists
 
 
@@ -753,6 +760,9 @@ def plot_scenario(result_or_none, problem, ax=None, workspace=None, *, title: st
         if a != "t":
             axk.set_aspect("equal", adjustable="box")
         axk.grid(True, lw=0.3, alpha=0.5)
+        texts = [t for t in axk.texts if t.get_gid() in (REGION_LABEL, CRITICAL_LABEL)]
+        texts.sort(key=lambda t: t.get_gid() != CRITICAL_LABEL)  # the critical point's text first, near its star
+        place_labels(axk, texts, fixed=[t for t in axk.texts if t.get_gid() == STEP_LABEL])
     if team is not None and paths:  # the agents by name, outside the map (beyond the last projection)
         legend_beside(axes, fontsize=7 if len(groups) > 8 else 8, ncol=1 + len(groups) // 17)
     if title is None:
@@ -769,8 +779,16 @@ def plot_scenario(result_or_none, problem, ax=None, workspace=None, *, title: st
                         {name: tuple(lines) for name, lines in paths.items()})
 
 
+#: Line styles of one agent's inputs (u0, u1, ...), all in the agent's colour.
+INPUT_STYLES = ("-", "--", ":", "-.")
+
+
 def plot_inputs(result, ax=None, problem=None, *, names: Sequence[str] | None = None):
     """The inputs ``u_k`` as steps over time (zero-order hold), with the input bounds dashed.
+
+    A team's inputs are drawn in their agent's colour (:func:`path_groups`, as on the map), one
+    line style per input of the agent, and labelled ``r1.u0``, ... (``names`` overrides the labels);
+    its input bounds are drawn once each, in gray.
 
     Returns
     -------
@@ -781,13 +799,26 @@ def plot_inputs(result, ax=None, problem=None, *, names: Sequence[str] | None = 
         return ax
     U = np.asarray(result.u)
     t = np.arange(U.shape[0] + 1) * result.dt
+    team = getattr(problem, "team", None) if problem is not None else None
+    styles: list = [None] * U.shape[1]
+    if team is not None:
+        for agent, color in zip(team.agents, agent_colors(len(team.agents))):
+            for k, j in enumerate(range(*agent.inputs)):
+                styles[j] = (color, INPUT_STYLES[k % len(INPUT_STYLES)], f"{agent.name}.u{k}")
+    bounds_drawn = set()
     for j in range(U.shape[1]):
-        label = names[j] if names else f"u{j}"
-        line, = ax.step(t, np.append(U[:, j], U[-1, j]) if len(U) else [], where="post", label=label)
+        label = names[j] if names else (styles[j][2] if styles[j] else f"u{j}")
+        style = {} if styles[j] is None else {"color": styles[j][0], "ls": styles[j][1]}
+        line, = ax.step(t, np.append(U[:, j], U[-1, j]) if len(U) else [], where="post", label=label, **style)
         if problem is not None:
             for bound in (problem.system.input_lower[j], problem.system.input_upper[j]):
-                if np.isfinite(bound):
+                if not np.isfinite(bound):
+                    continue
+                if team is None:
                     ax.axhline(bound, color=line.get_color(), ls="--", lw=0.8)
+                elif bound not in bounds_drawn:
+                    bounds_drawn.add(bound)
+                    ax.axhline(bound, color="0.5", ls="--", lw=0.8)
             if problem.uses_inputs and j < len(problem.input_names):  # predicates on inputs: u0 <= 0.5
                 _threshold_artists(ax, problem.input_names[j], problem)
     ax.set_xlabel("t [s]")
