@@ -5,8 +5,11 @@ solved plan.  :func:`plot_rhc` and :func:`animate_rhc` take a
 :class:`~mtlmilp.control.RecedingHorizonResult` and its scenario, and draw on
 the panels :func:`~mtlmilp.plotting.trajectory.plot_layout` picks for its outputs (the
 output plane, three projections, or each output over time).  The regions drawn at step
-``i`` are the ones known then (the scenario's events up to ``i dt``); placeholders of
-regions not (yet) present lie outside the workspace and are not drawn.  Legends sit
+``i`` are the ones known then (the run's ``region_schedule``, else the scenario's events up to
+``i dt``); placeholders of regions not (yet) present lie outside the workspace and are not drawn.
+The static summary shows every region's history (:func:`region_history`: ghosts where a region
+was, "appears at t" / "gone at t" labels) and, below it, each world of the run with the plans made
+in it (:func:`world_epochs`).  Legends sit
 outside the axes, so that they never cover the map.  A team is drawn in one agent's output
 space: the shared regions once, each agent's executed path and plans in its own colour
 (:func:`~mtlmilp.plotting.trajectory.path_groups`).
