@@ -7,8 +7,8 @@ import sys
 
 from . import (
     ANIMATION_SUFFIXES, EXIT_BAD_INPUT, EXIT_CODES_HELP, EXIT_INFEASIBLE, EXIT_INTERRUPTED, EXIT_NOT_FOUND, EXIT_OK, EXIT_SOLVER_ERROR,
-    EXIT_TIME_LIMIT, add_objective_option, atomic_output, check_output, error, plot_suffixes, warn_unused_regions,
-    with_objective, write_record,
+    EXIT_TIME_LIMIT, Report, add_objective_option, atomic_output, check_output, error, plot_suffixes,
+    warn_unused_regions, with_objective, write_record,
 )
 from ..status import Status
 
@@ -94,11 +94,12 @@ def run(args: argparse.Namespace) -> int:
     problem = scenario.problem
     if args.continuous_time and not problem.continuous_time:
         problem = with_continuous_time(problem)
+    report = Report()  # a closed stdout (`| head -1`) must not cost the files asked for
     if args.write_model is not None:
         write_full_model(problem, args.write_model, encoding=encoding,
                          solver=backend if backend in ("highs", "gurobi") else "highs")
-        print(f"{scenario.name}: wrote the full MILP ({encoding or 'boolean'} encoding) to {args.write_model}",
-              file=sys.stderr)
+        report.print(f"{scenario.name}: wrote the full MILP ({encoding or 'boolean'} encoding) to {args.write_model}",
+                     file=sys.stderr)
     live = sys.stderr.isatty()
     printer = ProgressPrinter(sys.stderr, live=live, log=args.verbose, label=scenario.name)
     try:
@@ -114,26 +115,26 @@ def run(args: argparse.Namespace) -> int:
     if result.status is Status.INFEASIBLE and "cannot be met" not in result.message:
         result = _with_conflict(result, scenario.problem)
     out = sys.stderr if args.json == "-" else sys.stdout
-    print(summary(result, scenario, verbose=args.verbose), file=out)
+    report.print(summary(result, scenario, verbose=args.verbose), file=out)
     warning = continuous_warning(result)
     if warning:  # right under the summary, where the robustness is read
-        print(warning, file=out)
+        report.print(warning, file=out)
     if result.status is Status.INTERRUPTED:
         return STATUS_EXIT[result.status]  # Ctrl-C: the summary says what was found; no files written
     if args.json is not None:
-        write_record(result.to_dict(), scenario, args.json)
+        write_record(result.to_dict(), scenario, args.json, report)
     if args.plot is not None:
         save_plot(result, scenario, args.plot)
     if args.animate is not None:
         if result.y is None:
-            print(f"{scenario.name}: no trajectory to animate ({result.status}); {args.animate} not written",
-                  file=sys.stderr)
+            report.print(f"{scenario.name}: no trajectory to animate ({result.status}); {args.animate} not written",
+                         file=sys.stderr)
         else:
             from ..plotting.animation import animate_result
 
             with atomic_output(args.animate) as tmp:
                 animate_result(result, scenario.problem, tmp, workspace=scenario.workspace)
-    return STATUS_EXIT[result.status]
+    return report.exit_code(STATUS_EXIT[result.status])
 
 
 #: Seconds the CLI spends, at most, looking for the part of an infeasible formula that cannot be met.
@@ -166,28 +167,62 @@ def with_continuous_time(problem):
     return replace(problem, continuous_time=True)
 
 
+#: The warning lists at most this many stretches of time per atom (then "and N more").
+WARNING_SPANS_SHOWN = 3
+
+
 def continuous_warning(result) -> str | None:
-    """One line when a sample-mode answer does not meet ``rho_d`` between samples, else ``None``."""
+    """One line when a sample-mode answer does not meet ``rho_d`` between samples, else ``None``.
+
+    It names every atom where the path falls below ``rho_d`` (:attr:`SynthesisResult.continuous_dips`:
+    each wall a chord cuts, not only the deepest), in the order the path meets them, each with its
+    worst value and when (consecutive sample intervals merged).
+    """
     r = result
     if r.continuous_time or r.robustness_continuous is None or not r.ok:
         return None
     if r.robustness_continuous >= r.rho_d - 1e-6:
         return None
-    v, dip = r.robustness_continuous, r.continuous_dip
-    if dip is None:
+    v = r.robustness_continuous
+    dips = r.continuous_dips or ((r.continuous_dip,) if r.continuous_dip is not None else ())
+    if not dips:
         return (f"warning: the continuous-time robustness is {v:.3g} < rho_d = {r.rho_d:g} between samples; "
                 "use --continuous-time")
+    by_atom: dict[tuple[str, bool], list] = {}
+    for dip in dips:  # in time order: the first atom met is named first
+        by_atom.setdefault((dip.atom, dip.safe), []).append(dip)
+    parts = [f"{_how(group[0], min(d.value for d in group))} {_when(group)}" for group in by_atom.values()]
+    said = parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + ", and " + parts[-1]
+    return (f"warning: the path {said} (continuous-time robustness {v:.3g} < rho_d = {r.rho_d:g}); "
+            "use --continuous-time")
+
+
+def _how(dip, v: float) -> str:
+    """What the path does to ``dip``'s atom at worst (``v``): "comes 0.27 inside 'wall1'", ..."""
     name = f"'{dip.atom}'"
     if dip.region is None:
-        how = f"violates {name} by {-v:.3g}" if v < 0 else f"meets {name} with only {v:.3g}"
-    elif dip.safe:
-        how = f"is {-v:.3g} outside {name}" if v < 0 else f"is only {v:.3g} inside {name}"
-    else:
-        how = f"comes {-v:.3g} inside {name}" if v < 0 else f"comes within {v:.3g} of {name}"
-    when = (f"between t={dip.t_start:g} s and {dip.t_end:g} s (steps {dip.step}-{dip.step + 1})" if dip.between
-            else f"at t={dip.t_start:g} s (step {dip.step})")
-    return (f"warning: {when} the path {how} (continuous-time robustness {v:.3g} < rho_d = {r.rho_d:g}); "
-            "use --continuous-time")
+        return f"violates {name} by {-v:.3g}" if v < 0 else f"meets {name} with only {v:.3g}"
+    if dip.safe:
+        return f"is {-v:.3g} outside {name}" if v < 0 else f"is only {v:.3g} inside {name}"
+    return f"comes {-v:.3g} inside {name}" if v < 0 else f"comes within {v:.3g} of {name}"
+
+
+def _when(dips) -> str:
+    """The stretches of time of ``dips`` (one atom's, in time order), consecutive intervals merged."""
+    spans: list[list] = []  # [first dip, last dip]
+    for d in dips:
+        if spans and d.between == spans[-1][1].between and d.step <= spans[-1][1].step + 1 and d.between:
+            spans[-1][1] = d
+        else:
+            spans.append([d, d])
+    words = []
+    for first, last in spans[:WARNING_SPANS_SHOWN]:
+        if first.between:
+            words.append(f"between t={first.t_start:g} s and {last.t_end:g} s (steps {first.step}-{last.step + 1})")
+        else:
+            words.append(f"at t={first.t_start:g} s (step {first.step})")
+    more = len(spans) - WARNING_SPANS_SHOWN
+    return " and ".join(words) + (f" and {more} more time{'s' if more > 1 else ''}" if more > 0 else "")
 
 
 def summary(result, scenario, verbose: bool = False) -> str:
