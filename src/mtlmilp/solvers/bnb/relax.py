@@ -17,7 +17,7 @@ an alternative (``!p``, a nested ``U``) is left out, which only enlarges it.  An
 no conjunct would make the hull trivial: such an instance gets no relaxation.
 
 **The hull.**  With :math:`B_j = [\\underline y_j, \\overline y_j]` the static box of
-:mod:`.bounds` (every solution's outputs lie in it) and :math:`S_A = \\{(Y, r) : Y \\in B,
+:mod:`mtlmilp.solvers.bnb.bounds` (every solution's outputs lie in it) and :math:`S_A = \\{(Y, r) : Y \\in B,
 r \\in [\\rho_d, \\bar\\rho], \\text{the conjuncts of } A\\}`, the rows and columns
 
 .. math::
