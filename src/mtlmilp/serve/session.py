@@ -42,7 +42,7 @@ from ..control.plants import make_plant
 from ..control.rhc import RecedingHorizonController, StepRecord, absent_region
 from ..errors import MtlMilpError
 from ..geometry import Polytope
-from ..logic import parse
+from ..logic import parse, polarity
 from ..logic.printer import to_text
 from ..control.brake import brake_input
 from .protocol import ProtocolError
@@ -134,6 +134,8 @@ class LiveSession:
         self._solving = False
         self.names = tuple(sorted(base.regions))  # the scenario's own regions
         self.unsafe = set(problem.unsafe_regions)
+        #: The scenario's regions the formula reads un-negated (a goal): removing one is said in the ack.
+        self.needed = set(polarity(problem.formula)[0])
         self._vertices: dict[int, tuple[Polytope, list | None]] = {}  # id -> (polytope, vertices), see regions_view
         ws = scenario.workspace
         if ws is None:
@@ -274,7 +276,11 @@ class LiveSession:
             self.pending[target] = None
             first = self.next_step + self._solving
             self.region_log.append((first, name, None))
-        return f"region '{name}' removed from step {first} on"
+        note = ""
+        if target in self.needed:  # accepted, as a world that changes is, but not silently
+            note = (f"; the formula needs '{name}' (it occurs un-negated), so from then on the rest of the run "
+                    "is judged without it and may no longer be met")
+        return f"region '{name}' removed from step {first} on{note}"
 
     def regions_view(self) -> dict[str, dict]:
         out = {}
