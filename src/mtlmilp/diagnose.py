@@ -248,11 +248,6 @@ def _atoms_of(formula):
             if isinstance(g, (Region, LinearPredicate)) or (isinstance(g, Not) and isinstance(g.operand, Region))}
 
 
-def _leaves(f) -> list:
-    """The operands of the ``&`` chain ``f``, left to right (``f`` itself when it is no ``&``)."""
-    return _leaves(f.left) + _leaves(f.right) if isinstance(f, And) else [f]
-
-
 def _between_samples(problem: Problem, f):
     """``f`` with each conjunction of a safe region's tightened faces (the continuous-time strengthening,
     :mod:`mtlmilp.continuous`) replaced by a region of its own: that region shrunk by ``delta``.
@@ -270,7 +265,7 @@ def _between_samples(problem: Problem, f):
     memo: dict = {}  # by id: the strengthened formula shares subtrees, and hashing a node walks all of it
 
     def region_of(g):
-        leaves = _leaves(g)
+        leaves = _conjuncts(g)
         if len(leaves) < 2 or not all(isinstance(x, LinearPredicate) for x in leaves):
             return None
         a = np.zeros((len(leaves), len(names)))
@@ -361,6 +356,7 @@ def explain_infeasible(problem: Problem) -> InfeasibilityCause | None:
 
 
 def _conjuncts(f) -> list:
+    """The operands of the ``&`` chain ``f``, left to right (``f`` itself when it is no ``&``)."""
     if isinstance(f, And):
         return _conjuncts(f.left) + _conjuncts(f.right)
     return [f]

@@ -34,7 +34,8 @@ class Status(StrEnum):
     ``NOT_FOUND``
         no solution found and nothing proven: the problem may still be feasible
         (``critical`` outside the ``G``/``&`` fragment, or stopped by its iteration budget or
-        callback).  An exact method (``full``, ``bnb``) can decide it.
+        callback: an exact method, ``full`` or ``bnb``, decides it; or a continuous-time problem whose
+        strengthening, a sufficient condition, is infeasible while the sampled problem is feasible).
     ``TIME_LIMIT``
         stopped by the time limit without any solution.
     ``ERROR``

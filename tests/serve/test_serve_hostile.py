@@ -18,8 +18,6 @@ import json
 import socket
 import threading
 import time
-import urllib.error
-import urllib.request
 
 import pytest
 from live_server import checked, recv, serve

@@ -46,7 +46,7 @@ def test_the_sets_accept_what_the_strings_accepted(method, solver, goal):
     reason = info.accepts(problem, solver=solver)
     assert (reason is None) == (_old_value(problem, solver) in OLD_OBJECTIVES[method]), reason
     if reason is not None:
-        assert reason.startswith(f"method '{method}' supports ") and f"'{solver}'" in reason or "no " in reason
+        assert reason.startswith(f"method '{method}' supports ") and (f"'{solver}'" in reason or "no " in reason)
 
 
 def test_the_required_attributes_follow_the_objective():

@@ -101,6 +101,8 @@ def test_time_limited_single_problem_bnb_and_auto_have_a_bound():
             _honest_bound(res)
         elif res.status is Status.OPTIMAL:
             assert res.bound == pytest.approx(res.cost, rel=1e-6)
+        else:  # a machine too loaded for the dive's first plan within 1 s: no plan, and the status says so
+            assert res.status is Status.TIME_LIMIT and res.x is None, res.message
 
 
 # -- 2. node QPs stop ----------------------------------------------------------------------------------

@@ -202,14 +202,22 @@ class DaskExecutor:
                                          pure=False)
             futures[fut] = members
         try:
-            for fut in as_completed(list(futures)):
+            pending = as_completed(list(futures))
+            for fut in pending:
                 members = futures.pop(fut)
                 result = self._outcome(fut)
-                # a group's list of outcomes; or one outcome, also when a group failed as a whole (then each's)
-                outcomes = result if isinstance(result, list) else [result] * len(members)
+                fut.release()
+                if not isinstance(result, list) and len(members) > 1:
+                    # the group failed as a whole: which of its cases had finished is lost with the worker,
+                    # so each runs again as a task of its own (and gets its own outcome)
+                    for task in members:
+                        alone = self.client.submit(run_guarded, task, key=f"mtlmilp-case-{task.id}-alone", pure=False)
+                        futures[alone] = [task]
+                        pending.add(alone)
+                    continue
+                outcomes = result if isinstance(result, list) else [result]
                 for task, one in zip(members, outcomes):
                     yield task, one
-                fut.release()
         finally:
             if futures:  # interrupted: drop what is still queued or running
                 self.client.cancel(list(futures))

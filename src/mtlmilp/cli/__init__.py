@@ -40,7 +40,8 @@ EXIT_CODES_HELP = """exit codes:
   4  time limit reached without any solution
   5  solver error (or a solution that failed the robustness/dynamics re-check)
   6  no solution found, nothing proven (status not_found: critical outside the G/& fragment,
-     or stopped by its iteration budget); the problem may be feasible: methods full and bnb decide it
+     or stopped by its iteration budget, or --continuous-time whose sufficient condition is
+     infeasible while the sampled problem is feasible); the problem may be feasible
   130 interrupted (Ctrl-C): the best plan found so far is printed, no output file is written
   141 the reader of standard output went away (`| head -1`): the files asked for (--json PATH,
       --plot, --animate) are still written"""

@@ -978,7 +978,7 @@ class RecedingHorizonController:
         rec, full_u, optimal = self._plan(i, t_i, changed, Pq, t0)
         if past is None:
             return rec, full_u, optimal
-        rob = rec.robustness
+        rob = None  # the record's own value was judged with the past moved: up to the shortfall too high
         if full_u is not None:
             try:
                 rob = float(self._evaluate(Pi, full_u, self.problem.system.n_inputs, past.monitor)[2])
@@ -1108,7 +1108,9 @@ class RecedingHorizonController:
         rest = self._forgiving(i, Pi)
         if status is StepStatus.INFEASIBLE:
             past = getattr(self, "_past", None)
-            violated = past is not None and past.cap < 0
+            # without a judgement of the past (rho_d = 0, continuous time) try the rest whenever it differs,
+            # as before the past was judged: a robot that clipped an obstacle still goes on to the goal
+            violated = past.cap < 0 if past is not None else rest is not Pi
             base = rest if violated else Pi
             if violated and rest is not Pi:
                 planned = self._solve_within(rest, t0, budget)

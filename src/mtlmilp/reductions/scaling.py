@@ -53,7 +53,7 @@ from ..result import SynthesisResult, verified_result
 from ..systems.kind import is_linear
 from .reduction import Reduction
 
-__all__ = ["Rescale", "big_m_box", "check_conditioning", "length_scale", "scaled_problem", "solve_scaled"]
+__all__ = ["Rescale", "big_m_box", "check_conditioning", "length_scale", "scaled_problem"]
 
 #: The widest output range a big-M method (``full``, ``critical``) is given, in typical lengths of the
 #: problem: measured on phi1 with every state and input bound at B (range ~ 2B, typical length 4), HiGHS
@@ -301,16 +301,3 @@ class Rescale(Reduction):
                          + (["linear atoms of extreme norm normalised"] if atoms else []))
         return replace(out, bound=bound, iterations=iterations, portfolio=getattr(res, "portfolio", None),
                        message=f"{out.message}; {note}" if out.message else note)
-
-
-def solve_scaled(problem: Problem, run, method_options: dict, method: str = ""):
-    """Run ``run(problem, **method_options)`` in the problem's scale; the result in the user's units.
-
-    ``run`` is the method's function with its options bound: :class:`Rescale` applied, the method
-    run, the answer inverted (what :func:`mtlmilp.reductions.chain.solving_chain` does for ``solve``).
-    A ``warm_start`` given in the user's units has its trajectories divided by ``s``, and the
-    result's is multiplied back.
-    """
-    reduction = Rescale(method)
-    reduced, options, inverse = reduction.apply(problem, method_options)
-    return reduction.invert(run(reduced, **options), inverse)

@@ -180,7 +180,6 @@ from ...errors import SolverError, SolverOptionsError
 from ...problem import Problem
 from ...status import Status
 from ..backends import SolverOptions
-from ..registry import check
 from ...result import Counts, SynthesisResult, Timings, WarmStart, verified_result
 from .heuristic import latest_step_dive
 from .relax import RELAXATIONS
@@ -283,7 +282,6 @@ def solve_bnb(
         raise SolverOptionsError(f"`relaxation` must be one of {', '.join(RELAXATIONS)}, got {relaxation!r}")
     if node_selection not in NODE_SELECTIONS:
         raise SolverOptionsError(f"`node_selection` must be one of {', '.join(NODE_SELECTIONS)}, got {node_selection!r}")
-    check("bnb", problem, solver, encoding)  # HiGHS, a linear system, the Boolean semantics (or the default)
     if decompose and decomposes(problem):
         def group(sub, opts, hint):
             return solve_bnb(sub, solver=solver, options=opts, node_selection=node_selection, plunge=plunge,

@@ -761,8 +761,6 @@ class Search:
                     self.timed_out = True
                     return
                 self._active_bound = None
-                if self.root_bound is None:
-                    self.root_bound = obj
                 if not kids:
                     break
                 if self.depth_mode():
