@@ -9,12 +9,16 @@ that re-planned, fell back or were kept, and the executed robustness.
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 from ..solvers.registry import method_names
 
 SCENARIOS = ("m3pi_dynamic", "phi1", "phi2")
 #: Every synthesis method (the registry's).
 METHODS = method_names()
+
+if TYPE_CHECKING:
+    from ..control.rhc import StepStatus
 
 
 def run_rhc_latency(scenarios=SCENARIOS, methods=METHODS, *, budget: float | None = None, repeats: int = 1,
@@ -35,7 +39,7 @@ def run_rhc_latency(scenarios=SCENARIOS, methods=METHODS, *, budget: float | Non
                 r = controller_for_scenario(sc, method=method, budget=b).run()
                 wall = time.perf_counter() - t0
                 lat = r.latency()
-                counts = {}
+                counts: dict[StepStatus, int] = {}
                 for s in r.steps:
                     counts[s.status] = counts.get(s.status, 0) + 1
                 rows.append({"scenario": name, "method": method, "repeat": rep, "budget_s": r.budget_s,

@@ -53,7 +53,7 @@ import io
 import math
 import time
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, cast
 
 import numpy as np
 
@@ -203,7 +203,8 @@ def run_mtlmilp(problem, method: str, solver: str, time_limit: float) -> dict:
     wall = time.perf_counter() - t0
     value = None
     if res.ok:
-        value = -res.cost if problem.objective.kind == "max_robustness" else res.cost
+        cost = cast(float, res.cost)  # an ok result carries its cost
+        value = -cost if problem.objective.kind == "max_robustness" else cost
     return {"status": res.status.value, "time_s": wall, "value": value, "x": res.x, "u": res.u,
             "robustness": res.robustness, "nodes": res.counts.nodes, "lps": res.counts.lps}
 

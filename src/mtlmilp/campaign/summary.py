@@ -212,7 +212,8 @@ def _plots(tables: SummaryTables, ratios, folder: Path) -> list[Path]:
 
     fig, ax = plt.subplots(figsize=(max(5.0, 1.2 * len(cells) * max(1, len(methods)) * 0.6 + 2), 3.8))
     for j, m in enumerate(methods):
-        xs, ys, err = [], [], [[], []]
+        xs, ys = [], []
+        err: list[list[float]] = [[], []]
         for i, (cell, mm, n, k, rate, lo, hi, _) in enumerate(
                 [s for s in tables.success() if s[1] == m]):
             xs.append(cells.index(cell) + (j - (len(methods) - 1) / 2) * width)

@@ -53,7 +53,7 @@ integrator's tolerance.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -301,7 +301,7 @@ class NoisyMeasurement:
     @property
     def true_state(self) -> np.ndarray:
         """The plant's state without the measurement error (after the last reset or step)."""
-        return self._true.copy()
+        return cast(np.ndarray, self._true).copy()  # set by reset(), which a run calls first
 
     def _measured(self, x) -> np.ndarray:
         self._true = np.array(x, dtype=float).reshape(-1)

@@ -440,6 +440,7 @@ def plot_rhc(result, scenario, ax=None) -> ScenarioPlot:
     axes[0].set_title(f"{scenario.name}: receding horizon, {result.method}, {result.status}{rho}", fontsize=10)
 
     for ax_e, (s0, s1) in zip(epoch_axes, shown_epochs):
+        assert map_spec is not None  # shown_epochs is empty without a map panel
         world = _world(result, scenario, s0)
         safe, unsafe = world_polarity(problem)
         drawn += _region_artists(ax_e, map_spec, world, problem.rho_d, sorted(safe), sorted(unsafe), ws, labels=False)

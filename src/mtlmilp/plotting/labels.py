@@ -9,7 +9,7 @@ label placed before it and none of the ``fixed`` artists (e.g. step numbers on a
 from __future__ import annotations
 
 import itertools
-from typing import Sequence
+from typing import Sequence, cast
 
 __all__ = ["place_labels", "overlapping_pairs"]
 
@@ -53,7 +53,7 @@ def _offset_points(ann) -> tuple[float, float] | None:
     """``ann``'s text offset from its anchor in points (a label written at its anchor is switched to
     offset coordinates), or ``None`` for a label placed some other way (left where it is)."""
     if ann.anncoords == "offset points":
-        return tuple(map(float, ann.xyann))
+        return cast("tuple[float, float]", tuple(map(float, ann.xyann)))  # xyann is a pair
     if ann.anncoords == ann.xycoords and tuple(ann.xyann) == tuple(ann.xy):
         ann.set_anncoords("offset points")
         ann.xyann = (0.0, 0.0)

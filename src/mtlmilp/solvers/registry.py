@@ -192,7 +192,7 @@ class MethodInfo:
             return body(problem, *args, encoding=encoding, solver=solver, **kwargs)
 
         checked.__name__, checked.__qualname__, checked.__doc__ = body.__name__, body.__qualname__, body.__doc__
-        checked.__wrapped__ = body
+        checked.__wrapped__ = body  # type: ignore[attr-defined]  # functools' convention, not a declared attribute
         return checked
 
     def supported_attributes(self, solver: str) -> frozenset[str]:
