@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib
 import sys
 import warnings
+from importlib.abc import Loader
 from importlib.machinery import ModuleSpec
 
 #: Old dotted path -> the module it is now.
@@ -28,7 +29,7 @@ SPLIT: dict[str, tuple[str, ...]] = {
 }
 
 
-class _Alias:
+class _Alias(Loader):
     """Loader that hands out the module at the new path under the old name."""
 
     def __init__(self, target: str) -> None:
@@ -47,7 +48,7 @@ class _Alias:
         module.__spec__ = self.own_spec
 
 
-class _Forward:
+class _Forward(Loader):
     """Loader of a module that forwards its names to the modules a split one went to."""
 
     def __init__(self, targets: tuple[str, ...]) -> None:

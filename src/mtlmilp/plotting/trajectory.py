@@ -24,12 +24,15 @@ infinity-norm distance ``>= d``).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
 from ..geometry import Polytope
 from .labels import place_labels
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["PathGroup", "ScenarioPlot", "axis_specs", "closest_approach", "output_path", "path_groups",
            "plot_inputs", "plot_layout", "plot_regions", "plot_scenario", "plot_trajectory", "world_polarity",
@@ -281,7 +284,7 @@ class ScenarioPlot:
         ``axes``); empty for a single system.
     """
 
-    figure: object
+    figure: Figure
     axes: tuple
     specs: tuple
     layout: str

@@ -47,6 +47,8 @@ cache is cleared then, since cached values came from the weaker LP.
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from .kinds import K_AND, K_ATOM, K_CONST, K_F, K_G, K_NOT, K_OR, K_U
@@ -197,7 +199,8 @@ class DisjunctiveHull:
 
     def _fits(self, alt) -> bool:
         """False when the axis-aligned conjuncts of ``alt`` (margin ``rho_d``) leave the static box empty."""
-        lo, hi = {}, {}
+        lo: dict[tuple[int, int], float] = {}
+        hi: dict[tuple[int, int], float] = {}
         for j, a, c in alt:
             nz = np.flatnonzero(a)
             if nz.size != 1:
@@ -245,7 +248,7 @@ class DisjunctiveHull:
         hi = np.full(lo.size, np.inf)
         lo[:n_alt], hi[:n_alt] = 0.0, 1.0
         if rob:  # s_A = r_A - rho_d lambda_A >= 0: a column bound instead of a row
-            lo[n:], hi[n:] = 0.0, self.rho_cap - self.rho_d
+            lo[n:], hi[n:] = 0.0, cast(float, self.rho_cap) - self.rho_d  # set together with rho_col
         cols = self.lp.add_cols(lo, hi)
         lam = cols[:n_alt]
         R, C, V, L, U = [], [], [], [], []
