@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, fields, replace
+from typing import cast
 
 import numpy as np
 
@@ -158,7 +159,7 @@ class _Atoms:
         regions live in the output columns of the signal.
         """
         if isinstance(atom, (Region, Not)):
-            name = atom.name if isinstance(atom, Region) else atom.operand.name
+            name = atom.name if isinstance(atom, Region) else cast(Region, atom.operand).name  # an atom's ! is on a region
             lo, hi = self.lo[:, : self.p], self.hi[:, : self.p]
             out = np.zeros(len(lo), bool)
             for a, b, poly in self.schedule.segments(name, len(lo)):
@@ -224,7 +225,7 @@ class _Atoms:
                 return f"at t = 0 the output {_fmt(self.lo[0, : self.p])} is outside {what}"
             return f"the outputs cannot be in {what} {where}{self._earliest(possible)}"
         if isinstance(atom, Not):
-            name = atom.operand.name
+            name = cast(Region, atom.operand).name  # an atom's ! is on a region
             what = f"region '{name}'" + (f" bloated by rho_d = {rho:g}" if rho else "")
             if step == 0:
                 return f"at t = 0 the output {_fmt(self.lo[0, : self.p])} is inside {what}, which '!{name}' forbids"
@@ -261,7 +262,7 @@ def _between_samples(problem: Problem, f):
     conjunction comes back unchanged.
     """
     names = problem.signal_names
-    faces = {}
+    faces: dict[int, list[tuple[str, np.ndarray, np.ndarray]]] = {}
     for name, poly in problem.regions.items():
         A = np.asarray(poly.A, float)
         faces.setdefault(A.shape[0], []).append((name, A, np.asarray(poly.b, float)))
@@ -351,7 +352,7 @@ def explain_infeasible(problem: Problem) -> InfeasibilityCause | None:
         if isinstance(parent.node, Eventually) or parent.child == 1:
             from .logic import interval_steps
 
-            lo, hi = interval_steps(parent.node.interval, problem.dt)
+            lo, hi = interval_steps(cast("Eventually | Until", parent.node).interval, problem.dt)
             end = T - 1 if hi is None else min(parent.step + hi, T - 1)
             window = (parent.step + lo, end)
     if isinstance(atom, Constant):  # the witness ends at a `false` the formula requires

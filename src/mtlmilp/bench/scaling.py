@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from typing import Any
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -176,7 +177,7 @@ def _run_scaling_on(cases, labels, time_limit, progress, scheduler, workers) -> 
     from ..campaign.executor import map_calls
     from ..campaign.spec import default_wall_limit
 
-    calls = [((c.seed, c.N, c.n_obstacles, c.kind, label, time_limit), {}) for c in cases for label in labels]
+    calls: list[tuple[tuple, dict]] = [((c.seed, c.N, c.n_obstacles, c.kind, label, time_limit), {}) for c in cases for label in labels]
     rows = [{"case": c.name, "N": c.N, "obstacles": c.n_obstacles, "kind": c.kind, "results": [None] * len(labels)}
             for c in cases]
     missing = [len(labels)] * len(cases)
@@ -271,8 +272,8 @@ def markdown_table(rows: list[dict], time_limit: float) -> str:
 # --- suite: scaling ----------------------------------------------------------
 
 #: Full mode: a horizon sweep at a fixed obstacle count, and an obstacle sweep at a fixed horizon.
-SCALING_FULL = {"Ns": (20, 40, 80, 120, 160), "N_obstacles": 4, "obstacles": (1, 2, 4, 8, 16), "obstacles_N": 40}
-SCALING_QUICK = {"Ns": (20, 40, 80), "N_obstacles": 2, "obstacles": (1, 2, 4, 8), "obstacles_N": 40}
+SCALING_FULL: dict[str, Any] = {"Ns": (20, 40, 80, 120, 160), "N_obstacles": 4, "obstacles": (1, 2, 4, 8, 16), "obstacles_N": 40}
+SCALING_QUICK: dict[str, Any] = {"Ns": (20, 40, 80), "N_obstacles": 2, "obstacles": (1, 2, 4, 8), "obstacles_N": 40}
 SCALING_TIME_LIMIT = 60.0
 SCALING_QUICK_TIME_LIMIT = 20.0
 

@@ -65,7 +65,7 @@ import sys
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, cast
 
 from ..errors import CampaignError, MtlMilpError
 
@@ -523,11 +523,11 @@ class _Parser:
                 self.rhc_values(key, values, where)
                 axes.append(GridAxis(key, None, key, tuple(values)))
                 continue
-            path = ALIASES.get(key, key)
+            path = cast(str, ALIASES.get(key, key))  # a TOML key is a string
             if path in seen:
                 raise self.fail(where, f"sets {path} like grid.{seen[path]} does")
             seen[path] = key
-            column = METHOD_PATHS.get(path, key)
+            column = cast(str, METHOD_PATHS.get(path, key))
             axes.append(GridAxis(key, path, column, tuple(values)))
         return tuple(axes)
 
