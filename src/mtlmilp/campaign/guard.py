@@ -27,7 +27,7 @@ import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import IO, Any
 
 from ..status import StrEnum
 
@@ -142,7 +142,7 @@ class CaseRunner:
 
     def __init__(self) -> None:
         self.proc: subprocess.Popen | None = None
-        self._stderr = None
+        self._stderr: IO[bytes] | None = None
 
     def _spawn(self) -> None:
         self._stderr = tempfile.TemporaryFile()
@@ -160,6 +160,7 @@ class CaseRunner:
             raise RuntimeError(f"the case runner sent {hello!r} instead of ready")
 
     def _receive(self, deadline: float | None):
+        assert self.proc is not None and self.proc.stdout is not None  # spawned, with stdout a pipe
         fd = self.proc.stdout.fileno()
         (n,) = _HEADER.unpack(_read_exact(fd, _HEADER.size, deadline))
         return pickle.loads(_read_exact(fd, n, deadline))
@@ -184,6 +185,7 @@ class CaseRunner:
                 self._spawn()
             except RuntimeError as exc:
                 return Outcome(CaseStatus.CRASHED, message=str(exc), worker=worker)
+        assert self.proc is not None  # _spawn set it (or failed, returned above)
         t0 = time.monotonic()
         try:
             send_frame(self.proc.stdin, (task.target, task.args, task.kwargs))
@@ -218,6 +220,7 @@ class CaseRunner:
                 self.proc.kill()
             self.proc.wait()
             for stream in (self.proc.stdin, self.proc.stdout):
+                assert stream is not None  # both are pipes
                 try:
                     stream.close()
                 except OSError:
