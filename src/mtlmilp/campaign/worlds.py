@@ -52,7 +52,7 @@ import copy
 import math
 import time
 from dataclasses import asdict, dataclass
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence, cast
 
 import numpy as np
 
@@ -98,7 +98,8 @@ class WorldSpec:
 
     @classmethod
     def from_definition(cls, d: Mapping[str, Any], seed: int) -> "WorldSpec":
-        return cls(seeds=(seed,), **{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
+        settings: dict[str, Any] = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
+        return cls(seeds=(seed,), **settings)
 
 
 @dataclass(frozen=True)
@@ -260,7 +261,8 @@ def build_world(raw: Mapping[str, Any], spec: WorldSpec, seed: int, time_limit: 
     P = base.problem
     dt, N, rho = P.dt, P.horizon_steps, P.rho_d
     T = N * dt
-    lo, hi = (np.asarray(v, dtype=float) for v in base.workspace)
+    # the campaign's loader refused a base without a [workspace] box
+    lo, hi = (np.asarray(v, dtype=float) for v in cast(tuple, base.workspace))
     sz = _sizes(spec, lo, hi, T)
     gap = rho + sz["clearance"]
     rng = np.random.default_rng([seed, 18])
@@ -280,7 +282,7 @@ def build_world(raw: Mapping[str, Any], spec: WorldSpec, seed: int, time_limit: 
         if goal_region is None:
             g = sz["goal_size"]
             g_lo = rng.uniform(lo, hi - g)
-            goal = (g_lo, g_lo + g)
+            goal: tuple[np.ndarray, ...] = (g_lo, g_lo + g)
         else:
             goal = tuple(np.asarray(v, dtype=float) for v in goal_region.bounding_box())
         # start

@@ -59,6 +59,7 @@ import math
 import os
 import threading
 import time
+from typing import cast
 from dataclasses import dataclass, field, replace
 
 from ..errors import SpecError
@@ -288,16 +289,17 @@ def _outcome(bnb: _Entrant, full: _Entrant, winner: _Entrant | None, t0: float) 
     report = PortfolioReport(None if winner is None else winner.name, (bnb.entry(), full.entry()),
                              wall_s=round(time.perf_counter() - t0, 4))
     if winner is not None:
-        return replace(winner.result, portfolio=report)
+        return replace(cast(SynthesisResult, winner.result), portfolio=report)  # a winner is proven: it has one
     results = [e.result for e in (bnb, full) if e.result is not None]
     with_plan = [r for r in results if r.ok]
     if not with_plan:  # neither has a plan: the most informative status (time_limit over error)
         best = min(results, key=lambda r: (r.status is Status.ERROR, r.method != "bnb"))
         return replace(best, portfolio=report)
-    best = min(with_plan, key=lambda r: r.cost)
+    best = min(with_plan, key=lambda r: cast(float, r.cost))  # a result with a plan carries its cost
+    best_cost = cast(float, best.cost)
     # each entrant's bound is a lower bound on the same optimum: keep the larger
     bounds = [r.bound for r in results if r.bound is not None and math.isfinite(r.bound)]
-    bound = min(max(bounds), best.cost) if bounds else None
-    gap = None if bound is None else max(0.0, (best.cost - bound) / max(abs(best.cost), 1e-9))
+    bound = min(max(bounds), best_cost) if bounds else None
+    gap = None if bound is None else max(0.0, (best_cost - bound) / max(abs(best_cost), 1e-9))
     status = best.status if best.status is not Status.OPTIMAL else Status.FEASIBLE
     return replace(best, status=status, bound=bound, gap=gap, portfolio=report)

@@ -174,6 +174,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import cast
 from dataclasses import replace
 
 from ...errors import SolverError, SolverOptionsError
@@ -400,8 +401,9 @@ def _after_detection(first: SynthesisResult, out: SynthesisResult, t0: float, sh
     bound = max(bounds) if bounds else None
     gap = None
     if out.ok and bound is not None:
-        bound = min(bound, out.cost)
-        gap = max(0.0, (out.cost - bound) / max(abs(out.cost), 1e-9))
+        cost = cast(float, out.cost)  # an ok result carries its cost
+        bound = min(bound, cost)
+        gap = max(0.0, (cost - bound) / max(abs(cost), 1e-9))
     total = time.perf_counter() - t0
     encode = first.timings.encode_s + out.timings.encode_s
     timings = Timings(encode_s=encode, solve_s=total - encode, total_s=total)
