@@ -403,6 +403,7 @@ def _solve_row(problem, spec, time_limit: float, repeats: int):
         firsts.extend(first[:1])
     mean = statistics.fmean(times)
     std = statistics.stdev(times) if len(times) > 1 else 0.0
+    assert res is not None  # repeats >= 1: fmean raised on no times
     status = res.status.value
     limited = time_limited(status, max(times), time_limit)
     return {"status": status, "time_s": mean, "time_std_s": std, "time_limited": limited, "cost": res.cost,

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import statistics
 from dataclasses import dataclass
-from typing import Iterable, Sequence
+from typing import Any, Iterable, Sequence
 
 from ..errors import MtlMilpError
 from ..geometry import Polytope
@@ -97,7 +97,7 @@ def table1_rows(
     if repeats < 1:
         raise ValueError(f"`repeats` must be at least 1, got {repeats}")
     methods = available_methods(DEFAULT_METHODS if methods is None else methods)
-    rows = []
+    rows: list[dict[str, Any]] = []
     for spec in specs:
         problem = paper_problem(spec)
         for m in methods:
@@ -119,6 +119,7 @@ def table1_rows(
                 loop.append(res.timings.total_s - res.timings.encode_s)
                 sol.append(res.timings.solve_s)
                 statuses.append(res.status.value)
+            assert res is not None  # repeats >= 1, checked above
             e_mean, e_std = mean_std(enc)
             l_mean, l_std = mean_std(loop)
             rows.append({
@@ -178,7 +179,8 @@ def _rhc_totals(spec: str, s: MethodSpec, repeats: int) -> tuple[list[float], li
     from ..scenarios import load_scenario
 
     sc = load_scenario(spec)
-    totals, statuses = [], []
+    totals: list[float] = []
+    statuses: list[str] = []
     for _ in range(repeats):
         r = controller_for_scenario(sc, method=s.method, encoding=s.encoding, solver=s.solver).run()
         totals.append(r.latency()["total_s"])
