@@ -27,10 +27,13 @@ import logging
 import os
 import signal
 import threading
-from typing import Iterable, Iterator, Sequence
+from typing import TYPE_CHECKING, Iterable, Iterator, Sequence
 
 from ..errors import CampaignError
 from .guard import THREAD_ENV, CaseStatus, Outcome, Task, close_runner, run_guarded, run_guarded_group
+
+if TYPE_CHECKING:
+    from distributed import Client, Future, LocalCluster
 
 __all__ = ["SerialExecutor", "DaskExecutor", "make_executor", "map_calls", "dask_available", "default_scheduler"]
 
@@ -109,8 +112,8 @@ class DaskExecutor:
         self.requested_workers = workers
         self.dashboard = dashboard
         self.quiet = quiet
-        self.cluster = None
-        self.client = None
+        self.cluster: LocalCluster | None = None
+        self.client: Client | None = None
 
     # --- lifetime -----------------------------------------------------------------
     def __enter__(self) -> "DaskExecutor":
@@ -153,6 +156,7 @@ class DaskExecutor:
     # --- what it is -----------------------------------------------------------------
     @property
     def address(self) -> str:
+        assert self.client is not None  # entered
         return self.client.scheduler.address
 
     @property
@@ -174,6 +178,7 @@ class DaskExecutor:
                 import bokeh  # noqa: F401 - without it the scheduler's web server has no dashboard pages
             except ImportError:
                 return None
+        assert self.client is not None  # entered
         try:
             info = self.client.scheduler_info(n_workers=0)
         except Exception:  # noqa: BLE001 - only a link
@@ -184,17 +189,20 @@ class DaskExecutor:
 
     def worker_pids(self) -> dict[str, int]:
         """Worker address -> process id (tests kill one)."""
+        assert self.client is not None  # entered
         return self.client.run(os.getpid)
 
     # --- running -----------------------------------------------------------------
     def run(self, tasks: Sequence[Task]) -> Iterator[tuple[Task, Outcome]]:
         from distributed import as_completed
 
+        assert self.client is not None  # entered
         groups: dict[object, list[Task]] = {}
         for i, task in enumerate(tasks):
             groups.setdefault(task.group if task.group is not None else ("alone", i), []).append(task)
-        futures = {}
+        futures: dict[Future, list[Task]] = {}
         for members in groups.values():
+            fut: Future[Outcome | list[Outcome]]
             if len(members) == 1:
                 fut = self.client.submit(run_guarded, members[0], key=f"mtlmilp-case-{members[0].id}", pure=False)
             else:
