@@ -11,7 +11,7 @@ portfolio of ``bnb`` and ``full`` (:mod:`mtlmilp.solvers.portfolio`; sequential 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Sequence
 
 from ..solvers.backends import BACKENDS
 from ..solvers.registry import BENCH_LABELS, bench_label, method_info, solver_installed
@@ -37,7 +37,7 @@ class MethodSpec:
     solver: str
 
     @property
-    def solve_kwargs(self) -> dict[str, str]:
+    def solve_kwargs(self) -> dict[str, Any]:
         return {"encoding": self.encoding, "solver": self.solver}
 
     @property

@@ -33,11 +33,13 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 import numpy as np
 
 from ..geometry import Polytope
 from ..problem import Problem
+from ..team import Team
 from .methods import spec_named, time_limited
 from ..report import markdown_table
 from .common import BenchOptions, SuiteResult
@@ -79,7 +81,7 @@ class MultiAgentCase:
     starts: np.ndarray = field(repr=False)
     goals: np.ndarray = field(repr=False)
     obstacles: tuple = field(repr=False, default=())
-    problem: Problem = field(repr=False, compare=False, default=None)
+    problem: Problem | None = field(repr=False, compare=False, default=None)
 
     @property
     def conflicts(self) -> int:
@@ -139,7 +141,7 @@ def _random(n: int, rng):
     cells = max(4, math.ceil(math.sqrt(2.5 * n)))  # a grid with room for starts and goals
     centres = (np.arange(cells) + 0.5) * (10.0 / cells)
     grid = np.array([(x, y) for x in centres for y in centres])
-    best = None
+    best: tuple[np.ndarray, np.ndarray, int] | None = None
     for _ in range(200):
         pick = rng.choice(len(grid), size=2 * n, replace=False)
         starts, goals = grid[pick[:n]], grid[pick[n:]]
@@ -149,6 +151,7 @@ def _random(n: int, rng):
             best = (starts, goals, c)
         if c >= max(1, n // 2):
             break
+    assert best is not None  # the first draw sets it
     starts, goals, _ = best
     d = _separation_for(starts, goals)
     keep_clear = np.vstack([starts, goals])
@@ -206,6 +209,7 @@ def multiagent_case_list(quick: bool = False, families=None, seed: int = 0) -> l
 def min_separation(case: MultiAgentCase, y) -> float:
     """The least infinity-norm distance between two agents at any sample of the stacked outputs ``y`` (numpy)."""
     Y = np.asarray(y, dtype=float)
+    assert case.problem is not None and case.problem.team is not None  # make_case builds a team problem
     parts = np.stack([Y[:, a.output_slice] for a in case.problem.team.agents])
     best = math.inf
     for i in range(len(parts) - 1):
@@ -223,7 +227,8 @@ def run_one(case: MultiAgentCase, label: str, time_limit: float, problem: Proble
 
     spec = spec_named(label)
     problem = case.problem if problem is None else problem
-    row = {"label": label, "status": None, "time": None, "cost": None, "nodes": None, "lps": None,
+    assert problem is not None  # make_case sets a case's problem
+    row: dict[str, Any] = {"label": label, "status": None, "time": None, "cost": None, "nodes": None, "lps": None,
            "verified": None, "separation_ok": None, "min_separation": None, "timed_out": False, "reason": ""}
     t0 = time.perf_counter()
     try:
@@ -242,7 +247,7 @@ def run_one(case: MultiAgentCase, label: str, time_limit: float, problem: Proble
     if r.y is not None and case.n_agents > 1:
         gap = min_separation(case, r.y)
         row["min_separation"] = gap
-        if problem.team.separation is not None:
+        if cast(Team, problem.team).separation is not None:  # more than one agent: a team problem
             row["separation_ok"] = gap >= case.separation - SEPARATION_TOL
     return row
 
@@ -255,14 +260,14 @@ def run_alone(case: MultiAgentCase, time_limit: float) -> dict:
 
     total, wall, status = 0.0, 0.0, "optimal"
     for i in range(case.n_agents):
-        one = make_case(case.family, case.n_agents, case.N, case.seed, only=i).problem
+        one = cast(Problem, make_case(case.family, case.n_agents, case.N, case.seed, only=i).problem)  # always set
         t0 = time.perf_counter()
         r = solve(one, "bnb", time_limit=time_limit)
         wall += time.perf_counter() - t0
         if r.status.value != "optimal":
             status = r.status.value
             break
-        total += r.cost
+        total += cast(float, r.cost)  # optimal: it has a cost
     ok = status == "optimal"
     return {"label": "bnb-alone", "status": status, "time": wall, "cost": total if ok else None, "nodes": None,
             "lps": None, "verified": ok or None, "separation_ok": None, "min_separation": None, "timed_out": False,
