@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Any
 from collections import OrderedDict
 from dataclasses import dataclass, field
 
@@ -278,6 +279,7 @@ class LiveLP:
     def _switch_rows(self, rows: frozenset) -> None:
         """Bring the live rows to the sides ``rows`` (one live row per bank row, both sides on its bounds)."""
         bank = self.bank
+        assert bank.thr_lo is not None and bank.thr_hi is not None  # build_bank set them
         changed = np.fromiter({s >> 1 for s in (rows ^ self.active)}, dtype=np.int64)
         new = changed[self.live[changed] < 0]
         if new.size:
@@ -296,6 +298,7 @@ class LiveLP:
     def _add_bank_rows(self, new: np.ndarray, rho_coeffs: np.ndarray | None = None) -> np.ndarray:
         """Append bank rows ``new`` to the live LP, free (plus ``rho_coeffs * r``); returns their live rows."""
         bank = self.bank
+        assert bank.ptr is not None and bank.cols is not None and bank.vals is not None  # build_bank filled them
         local = new - bank.first_row
         starts, stops = bank.ptr[local], bank.ptr[local + 1]
         sel = np.concatenate([np.arange(a, b) for a, b in zip(starts.tolist(), stops.tolist())])
@@ -313,6 +316,7 @@ class LiveLP:
         The bound stays the first LP's; only the trajectory the search looks at changes.
         """
         lp, r = self.lp, self.rho_col
+        assert self._rho_bounds is not None  # least effort is for max_robustness: there is a robustness column
         r_star = float(x[r])
         lp.change_costs([r], 0.0)
         lp.change_costs(self.lazy_cols, 1.0)
@@ -336,6 +340,7 @@ class LiveLP:
     def _switch_sides(self, rows: frozenset) -> None:
         """With a robustness column: one live row per side, ``a.y - r >= b`` (lo) or ``a.y + r <= b`` (hi)."""
         bank, live = self.bank, self.live_side
+        assert bank.thr_lo is not None and bank.thr_hi is not None  # build_bank set them
         changed = sorted(rows ^ self.active)
         new = [s for s in changed if s not in live]
         if new:
@@ -398,9 +403,9 @@ class LiveLP:
                 out.add(o)
             else:
                 out.update(side for side in (2 * o, 2 * o + 1) if side in rows)
-        out = frozenset(out & rows)
+        sides = frozenset(out & rows)
         self.last_ray = ray
-        return out
+        return sides
 
     def farkas_certifies(self, ray: np.ndarray, sides: frozenset) -> bool:
         """Whether ``ray`` proves the base model plus exactly ``sides`` infeasible (Farkas' lemma, checked here).
@@ -415,6 +420,7 @@ class LiveLP:
         if self.rho_col is not None or ray is None:
             return False
         bank, first = self.bank, self.bank.first_row
+        assert bank.thr_lo is not None and bank.thr_hi is not None  # build_bank set them
         # round-off multipliers (on rows the ray does not use) would make the bound -inf: drop them; any
         # multipliers give a valid inequality, so this changes which proofs are found, never their truth
         ray = np.where(np.abs(ray) > 1e-9 * float(np.abs(ray).max(initial=0.0)), ray, 0.0)
@@ -433,6 +439,7 @@ class LiveLP:
             if b_row * 2 + 1 in sides:
                 U[r_live] = bank.thr_hi[b_row]
             if w != 0.0:
+                assert bank.ptr is not None and bank.cols is not None and bank.vals is not None  # it owns a row
                 lo_i, hi_i = bank.ptr[b_row - first], bank.ptr[b_row - first + 1]
                 np.add.at(z, bank.cols[lo_i:hi_i], w * bank.vals[lo_i:hi_i])
         for sign in (1.0, -1.0):
@@ -454,6 +461,7 @@ class LiveLP:
             self.cache.move_to_end(rows)
             return hit
         res = self._solve_live(rows)
+        out: tuple[Any, Any, list | None]  # (objective, x, signals), all None for an infeasible LP
         if res.status is Status.OPTIMAL and res.x is not None:
             x = res.x
             if self.lazy_cols is not None:
