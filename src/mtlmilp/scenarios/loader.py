@@ -88,7 +88,7 @@ import sys
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Protocol, cast
 
 import numpy as np
 
@@ -132,18 +132,27 @@ _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 _SPEC_KEYS = ("formula", "robustness", "horizon", "continuous_time", "separation")
 _AGENT_KEYS = ("name", "x0", "system", "formula")
 #: A team problem's argument -> its TOML key; else the first key whose words occur in the message.
-_TEAM_KEYS = {"separation": "spec.separation", "formula": "spec.formula", "input_weights": "objective.input_weights",
+_TEAM_KEYS: dict[str | None, str] = {"separation": "spec.separation", "formula": "spec.formula", "input_weights": "objective.input_weights",
               "state_weights": "objective.state_weights", "x_ref": "objective.x_ref"}
 _TEAM_MESSAGE_KEYS = (("`formula`", "spec.formula"), ("horizon", "spec.horizon"), ("objective", "objective"),
                       ("rho_max", "objective"), ("penalty", "objective"), ("region '", "regions"),
                       ("bound of", "spec.formula"), ("unknown output", "spec.formula"))
 _OBJECTIVE_KEYS = ("kind", "input_weights", "state_weights", "x_ref", "penalty", "rho_max")
 #: Problem argument -> the TOML key it comes from (for errors of Problem's validator).
-_PROBLEM_KEYS = {"x0": "system.x0", "input_weights": "objective.input_weights",
+_PROBLEM_KEYS: dict[str | None, str] = {"x0": "system.x0", "input_weights": "objective.input_weights",
                  "state_weights": "objective.state_weights", "x_ref": "objective.x_ref"}
 _SOLVER_KEYS = ("method", "encoding", "solver", "time_limit")
 _WORKSPACE_KEYS = ("box",)
 _EVENT_KEYS = ("time", "region", "box", "A", "b", "remove")
+
+
+
+class _ArgumentError(Protocol):
+    """What :func:`~mtlmilp.systems.checks.argument_error` sets on the error it builds."""
+
+    argument: str
+    index: int | None
+    detail: str
 
 
 @dataclass(frozen=True)
@@ -508,7 +517,8 @@ class _Parser:
         except MtlMilpError as exc:
             key = _PROBLEM_KEYS.get(getattr(exc, "argument", None))
             if key is not None:  # one of Problem's rules, under the TOML key of its argument
-                raise self.fail(key if exc.index is None else f"{key}[{exc.index}]", exc.detail) from None
+                carried = cast(_ArgumentError, exc)  # it names an argument: argument_error built it
+                raise self.fail(key if carried.index is None else f"{key}[{carried.index}]", carried.detail) from None
             msg = str(exc)
             path = ("objective" if "objective" in msg or "rho_max" in msg or "penalty" in msg else
                     "spec.horizon" if "horizon" in msg else
@@ -572,7 +582,8 @@ class _Parser:
         entries = data["agents"]
         if not isinstance(entries, list) or not entries:
             raise self.fail("agents", f"must be a non-empty array of tables ([[agents]]), got {_short(entries)}")
-        agents, first = [], {}
+        agents = []
+        first: dict[str, int] = {}
         for i, entry in enumerate(entries):
             path = f"agents[{i}]"
             t = self.table(entry, path, _AGENT_KEYS)
@@ -634,11 +645,13 @@ class _Parser:
             argument = getattr(exc, "argument", None)
             msg = str(exc)
             if argument is not None and argument.startswith("agents["):
-                where = argument if exc.index is None else f"{argument}[{exc.index}]"
-                raise self.fail(where, exc.detail) from None
+                carried = cast(_ArgumentError, exc)  # it names an argument: argument_error built it
+                where = argument if carried.index is None else f"{argument}[{carried.index}]"
+                raise self.fail(where, carried.detail) from None
             key = _TEAM_KEYS.get(argument) or next((k for w, k in _TEAM_MESSAGE_KEYS if w in msg), "spec")
             raise self.fail(key, msg) from None
         team = problem.team
+        assert team is not None  # Problem.multi_agent builds a team
         only_events = {ev.region for ev in events} - set(data.get("regions", {}) or {})
         for qualified in sorted(polarity(problem.formula)[0]):
             shared = qualified.split(".", 1)[-1]
@@ -664,7 +677,7 @@ class _Parser:
         """``kind``, ``penalty``, ``rho_max`` of the ``[objective]`` table as Problem.create arguments."""
         from ..objective import OBJECTIVE_KINDS, PENALTIES
 
-        out = {}
+        out: dict[str, Any] = {}
         kind = self.string(table.get("kind", "l1"), "objective.kind", OBJECTIVE_KINDS)
         out["objective"] = kind
         for key in ("penalty", "rho_max"):
@@ -688,7 +701,8 @@ class _Parser:
             key = _PROBLEM_KEYS.get(getattr(exc, "argument", None))
             if key is None:
                 raise
-            raise self.fail(key if exc.index is None else f"{key}[{exc.index}]", exc.detail) from None
+            carried = cast(_ArgumentError, exc)  # it names an argument: argument_error built it
+            raise self.fail(key if carried.index is None else f"{key}[{carried.index}]", carried.detail) from None
 
     def solver(self, value) -> SolverDefaults:
         from ..solvers.backends import BACKENDS
@@ -697,7 +711,7 @@ class _Parser:
 
         t = self.table(value, "solver", _SOLVER_KEYS)
         out = SolverDefaults()
-        kw = {}
+        kw: dict[str, Any] = {}
         if "method" in t:
             kw["method"] = self.string(t["method"], "solver.method", method_names(auto=True))
         if "encoding" in t:
@@ -712,7 +726,7 @@ class _Parser:
         """``[[events]]`` sorted by time; in a team (``team``) each names a shared region, unqualified."""
         if not isinstance(value, list):
             raise self.fail("events", f"must be an array of tables ([[events]]), got {_type(value)}")
-        out = []
+        out: list[RegionEvent] = []
         for i, item in enumerate(value):
             path = f"events[{i}]"
             t = self.table(item, path, _EVENT_KEYS)
@@ -789,14 +803,14 @@ class _Parser:
                 su = b.get("state_upper", np.full(n, np.inf))
                 if kind == "double_integrator":
                     ub = (b.get("input_lower", np.full(m, -np.inf)), b.get("input_upper", np.full(m, np.inf)))
-                    system = double_integrator(dim, dt, position_bounds=(sl[:dim], su[:dim]),
+                    system: LinearSystem | MLDSystem = double_integrator(dim, dt, position_bounds=(sl[:dim], su[:dim]),
                                                velocity_bounds=(sl[dim:], su[dim:]), input_bounds=ub)
                 else:
                     accel = self.number(t.get("max_accel", 1.0), f"{path}.max_accel", positive=True)
                     system = thruster_double_integrator(dim, dt, max_accel=accel, position_bounds=(sl[:dim], su[:dim]),
                                                         velocity_bounds=(sl[dim:], su[dim:]))
                 if "outputs" in t or names is not None:
-                    C = self.selector(t, n, path) if "outputs" in t else np.asarray(system.C)
+                    C: np.ndarray | None = self.selector(t, n, path) if "outputs" in t else np.asarray(system.C)
                     system = _with_outputs(system, C, names)
             elif kind == "linear":
                 for key in ("A", "B"):
@@ -812,7 +826,7 @@ class _Parser:
                 continuous = t.get("continuous", False)
                 if not isinstance(continuous, bool):
                     raise self.fail(f"{path}.continuous", f"must be true or false, got {_type(continuous)}")
-                kw = dict(bounds(n, B.shape[1]), output_names=names)
+                kw: dict[str, Any] = dict(bounds(n, B.shape[1]), output_names=names)
                 system = (LinearSystem.from_continuous(A, B, C, dt, **kw) if continuous
                           else LinearSystem(A, B, C, dt, **kw))
             else:  # mld
@@ -837,7 +851,7 @@ class _Parser:
                     if not isinstance(bi, list) or not all(isinstance(v, bool) for v in bi):
                         raise self.fail(f"{path}.binary_inputs", f"must be a list of true/false, got {_short(bi)}")
                     kw["binary_inputs"] = np.array(bi, dtype=bool)
-                system = MLDSystem(A=A, dt=dt, output_names=names, **mats, **kw)
+                system = MLDSystem(A=A, dt=dt, output_names=names, **mats, **kw)  # type: ignore[arg-type]  # a sequence, made a tuple by as_names
         except ScenarioError:
             raise
         except MtlMilpError as exc:
