@@ -88,13 +88,13 @@ import math
 import os
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence, cast
 
 import numpy as np
 
 from ..errors import ControllerError, MtlMilpError, SpecError
 from ..geometry import Polytope, RegionSchedule
-from ..logic import LinearPredicate, Not, Region, polarity
+from ..logic import Formula, LinearPredicate, Not, Region, polarity
 from ..objective import Objective
 from ..problem import Problem
 from ..solvers.api import solve
@@ -380,7 +380,7 @@ class RecedingHorizonResult:
         for s in self.steps:
             counts[str(s.status)] = counts.get(str(s.status), 0) + 1
         trajectory = {"t": self.t.tolist(), "x": self.x.tolist(), "u": self.u.tolist(), "y": self.y.tolist()}
-        changes = []
+        changes: list[dict[str, Any]] = []
         for k, name, _ in self.region_changes:  # a team's shared region once, not once per agent's copy
             shown = shared_name(self.team, name)
             if not changes or (changes[-1]["step"], changes[-1]["region"]) != (k, shown):
@@ -578,11 +578,14 @@ class RecedingHorizonController:
         agent's copy of a team's shared region (``poly`` in one agent's output space, lifted)."""
         if poly is None and allow_none:
             if self._shared(name):
-                return {f"{a}.{name}": None for a in self.problem.team.names}
+                shared_by = self.problem.team
+                assert shared_by is not None  # a shared region is a team's
+                return {f"{a}.{name}": None for a in shared_by.names}
             return {name: None}
         if not self._shared(name):
             return {name: self._check_polytope(name, poly, where)}
         team = self.problem.team
+        assert team is not None  # a shared region is a team's
         if not isinstance(poly, Polytope):
             raise ControllerError(f"{where}: region '{name}' must be a Polytope or None, got {type(poly).__name__}")
         p = team.n_outputs_per_agent
@@ -862,7 +865,7 @@ class RecedingHorizonController:
         sig = Pi.signal(Pi.outputs(x), U)
         signals = mon.evaluate(sig, witness=False).signals
         outputs = set(Pi.output_names)
-        atoms = {}
+        atoms: dict[Formula, np.ndarray] = {}
         for node in mon.nodes:
             if isinstance(node, (Region, Not)):
                 first = i + 1
@@ -890,7 +893,7 @@ class RecedingHorizonController:
         touched: dict[str, np.ndarray] = {}
         for node in mon.nodes:
             if isinstance(node, (Region, Not)):
-                name = node.name if isinstance(node, Region) else node.operand.name
+                name = node.name if isinstance(node, Region) else cast(Region, node.operand).name  # ! on a region
                 v = np.asarray(signals[node][: i + 1])
                 hit = (v >= cap - tol) & (v < P.rho_d)
                 touched[name] = hit | touched[name] if name in touched else hit
@@ -900,8 +903,8 @@ class RecedingHorizonController:
         y_past = Pi.outputs(x[: i + 1])
         moved = False
         for name in sorted((self._safe | self._unsafe) - (self._safe & self._unsafe)):
-            hit = touched.get(name)
-            if hit is None or not hit.any():
+            past_hit = touched.get(name)
+            if past_hit is None or not past_hit.any():
                 continue
             safe = name in self._safe
             pieces = []
@@ -909,7 +912,7 @@ class RecedingHorizonController:
                 if a <= i:
                     stop = min(b, i + 1)
                     past_poly = poly
-                    if hit[a:stop].any():
+                    if past_hit[a:stop].any():
                         past_poly = self._moved_polytope(name, poly, delta, cap, safe, y_past[a:stop])
                     pieces.append((stop, past_poly))
                     moved |= past_poly is not poly
