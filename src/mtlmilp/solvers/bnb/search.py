@@ -22,13 +22,14 @@ import itertools
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 import numpy as np
 
 from .. import interrupt
 from ...logic.instances import window
 from ...errors import EncodingError, SolverError
-from ...logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
+from ...logic import Always, And, Constant, Eventually, Formula, LinearPredicate, Not, Or, Region, Release, Until
 from ...logic.transform import interval_steps
 from ...problem import Problem
 from ..backends import SolverOptions
@@ -122,9 +123,9 @@ class Walk:
         self.kind = [0] * M
         self.left = [-1] * M
         self.right = [-1] * M
-        self.win = [None] * M          # G/F/U/R: per step k, (start, stop) of the window's steps
-        self.safe_sides = [None] * M   # safe atom: per step k, the "hi" row sides of its faces
-        self.atom = [None] * M         # safe atom or !p: the positive atom node
+        self.win: list[Any] = [None] * M          # G/F/U/R: per step k, (start, stop) of the window's steps
+        self.safe_sides: list[Any] = [None] * M   # safe atom: per step k, the "hi" row sides of its faces
+        self.atom: list[Formula | None] = [None] * M  # safe atom or !p: the positive atom node
         for i, g in enumerate(keys):
             if isinstance(g, (Region, LinearPredicate)):
                 self.kind[i] = _K_ATOM
@@ -182,7 +183,7 @@ class Walk:
             return isinstance(choice, (int, np.integer)) and start <= choice < stop
         if kd == _K_NOT:
             faces = self.bank.A.get(self.atom[g])
-            return faces is not None and isinstance(choice, (int, np.integer)) and 0 <= choice < len(faces)
+            return faces is not None and isinstance(choice, (int, np.integer)) and bool(0 <= choice < len(faces))
         return False
 
     def instance(self, key: int):
@@ -202,7 +203,8 @@ class Walk:
         W = self.lit_width
         kind, left, right, win, safe_sides = self.kind, self.left, self.right, self.win, self.safe_sides
         commits: dict = {}   # side -> its reason (the literals on the walk's path, see .conflict)
-        self.nots = nots = []  # the violated undecided !p instances met: (g, k, reason)
+        nots: list[tuple] = []  # the violated undecided !p instances met: (g, k, reason)
+        self.nots = nots
         best_v, best_g, best_k, best_r = math.inf, None, 0, _NO_REASON
         seen: set = set()
         stack = [(self.root, 0, _NO_REASON)]
