@@ -478,7 +478,7 @@ class Search:
                     self._close(obj, x, (rows, D), root)
                     return [], obj
                 if root >= self.problem.rho_d - _VIOLATION_TOL:  # feasible, below the node's bound
-                    self._offer(obj + r_lp - min(root, self.rho_cap), x, (rows, D))
+                    self._offer(obj + r_lp - min(root, cast(float, self.rho_cap)), x, (rows, D))  # set with rho_col
                 # below the node's target an instance counts as violated (see the package docstring)
                 walk.thr = self.thr = self._target(r_lp) - _VIOLATION_TOL
                 if root >= self.thr:
@@ -684,7 +684,7 @@ class Search:
             self._incumbent(obj, x, state)
             return
         # the LP's cost counts r; the trajectory's own robustness (capped) may be higher
-        self._offer(obj + float(x[self.rho_col]) - min(root, self.rho_cap), x, state)
+        self._offer(obj + float(x[self.rho_col]) - min(root, cast(float, self.rho_cap)), x, state)  # set with rho_col
 
     def _offer(self, cost: float, x, state) -> None:
         """A feasible trajectory of objective ``cost``: the incumbent if it is the best so far."""
