@@ -50,7 +50,7 @@ from ...status import Status
 from ...systems import LinearSystem
 from ...team import SEPARATION_PREFIX, AgentLayout, Team, conjunction, rewrite_names
 from ..backends import SolverOptions
-from ...result import Counts, Timings, WarmStart, verified_result
+from ...result import Counts, SynthesisResult, Timings, WarmStart, verified_result
 
 __all__ = ["decomposes", "solve_team"]
 
@@ -84,6 +84,7 @@ class _Owners:
 
     def __init__(self, problem: Problem):
         team = problem.team
+        assert team is not None  # decomposes() accepted the problem
         self.out_agent = np.empty(problem.system.n_outputs, dtype=np.int64)
         self.in_agent = np.empty(problem.system.n_inputs, dtype=np.int64)
         for i, a in enumerate(team.agents):
@@ -102,7 +103,8 @@ class _Owners:
         return self._regions[name]
 
     def of(self, f) -> frozenset:
-        out, stack = set(), [f]
+        out: set[int] = set()
+        stack = [f]
         while stack:
             g = stack.pop()
             if isinstance(g, Region):
@@ -124,9 +126,11 @@ def group_problem(problem: Problem, members: tuple[int, ...], conjuncts, owners:
     """The problem of the agents ``members`` (indices into the team): their blocks of the stacked system
     and every conjunct that reads only them (names unchanged, inputs renumbered)."""
     team = problem.team
+    assert team is not None  # decomposes() accepted the problem
     parts = [team.agents[i] for i in members]
     xs, us, ys = _index(parts, "states"), _index(parts, "inputs"), _index(parts, "outputs")
     sysm = problem.system
+    assert isinstance(sysm, LinearSystem)  # decomposes() accepted the problem
 
     def cut(M, rows, cols):
         return np.asarray(M)[np.ix_(rows, cols)]
@@ -175,6 +179,7 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
     t_start = time.perf_counter()
     deadline = math.inf if options.time_limit is None else t_start + options.time_limit
     team = problem.team
+    assert team is not None  # decomposes() accepted the problem
     n = len(team.agents)
     owners = _Owners(problem)
     conjuncts = _conjuncts(problem.formula)
@@ -225,7 +230,9 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
         signal = (np.einsum("lfp,kp->klf", A, Y) - b[None]).max(axis=2)  # (N+1, L)
         return [float(signal[windows[i], j].min()) if len(windows[i]) else math.inf for j, i in enumerate(which)]
 
-    solved: dict[tuple[int, ...], object] = {}   # group -> its result
+    solved: dict[tuple[int, ...], SynthesisResult] = {}   # group -> its result
+    x: np.ndarray | None  # the team's plan, once every group has one
+    u: np.ndarray | None
     stats = {"groups_solved": 0, "merges": 0}
     nodes = lps = iterations = 0
     encode_s = 0.0
