@@ -372,7 +372,8 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
     extra = {"groups": float(len(current)), "largest_group": float(largest), **{k: float(v) for k, v in stats.items()},
              "lp_s": float(sum(r.extra_stats.get("lp_s", 0.0) for r in solved.values())),
              "monitor_s": float(sum(r.extra_stats.get("monitor_s", 0.0) for r in solved.values()))}
-    commitments, decisions = [], {}
+    commitments: list = []
+    decisions: dict = {}
     for g in current:
         ws = solved[g].warm_start if g in solved else None
         if ws is not None:
