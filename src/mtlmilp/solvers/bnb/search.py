@@ -564,6 +564,7 @@ class Search:
         the walk's least robust instance ``cand`` is kept.
         """
         boxes, walk = self.boxes, self.walk
+        assert boxes is not None  # called only when learning, which builds them
         lo, hi, sides = boxes.boxes(rows)
         if sides is None:
             return cand[1], cand[2], cand[3], {}
