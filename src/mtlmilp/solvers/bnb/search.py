@@ -599,15 +599,15 @@ class Search:
             reasons[i] = frozenset(r)
         if best is not None and best[0] == 0 and best[1] == (g, k, why):
             ng = set(why)
-            for r in reasons.values():
-                ng |= r
+            for reason in reasons.values():
+                ng |= reason
             self.pruned_by_box += 1
             self.refute(node, frozenset(ng))
             return None
         return g, k, why, reasons
 
     def _reason(self, node: Node, side: int) -> frozenset:
-        n = node
+        n: Node | None = node
         while n is not None:
             r = n.delta.get(side)
             if r is not None:
@@ -621,7 +621,8 @@ class Search:
         sides = lp.conflict_sides(rows)
         # the ray is a hint: its rows are kept once their infeasibility is proven, by the ray's own Farkas
         # certificate checked here or else by their LP
-        if sides is not None and sides != rows and not lp.farkas_certifies(lp.last_ray, sides):
+        # conflict_sides keeps the ray it read whenever it returns sides
+        if sides is not None and sides != rows and not lp.farkas_certifies(cast(np.ndarray, lp.last_ray), sides):
             obj, _, _ = lp.solve(sides)
             if obj is not None:
                 self.ray_rejected += 1
