@@ -22,13 +22,14 @@ import itertools
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 import numpy as np
 
 from .. import interrupt
 from ...logic.instances import window
 from ...errors import EncodingError, SolverError
-from ...logic import Always, And, Constant, Eventually, LinearPredicate, Not, Or, Region, Release, Until
+from ...logic import Always, And, Constant, Eventually, Formula, LinearPredicate, Not, Or, Region, Release, Until
 from ...logic.transform import interval_steps
 from ...problem import Problem
 from ..backends import SolverOptions
@@ -122,9 +123,9 @@ class Walk:
         self.kind = [0] * M
         self.left = [-1] * M
         self.right = [-1] * M
-        self.win = [None] * M          # G/F/U/R: per step k, (start, stop) of the window's steps
-        self.safe_sides = [None] * M   # safe atom: per step k, the "hi" row sides of its faces
-        self.atom = [None] * M         # safe atom or !p: the positive atom node
+        self.win: list[Any] = [None] * M          # G/F/U/R: per step k, (start, stop) of the window's steps
+        self.safe_sides: list[Any] = [None] * M   # safe atom: per step k, the "hi" row sides of its faces
+        self.atom: list[Formula | None] = [None] * M  # safe atom or !p: the positive atom node
         for i, g in enumerate(keys):
             if isinstance(g, (Region, LinearPredicate)):
                 self.kind[i] = _K_ATOM
@@ -182,7 +183,7 @@ class Walk:
             return isinstance(choice, (int, np.integer)) and start <= choice < stop
         if kd == _K_NOT:
             faces = self.bank.A.get(self.atom[g])
-            return faces is not None and isinstance(choice, (int, np.integer)) and 0 <= choice < len(faces)
+            return faces is not None and isinstance(choice, (int, np.integer)) and bool(0 <= choice < len(faces))
         return False
 
     def instance(self, key: int):
@@ -202,7 +203,8 @@ class Walk:
         W = self.lit_width
         kind, left, right, win, safe_sides = self.kind, self.left, self.right, self.win, self.safe_sides
         commits: dict = {}   # side -> its reason (the literals on the walk's path, see .conflict)
-        self.nots = nots = []  # the violated undecided !p instances met: (g, k, reason)
+        nots: list[tuple] = []  # the violated undecided !p instances met: (g, k, reason)
+        self.nots = nots
         best_v, best_g, best_k, best_r = math.inf, None, 0, _NO_REASON
         seen: set = set()
         stack = [(self.root, 0, _NO_REASON)]
@@ -476,7 +478,7 @@ class Search:
                     self._close(obj, x, (rows, D), root)
                     return [], obj
                 if root >= self.problem.rho_d - _VIOLATION_TOL:  # feasible, below the node's bound
-                    self._offer(obj + r_lp - min(root, self.rho_cap), x, (rows, D))
+                    self._offer(obj + r_lp - min(root, cast(float, self.rho_cap)), x, (rows, D))  # set with rho_col
                 # below the node's target an instance counts as violated (see the package docstring)
                 walk.thr = self.thr = self._target(r_lp) - _VIOLATION_TOL
                 if root >= self.thr:
@@ -562,6 +564,7 @@ class Search:
         the walk's least robust instance ``cand`` is kept.
         """
         boxes, walk = self.boxes, self.walk
+        assert boxes is not None  # called only when learning, which builds them
         lo, hi, sides = boxes.boxes(rows)
         if sides is None:
             return cand[1], cand[2], cand[3], {}
@@ -596,15 +599,15 @@ class Search:
             reasons[i] = frozenset(r)
         if best is not None and best[0] == 0 and best[1] == (g, k, why):
             ng = set(why)
-            for r in reasons.values():
-                ng |= r
+            for reason in reasons.values():
+                ng |= reason
             self.pruned_by_box += 1
             self.refute(node, frozenset(ng))
             return None
         return g, k, why, reasons
 
     def _reason(self, node: Node, side: int) -> frozenset:
-        n = node
+        n: Node | None = node
         while n is not None:
             r = n.delta.get(side)
             if r is not None:
@@ -618,7 +621,8 @@ class Search:
         sides = lp.conflict_sides(rows)
         # the ray is a hint: its rows are kept once their infeasibility is proven, by the ray's own Farkas
         # certificate checked here or else by their LP
-        if sides is not None and sides != rows and not lp.farkas_certifies(lp.last_ray, sides):
+        # conflict_sides keeps the ray it read whenever it returns sides
+        if sides is not None and sides != rows and not lp.farkas_certifies(cast(np.ndarray, lp.last_ray), sides):
             obj, _, _ = lp.solve(sides)
             if obj is not None:
                 self.ray_rejected += 1
@@ -682,7 +686,7 @@ class Search:
             self._incumbent(obj, x, state)
             return
         # the LP's cost counts r; the trajectory's own robustness (capped) may be higher
-        self._offer(obj + float(x[self.rho_col]) - min(root, self.rho_cap), x, state)
+        self._offer(obj + float(x[self.rho_col]) - min(root, cast(float, self.rho_cap)), x, state)  # set with rho_col
 
     def _offer(self, cost: float, x, state) -> None:
         """A feasible trajectory of objective ``cost``: the incumbent if it is the best so far."""
