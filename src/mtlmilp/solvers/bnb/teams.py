@@ -345,7 +345,8 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
             elif failed is Status.INFEASIBLE:
                 message = f"the agents {names} cannot meet their part of the formula together (kept apart)"
             else:
-                message = f"the group of agents {names}: {bad.message}"
+                message = (f"the group of agents {names}: {bad.message}" if bad is not None
+                           else "a group of agents ended in a solver error")
         else:
             status = Status.TIME_LIMIT
             message = "the time limit was reached before every group of agents was solved"
