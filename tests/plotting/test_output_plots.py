@@ -11,56 +11,7 @@ from mtlmilp import solve
 from mtlmilp.cli import main
 from mtlmilp.scenarios import load_scenario
 
-THERMAL = """
-name = "thermal"
-dt = 0.5
-[system]
-kind = "linear"
-continuous = true
-A = [[-0.2, 1.0], [0.0, 0.0]]
-B = [[4.0], [0.0]]
-C = [[1.0, 0.0]]
-x0 = [16.0, 1.0]
-state_lower = [0.0, 1.0]
-state_upper = [40.0, 1.0]
-input_lower = [0.0]
-input_upper = [1.0]
-output_names = ["T"]
-[spec]
-formula = "G (T >= 15) & G[8,12] (T >= 21 & T <= 24)"
-robustness = 0.1
-horizon = 12.0
-"""
-
-
-QUADROTOR = """
-name = "quadrotor"
-dt = 0.5
-[system]
-kind = "double_integrator"
-dim = 3
-x0 = [1.0, 1.0, 0.5, 0.0, 0.0, 0.0]
-state_lower = [0.0, 0.0, 0.0, -1.0, -1.0, -1.0]
-state_upper = [10.0, 10.0, 5.0, 1.0, 1.0, 1.0]
-input_lower = [-1.0, -1.0, -1.0]
-input_upper = [1.0, 1.0, 1.0]
-[regions.tower]
-box = [[4.0, 6.0], [3.0, 7.0], [0.0, 4.0]]
-[regions.pad]
-box = [[7.0, 9.0], [7.0, 9.0], [2.0, 3.0]]
-[spec]
-formula = "G !tower & F[6,9] G[0,1] pad"
-robustness = 0.1
-horizon = 10
-"""
-
-
-def _write(tmp_path, text, name="s.toml", **replace):
-    for old, new in replace.items():
-        text = "\n".join(new if line.startswith(old) else line for line in text.splitlines())
-    path = tmp_path / name
-    path.write_text(text)
-    return str(path)
+from user_scenarios import QUADROTOR, THERMAL, write_scenario as _write
 
 
 @pytest.mark.slow  # 25 GIF frames

@@ -3,30 +3,12 @@ conjunction of 300 atoms."""
 
 from __future__ import annotations
 
-from importlib import resources
 
 import numpy as np
 import pytest
-import tomllib
 from mtlmilp import Polytope, Problem, RegionError, parse
-from mtlmilp.scenarios.loader import parse_scenario
 
-
-def _phi1():
-    return tomllib.loads(resources.files("mtlmilp.scenarios").joinpath("data/phi1.toml").read_text())
-
-
-def _phi1_scaled(s):
-    """phi1 with every length (positions, velocities, inputs, regions, rho_d) multiplied by ``s``."""
-    d = _phi1()
-    sy = d["system"]
-    for k in ("x0", "state_lower", "state_upper", "input_lower", "input_upper"):
-        sy[k] = [v * s for v in sy[k]]
-    d["regions"]["unsafe"]["box"] = [[a * s, b * s] for a, b in d["regions"]["unsafe"]["box"]]
-    d["regions"]["goal"]["b"] = [v * s for v in d["regions"]["goal"]["b"]]
-    d["spec"]["robustness"] *= s
-    d["workspace"]["box"] = [[a * s, b * s] for a, b in d["workspace"]["box"]]
-    return parse_scenario(d).problem
+from user_scenarios import phi1_scaled as _phi1_scaled
 
 
 def test_a_polytope_row_of_huge_norm_is_not_the_whole_space():

@@ -12,34 +12,7 @@ from mtlmilp.scenarios import list_scenarios, load_scenario
 from mtlmilp.diagnose import explain_infeasible, reachable_output_box
 from mtlmilp.systems import double_integrator
 
-WAREHOUSE = """
-name = "warehouse"
-dt = 0.5
-[system]
-kind = "double_integrator"
-dim = 2
-x0 = [1.0, 1.0, 0.0, 0.0]
-state_lower = [0.0, 0.0, -1.0, -1.0]
-state_upper = [10.0, 10.0, 1.0, 1.0]
-input_lower = [-1.0, -1.0]
-input_upper = [1.0, 1.0]
-[regions.shelf]
-box = [[3.0, 5.0], [0.0, 6.0]]
-[regions.pickup]
-box = [[7.0, 8.0], [7.0, 8.0]]
-[spec]
-formula = "G !shelf & F[0,8] G[0,1] pickup"
-robustness = 0.1
-horizon = 10
-"""
-
-
-def _write(tmp_path, text, name="s.toml", **replace):
-    for old, new in replace.items():
-        text = "\n".join(new if line.startswith(old) else line for line in text.splitlines())
-    path = tmp_path / name
-    path.write_text(text)
-    return str(path)
+from user_scenarios import WAREHOUSE, write_scenario as _write
 
 
 @pytest.mark.parametrize("method", ["bnb", "full", "critical"])

@@ -7,29 +7,13 @@ from importlib import resources
 
 import numpy as np
 import pytest
-import tomllib
 from mtlmilp import SpecError, Status, solve
 from mtlmilp.cli import main
 from mtlmilp.scenarios.loader import parse_scenario
 
+from user_scenarios import phi1_data as _phi1, phi1_scaled as _phi1_scaled
+
 PHI1_OPTIMUM = 7.355897435897431
-
-
-def _phi1():
-    return tomllib.loads(resources.files("mtlmilp.scenarios").joinpath("data/phi1.toml").read_text())
-
-
-def _phi1_scaled(s):
-    """phi1 with every length (positions, velocities, inputs, regions, rho_d) multiplied by ``s``."""
-    d = _phi1()
-    sy = d["system"]
-    for k in ("x0", "state_lower", "state_upper", "input_lower", "input_upper"):
-        sy[k] = [v * s for v in sy[k]]
-    d["regions"]["unsafe"]["box"] = [[a * s, b * s] for a, b in d["regions"]["unsafe"]["box"]]
-    d["regions"]["goal"]["b"] = [v * s for v in d["regions"]["goal"]["b"]]
-    d["spec"]["robustness"] *= s
-    d["workspace"]["box"] = [[a * s, b * s] for a, b in d["workspace"]["box"]]
-    return parse_scenario(d).problem
 
 
 METHODS = [("full", "boolean"), ("full", "robustness"), ("critical", "boolean"), ("bnb", "boolean")]

@@ -1,0 +1,98 @@
+"""The users' own scenarios that several test modules run (a thermal zone, a warehouse robot, a 3-D
+quadrotor), written as TOML as they would write them; a helper that writes one with lines replaced; phi1 with
+every length scaled."""
+
+import tomllib
+from importlib import resources
+
+from mtlmilp.scenarios.loader import parse_scenario
+
+THERMAL = """
+name = "thermal"
+dt = 0.5
+[system]
+kind = "linear"
+continuous = true
+A = [[-0.2, 1.0], [0.0, 0.0]]
+B = [[4.0], [0.0]]
+C = [[1.0, 0.0]]
+x0 = [16.0, 1.0]
+state_lower = [0.0, 1.0]
+state_upper = [40.0, 1.0]
+input_lower = [0.0]
+input_upper = [1.0]
+output_names = ["T"]
+[spec]
+formula = "G (T >= 15) & G[8,12] (T >= 21 & T <= 24)"
+robustness = 0.1
+horizon = 12.0
+"""
+
+WAREHOUSE = """
+name = "warehouse"
+dt = 0.5
+[system]
+kind = "double_integrator"
+dim = 2
+x0 = [1.0, 1.0, 0.0, 0.0]
+state_lower = [0.0, 0.0, -1.0, -1.0]
+state_upper = [10.0, 10.0, 1.0, 1.0]
+input_lower = [-1.0, -1.0]
+input_upper = [1.0, 1.0]
+[regions.shelf]
+box = [[3.0, 5.0], [0.0, 6.0]]
+[regions.pickup]
+box = [[7.0, 8.0], [7.0, 8.0]]
+[spec]
+formula = "G !shelf & F[0,8] G[0,1] pickup"
+robustness = 0.1
+horizon = 10
+"""
+
+QUADROTOR = """
+name = "quadrotor"
+dt = 0.5
+[system]
+kind = "double_integrator"
+dim = 3
+x0 = [1.0, 1.0, 0.5, 0.0, 0.0, 0.0]
+state_lower = [0.0, 0.0, 0.0, -1.0, -1.0, -1.0]
+state_upper = [10.0, 10.0, 5.0, 1.0, 1.0, 1.0]
+input_lower = [-1.0, -1.0, -1.0]
+input_upper = [1.0, 1.0, 1.0]
+[regions.tower]
+box = [[4.0, 6.0], [3.0, 7.0], [0.0, 4.0]]
+[regions.pad]
+box = [[7.0, 9.0], [7.0, 9.0], [2.0, 3.0]]
+[spec]
+formula = "G !tower & F[6,9] G[0,1] pad"
+robustness = 0.1
+horizon = 10
+"""
+
+
+def write_scenario(tmp_path, text, name="s.toml", **replace):
+    """``text`` written to ``tmp_path / name``, each line that starts with a key of ``replace`` replaced by its value."""
+    for old, new in replace.items():
+        text = "\n".join(new if line.startswith(old) else line for line in text.splitlines())
+    path = tmp_path / name
+    path.write_text(text)
+    return str(path)
+
+
+def phi1_data() -> dict:
+    """The bundled phi1 scenario as parsed TOML, to change before parsing it."""
+    return tomllib.loads(resources.files("mtlmilp.scenarios").joinpath("data/phi1.toml").read_text())
+
+
+def phi1_scaled(s):
+    """phi1 with every length (positions, velocities, inputs, regions, rho_d) multiplied by ``s``."""
+    d = phi1_data()
+    sy = d["system"]
+    for k in ("x0", "state_lower", "state_upper", "input_lower", "input_upper"):
+        sy[k] = [v * s for v in sy[k]]
+    d["regions"]["unsafe"]["box"] = [[a * s, b * s] for a, b in d["regions"]["unsafe"]["box"]]
+    d["regions"]["goal"]["b"] = [v * s for v in d["regions"]["goal"]["b"]]
+    d["spec"]["robustness"] *= s
+    d["workspace"]["box"] = [[a * s, b * s] for a, b in d["workspace"]["box"]]
+    return parse_scenario(d).problem
