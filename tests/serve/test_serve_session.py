@@ -61,3 +61,16 @@ def test_an_obstacle_drawn_over_the_path_already_driven_counts_from_now_on():
     reply = s.robot_step(3 * s.dt, x)
     assert reply["status"] in ("replanned", "kept") and reply["robustness"] >= s.problem.rho_d - 1e-6
     assert reply["regions_changed"] == ["rock"]
+
+
+def test_a_client_a_little_above_the_rate_gets_the_rate_through():
+    """A robot at 60 Hz against 50/s: about 50 of every 60 pass, for as long as it sends (the bucket kept
+    no refill on a refusal, so such a client was refused for ever once its burst was spent)."""
+    now = [0.0]
+    r = RateLimiter(rate=50, burst=100, clock=lambda: now[0])
+    passed = []
+    for k in range(60 * 20):  # 20 s at 60 Hz
+        now[0] = k / 60
+        passed.append(r.allow())
+    late = passed[-600:]  # the last 10 s, long after the burst
+    assert 495 <= sum(late) <= 505

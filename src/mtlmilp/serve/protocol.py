@@ -262,10 +262,10 @@ def parse_client_message(data: str | bytes) -> dict:
 class RateLimiter:
     """Token bucket: ``burst`` messages at once, refilled at ``rate`` per second.
 
-    A message over the limit earns no refill: the time since the previous message is not credited, so a
-    client that keeps sending faster than ``rate`` stays refused until it slows down.  So a flood that
-    the server reads later than it came (queued behind other work) is refused as a whole, as it would
-    have been on arrival, instead of being let through at ``rate`` for as long as its backlog lasts.
+    A client that sends faster than ``rate`` gets ``rate`` messages a second through and the rest
+    refused (a robot at 60 Hz against a limit of 50/s loses a sixth of its messages, not all of them).
+    The bucket is asked as each message arrives (the connection's reader, not its worker), so a flood
+    queued behind a slow step is judged by its arrival, not let through later.
     """
 
     def __init__(self, rate: float = RATE_PER_S, burst: int = RATE_BURST, clock=time.monotonic) -> None:
@@ -280,6 +280,7 @@ class RateLimiter:
         if tokens >= 1.0:
             self.tokens = tokens - 1.0
             return True
+        self.tokens = tokens  # the refill is kept: the next message may pass
         return False
 
     def refusal(self) -> str:
