@@ -26,7 +26,7 @@ SRC = Path(__file__).resolve().parents[2] / "src"
 #: The order is the order of a solve: the words of a problem, the problem, its encodings and the
 #: verified result, the reductions between problem and method, the methods, then what runs them.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "status", "report", "_moved"),   # no mtlmilp imports at all
+    ("errors", "status", "report", "_moved", "bundled"),   # no mtlmilp imports at all
     ("objective", "geometry"),
     ("logic",),
     ("systems",),

@@ -63,10 +63,10 @@ import json
 import math
 import sys
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping, cast
 
+from ..bundled import bundled_dir, bundled_names, bundled_text
 from ..errors import CampaignError, MtlMilpError
 
 if sys.version_info >= (3, 11):
@@ -333,12 +333,12 @@ def _filter_value(text: str):
 # --- loading --------------------------------------------------------------------------------------
 
 def _bundled_dir():
-    return resources.files("mtlmilp.campaign").joinpath("data")
+    return bundled_dir("mtlmilp.campaign")
 
 
 def list_campaigns() -> list[str]:
     """Names of the bundled campaigns (``mtlmilp sweep NAME``)."""
-    return sorted(p.name[:-5] for p in _bundled_dir().iterdir() if p.name.endswith(".toml"))
+    return bundled_names("mtlmilp.campaign")
 
 
 def campaign_text(name: str) -> str:
@@ -349,10 +349,7 @@ def campaign_text(name: str) -> str:
     CampaignError
         If no bundled campaign has that name (the message lists them).
     """
-    names = list_campaigns()
-    if name not in names:
-        raise CampaignError(f"no bundled campaign is called {name!r}; bundled: {', '.join(names) or 'none'}")
-    return _bundled_dir().joinpath(f"{name}.toml").read_text(encoding="utf-8")
+    return bundled_text("mtlmilp.campaign", name, "campaign", CampaignError)
 
 
 def load_campaign(path_or_name: str | Path) -> Campaign:

@@ -86,12 +86,12 @@ import math
 import re
 import sys
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping, Protocol, cast
 
 import numpy as np
 
+from ..bundled import bundled_dir, bundled_names, bundled_text
 from ..errors import MtlMilpError, ScenarioError, SpecError
 from ..geometry import Polytope
 from ..logic import parse, polarity
@@ -251,12 +251,12 @@ def _far_box(scenario: Scenario, name: str) -> Polytope:
 # --- public entry points -----------------------------------------------------------------------
 
 def _bundled_dir():
-    return resources.files("mtlmilp.scenarios").joinpath("data")
+    return bundled_dir("mtlmilp.scenarios")
 
 
 def list_scenarios() -> list[str]:
     """Names of the bundled scenarios (``load_scenario(name)`` loads one)."""
-    return sorted(p.name[:-5] for p in _bundled_dir().iterdir() if p.name.endswith(".toml"))
+    return bundled_names("mtlmilp.scenarios")
 
 
 def scenario_text(name: str) -> str:
@@ -267,10 +267,7 @@ def scenario_text(name: str) -> str:
     ScenarioError
         If no bundled scenario has that name (the message lists them).
     """
-    names = list_scenarios()
-    if name not in names:
-        raise ScenarioError(f"no bundled scenario is called {name!r}; bundled: {', '.join(names)}")
-    return _bundled_dir().joinpath(f"{name}.toml").read_text(encoding="utf-8")
+    return bundled_text("mtlmilp.scenarios", name, "scenario", ScenarioError)
 
 
 def load_scenario(path_or_name: str | Path) -> Scenario:
