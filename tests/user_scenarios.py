@@ -1,9 +1,11 @@
 """The users' own scenarios that several test modules run (a thermal zone, a warehouse robot, a 3-D
 quadrotor), written as TOML as they would write them; a helper that writes one with lines replaced; phi1 with
-every length scaled."""
+every length scaled; campaign files and their results."""
 
+import csv
 import tomllib
 from importlib import resources
+from pathlib import Path
 
 from mtlmilp.scenarios.loader import parse_scenario
 
@@ -71,6 +73,34 @@ horizon = 10
 """
 
 
+# a courier robot between two 0.5 m walls that a sampled plan cuts between samples (issue 27)
+COURIER = """
+name = "courier"
+dt = 1.0
+[system]
+kind = "double_integrator"
+dim = 2
+x0 = [0.5, 0.5, 0.0, 0.0]
+state_lower = [0.0, 0.0, -3.0, -3.0]
+state_upper = [10.0, 10.0, 3.0, 3.0]
+input_lower = [-2.0, -2.0]
+input_upper = [2.0, 2.0]
+outputs = [0, 1]
+[workspace]
+box = [[0.0, 10.0], [0.0, 10.0]]
+[regions.wall1]
+box = [[3.0, 3.5], [0.0, 8.0]]
+[regions.wall2]
+box = [[6.0, 6.5], [0.0, 8.0]]
+[regions.goal]
+box = [[8.5, 9.5], [0.5, 1.5]]
+[spec]
+formula = "G (!wall1 & !wall2) & F[0,8] goal"
+robustness = 0.05
+horizon = 8.0
+"""
+
+
 def write_scenario(tmp_path, text, name="s.toml", **replace):
     """``text`` written to ``tmp_path / name``, each line that starts with a key of ``replace`` replaced by its value."""
     for old, new in replace.items():
@@ -96,3 +126,16 @@ def phi1_scaled(s):
     d["spec"]["robustness"] *= s
     d["workspace"]["box"] = [[a * s, b * s] for a, b in d["workspace"]["box"]]
     return parse_scenario(d).problem
+
+
+def write_campaign(tmp_path: Path, text: str, name: str = "camp.toml") -> Path:
+    """``text`` written as the campaign file ``tmp_path / name`` (UTF-8)."""
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def csv_rows(path: Path) -> list[dict]:
+    """The rows of a results.csv as dicts."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))

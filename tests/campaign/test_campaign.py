@@ -4,14 +4,12 @@ mid-campaign, an interrupted run resumed)."""
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,6 +22,8 @@ from mtlmilp.campaign.summary import wilson_interval
 from mtlmilp.cli import main
 from mtlmilp.errors import CampaignError
 
+from user_scenarios import csv_rows as _rows, write_campaign as _write
+
 #: 20 solve cases on the paper's phi1: 5 robustness values (the last three infeasible) x 2 horizons x 2 methods.
 SMALL = """\
 name = "small"
@@ -35,17 +35,6 @@ method = ["bnb", "full"]
 "spec.robustness" = [0.0, 1.0, 1.5, 2.0, 2.5]
 horizon = [10.0, 12.0]
 """
-
-
-def _write(tmp_path: Path, text: str, name: str = "camp.toml") -> Path:
-    path = tmp_path / name
-    path.write_text(text, encoding="utf-8")
-    return path
-
-
-def _rows(path: Path) -> list[dict]:
-    with open(path, newline="", encoding="utf-8") as fh:
-        return list(csv.DictReader(fh))
 
 
 def _same_results(rows, reference):

@@ -25,6 +25,8 @@ from mtlmilp.cli import main
 from mtlmilp.errors import CampaignError
 from mtlmilp.scenarios import list_scenarios
 
+from user_scenarios import csv_rows as _rows, write_campaign as _write
+
 #: 12 quick solve cases on the paper's phi1: 2 methods x 3 robustness values x 2 horizons.
 SMALL = """\
 name = "small"
@@ -36,17 +38,6 @@ method = ["bnb", "full"]
 "spec.robustness" = [0.0, 1.0, 1.5]
 horizon = [10.0, 12.0]
 """
-
-
-def _write(tmp_path: Path, text: str, name: str = "camp.toml") -> Path:
-    path = tmp_path / name
-    path.write_text(text, encoding="utf-8")
-    return path
-
-
-def _rows(path: Path) -> list[dict]:
-    with open(path, newline="", encoding="utf-8") as fh:
-        return list(csv.DictReader(fh))
 
 
 def _one_line_exit_2(capsys, argv, *names):

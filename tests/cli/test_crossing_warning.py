@@ -15,31 +15,8 @@ import pytest
 from mtlmilp.cli import main
 from mtlmilp.scenarios import load_scenario
 
-COURIER = """
-name = "courier"
-dt = 1.0
-[system]
-kind = "double_integrator"
-dim = 2
-x0 = [0.5, 0.5, 0.0, 0.0]
-state_lower = [0.0, 0.0, -3.0, -3.0]
-state_upper = [10.0, 10.0, 3.0, 3.0]
-input_lower = [-2.0, -2.0]
-input_upper = [2.0, 2.0]
-outputs = [0, 1]
-[workspace]
-box = [[0.0, 10.0], [0.0, 10.0]]
-[regions.wall1]
-box = [[3.0, 3.5], [0.0, 8.0]]
-[regions.wall2]
-box = [[6.0, 6.5], [0.0, 8.0]]
-[regions.goal]
-box = [[8.5, 9.5], [0.5, 1.5]]
-[spec]
-formula = "G (!wall1 & !wall2) & F[0,8] goal"
-robustness = 0.05
-horizon = 8.0
-"""
+from user_scenarios import COURIER
+
 
 QUADROTOR = """
 name = "quadrotor"
