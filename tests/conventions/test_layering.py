@@ -36,7 +36,11 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("result",),
     ("reductions",),
     ("solvers",),
-    ("control", "scenarios"),
+    ("control.records", "control.plants", "control.brake"),   # the controller's parts, bottom first:
+    ("control.world",),                                         # the changing world,
+    ("control.past",),                                          # the fixed past of a step,
+    ("control.fallbacks",),                                     # what a step applies without a plan,
+    ("control", "scenarios"),                                   # and the loop (control/rhc.py)
     ("serve", "campaign"),
     ("bench",),
     ("cli", "__main__", ""),
