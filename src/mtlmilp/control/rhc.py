@@ -425,8 +425,7 @@ class RecedingHorizonController:
     def _problem_at(self, i: int) -> Problem:
         """Step ``i``'s problem: the world as known (past as it was), the measured past fixed."""
         x_meas, u_app, w_past = self._x, self._u, self._w
-        P = replace(self.problem, x0=x_meas[0].copy()).with_regions(self.world.regions)
-        P = P.with_region_history(self.world.schedule.history)
+        P = self.world.problem_from(x_meas[0])
         if not self._mismatch:
             return P.with_fixed_inputs(u_app[:i])
         sysm = self.model
@@ -626,7 +625,7 @@ class RecedingHorizonController:
             x_meas[taken] = np.asarray(x_final, dtype=float).reshape(-1)
         u_app = self._u[:taken].copy()
         schedule = self.world.schedule
-        final = replace(P, x0=x_meas[0].copy()).with_regions(self.world.regions).with_region_history(schedule.history)
+        final = self.world.problem_from(x_meas[0])
         sysm = self.model
         x_model = sysm.simulate(x_meas[0], u_app)
         y = final.outputs(x_meas)

@@ -20,7 +20,7 @@ Teams.  An event, an ``initial_regions`` entry or a measured region may name a t
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Mapping
 
 import numpy as np
@@ -106,6 +106,11 @@ class World:
     def schedule(self) -> RegionSchedule:
         """The world as it was at every step so far, and as it is now from the last change on."""
         return RegionSchedule.from_changes(self.initial_regions, self.changes)
+
+    def problem_from(self, x0: np.ndarray) -> Problem:
+        """The run's problem from ``x0`` in this world: as it was at every step so far, as it is now after."""
+        return replace(self.problem, x0=x0.copy()).with_regions(self.regions).with_region_history(
+            self.schedule.history)
 
     # --- validation -------------------------------------------------------------
     def _shared(self, name: object) -> bool:
