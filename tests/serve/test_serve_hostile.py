@@ -124,10 +124,12 @@ def _in_process(app):
     """uvicorn serving ``app`` on a thread of this process (so a test can reach into the session)."""
     import uvicorn
 
+    from mtlmilp.serve.transport import websocket_protocol
+
     sock = socket.socket()
     sock.bind(("127.0.0.1", 0))
     sock.listen(128)
-    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", lifespan="on"))
+    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", lifespan="on", ws=websocket_protocol()))
     thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
     thread.start()
     try:

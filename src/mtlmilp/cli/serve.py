@@ -115,9 +115,10 @@ def run(args: argparse.Namespace) -> int:
           f"{'simulating the ' + args.plant if args.simulate else 'waiting for a robot'}); Ctrl-C stops",
           flush=True)
     from ..serve.protocol import TRANSPORT_MAX_BYTES
+    from ..serve.transport import websocket_protocol
 
     app = make_app(session, args.token, host=args.host, allowed_hosts=args.allow_host)
-    config = uvicorn.Config(app, log_level="warning", access_log=False,
+    config = uvicorn.Config(app, log_level="warning", access_log=False, ws=websocket_protocol(),
                             ws_max_size=TRANSPORT_MAX_BYTES, lifespan="on")
     server = uvicorn.Server(config)
     try:
