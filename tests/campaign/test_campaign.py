@@ -163,7 +163,7 @@ def test_random_worlds_are_what_they_claim():
     from mtlmilp.campaign.worlds import WorldSpec, build_world
     from mtlmilp.scenarios import parse_scenario
 
-    camp = load_campaign("rhc_random_worlds")
+    camp = load_campaign("rhc_random_worlds_100")
     assert camp.job == "rhc" and len(camp.world.seeds) == 100 and len(camp.cases()) == 300
     spec = WorldSpec.from_definition(camp.world.definition(), 0)
     for seed in (1,):

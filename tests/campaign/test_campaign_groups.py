@@ -11,7 +11,7 @@ from mtlmilp.campaign.sweep import case_tasks
 
 
 def test_the_cases_of_one_world_form_one_group_and_only_they():
-    camp = load_campaign("rhc_random_worlds")
+    camp = load_campaign("rhc_random_worlds_100")
     tasks = case_tasks(camp, camp.cases())
     by_group: dict = {}
     for t, c in zip(tasks, camp.cases()):

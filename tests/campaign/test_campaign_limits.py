@@ -71,8 +71,9 @@ def test_a_campaign_above_the_cap_is_refused_by_its_count_before_anything_runs(t
 def test_the_case_count_is_the_number_of_cases_listed(tmp_path):
     camp = load_campaign(_write(tmp_path, SMALL.replace("time_limit = 30", "time_limit = 30\nrepeat = 2")))
     assert camp.case_count == len(camp.cases()) == 24
-    bundled = load_campaign("rhc_random_worlds")
-    assert bundled.case_count == len(bundled.cases()) == 300
+    for name, count in (("rhc_random_worlds", 60), ("rhc_random_worlds_100", 300)):
+        bundled = load_campaign(name)
+        assert bundled.case_count == len(bundled.cases()) == count
     at_cap = dataclasses.replace(camp, repeat=MAX_CASES // 12)
     assert at_cap.case_count <= MAX_CASES
     with pytest.raises(CampaignError, match=f"{12 * (MAX_CASES // 12 + 1)} cases"):
@@ -209,7 +210,7 @@ def test_show_prints_and_lists_the_bundled_campaign(capsys):
     text = capsys.readouterr().out
     bundled = resources.files("mtlmilp.campaign").joinpath("data/rhc_random_worlds.toml").read_text()
     assert text == bundled
-    assert parse_campaign(tomllib.loads(text), source="shown").case_count == 300
+    assert parse_campaign(tomllib.loads(text), source="shown").case_count == 60
     assert main(["show"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert "rhc_random_worlds (campaign)" in lines and "phi1" in lines

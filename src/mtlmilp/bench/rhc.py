@@ -50,12 +50,14 @@ def run_rhc_latency(scenarios=SCENARIOS, methods=METHODS, *, budget: float | Non
 
 
 def format_rows(rows) -> str:
+    # the status column is as wide as its longest verdict (satisfied_below_margin is 22 characters)
+    width = max([len("satisfied"), *(len(str(r["status"])) for r in rows)]) + 1
     head = (f"{'scenario':<14}{'method':<10}{'budget':>7}{'median ms':>11}{'p95 ms':>9}{'max ms':>9}"
-            f"{'RHC total s':>12}{'over':>6}  {'status':<10}{'rho':>8}  steps")
+            f"{'RHC total s':>12}{'over':>6}  {'status':<{width}}{'rho':>8}  steps")
     lines = [head]
     for r in rows:
         c = ", ".join(f"{k} {v}" for k, v in sorted(r["counts"].items()))
         lines.append(f"{r['scenario']:<14}{r['method']:<10}{r['budget_s']:>7.3g}{r['median_s'] * 1e3:>11.2f}"
                      f"{r['p95_s'] * 1e3:>9.2f}{r['max_s'] * 1e3:>9.1f}{r['total_s']:>12.3f}{r['over_budget']:>6}"
-                     f"  {r['status']:<10}{r['robustness']:>8.3g}  {c}")
+                     f"  {str(r['status']):<{width}}{r['robustness']:>8.3g}  {c}")
     return "\n".join(lines)

@@ -43,8 +43,9 @@ EXIT_CODES_HELP = """exit codes:
      or stopped by its iteration budget, or --continuous-time whose sufficient condition is
      infeasible while the sampled problem is feasible); the problem may be feasible
   130 interrupted (Ctrl-C): the best plan found so far is printed, no output file is written
-  141 the reader of standard output went away (`| head -1`): the files asked for (--json PATH,
-      --plot, --animate) are still written"""
+  141 the reader of standard output went away (`| head -1`) and the run succeeded: the files asked
+      for (--json PATH, --plot, --animate) are still written. A run whose status has a code of its
+      own (2-6) exits with that code, closed pipe or not: the status is what a script branches on"""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -112,8 +113,15 @@ class Report:
             _point_at_devnull(file)
 
     def exit_code(self, code: int) -> int:
-        """``code``, or :data:`EXIT_BROKEN_PIPE` when a reader went away (as ``| head`` shows for Unix tools)."""
-        return EXIT_BROKEN_PIPE if self._closed else code
+        """``code``, or :data:`EXIT_BROKEN_PIPE` when a reader went away from a successful run (:func:`after_closed_pipe`)."""
+        return after_closed_pipe(code) if self._closed else code
+
+
+def after_closed_pipe(code: int) -> int:
+    """The exit code of a run whose stdout lost its reader: :data:`EXIT_BROKEN_PIPE` for a success (as ``| head``
+    shows for Unix tools: the output was cut), else the run's own code (infeasible, time limit, ...), which
+    says more about the run than the pipe does; the files asked for are written either way."""
+    return EXIT_BROKEN_PIPE if code == EXIT_OK else code
 
 
 def write_record(record: dict, scenario, destination: str, report: Report | None = None) -> None:
@@ -267,9 +275,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     try:
         code = int(args.func(args))
-        sys.stdout.flush()  # a block-buffered summary meets a closed pipe here, after the files are written
+        try:
+            sys.stdout.flush()  # a block-buffered summary meets a closed pipe here, after the files are written
+        except BrokenPipeError:
+            _closed_pipe()  # points stdout at /dev/null
+            return after_closed_pipe(code)
         return code
-    except BrokenPipeError:
+    except BrokenPipeError:  # a write no Report guarded: the run's status is not known here
         return _closed_pipe()
     except SolverOptionsError as exc:
         error(exc)

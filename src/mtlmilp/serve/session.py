@@ -47,7 +47,7 @@ from ..logic.printer import to_text
 from ..control.brake import brake_input
 from .protocol import ProtocolError
 
-__all__ = ["LiveSession", "SLOT_PREFIX", "VERIFIED_FALLBACKS", "step_label"]
+__all__ = ["LiveSession", "SLOT_PREFIX", "VERIFIED_FALLBACKS", "step_label", "verdict_label"]
 
 #: Fallbacks of an ``infeasible`` step that are verified plans the session applies (it brakes otherwise).
 VERIFIED_FALLBACKS = ("max_robustness", "rest")
@@ -66,6 +66,29 @@ def step_label(status: str) -> str:
     """The page's word for a controller step status: replanned, kept, fallback, infeasible, error."""
     return {"planned": "replanned", "kept": "kept", "fallback": "fallback", "infeasible": "infeasible"}.get(
         str(getattr(status, "value", status)), "error")
+
+
+def verdict_label(verdict: Mapping[str, Any]) -> str:
+    """The sentence the page shows for a run's verdict (``{status, robustness, rho_d, margin_shortfall}``)."""
+    status, rho, rho_d = verdict.get("status"), verdict.get("robustness"), verdict.get("rho_d")
+    shown = "unknown" if rho is None else f"{rho:.3g}"
+    required = "" if rho_d is None else f" {rho_d:g}"
+    if status == "satisfied":
+        return f"the executed path satisfies the specification (robustness {shown}, at least rho_d{required})"
+    if status == "satisfied_below_margin":
+        short = verdict.get("margin_shortfall") or {}
+        where = "between samples" if short.get("step") is None else \
+            f"at t = {short.get('time', 0):g} s ('{short.get('atom', '')}')"
+        by = f" by {short['by']:.3g} {where}" if "by" in short else ""
+        return (f"the executed path satisfies the specification, but below the required margin: robustness "
+                f"{shown} < rho_d{required}{by}")
+    if status == "violated":
+        return f"the executed path violates the specification (robustness {shown} < 0)"
+    if status == "incomplete":
+        return "the run ended before its last step and was not judged"
+    if status == "error":
+        return f"the run could not be judged: {verdict.get('message', 'error')}"
+    return f"verdict: {status}"
 
 
 @dataclass(frozen=True)
@@ -214,8 +237,8 @@ class LiveSession:
                 raise ProtocolError(f"region '{name}': b has {len(b)} entries, A has {len(A)} rows")
             try:
                 poly = Polytope(np.array(A, float), np.array(b, float), name)
-            except MtlMilpError as exc:
-                raise ProtocolError(f"region '{name}': {exc}") from None
+            except MtlMilpError as exc:  # the polytope's message names the region already
+                raise ProtocolError(str(exc)) from None
             _, radius = poly.chebyshev()
             if radius is None or not radius > 1e-9 * float(self._span().max()):
                 raise ProtocolError(f"region '{name}': the polytope {{y : A y <= b}} is empty (no interior)")
@@ -383,6 +406,7 @@ class LiveSession:
                             "margin_shortfall": None if result.shortfall is None else result.shortfall.to_dict()}
         except Exception as exc:  # noqa: BLE001 - the verdict is a report; the server keeps serving
             self.verdict = {"status": "error", "robustness": None, "message": str(exc)}
+        self.verdict["label"] = verdict_label(self.verdict)
         y = self.problem.outputs(x_final[None, :])[0]
         self.executed.append(ExecutedStep(self.N, self.N * self.dt, tuple(map(float, x_final)),
                                           tuple(map(float, y)), (), "final", False))
@@ -444,7 +468,7 @@ class LiveSession:
                          "u": u.tolist(), "plan": [x.tolist()], "plan_y": [y.tolist()], "status": "finished",
                          "controller_status": "finished", "fallback": "brake", "robustness": v.get("robustness"),
                          "solve_s": 0.0, "over_budget": False, "braking": True, "regions_changed": [],
-                         "message": f"the horizon is over: {v.get('status')}; braking", "done": True}
+                         "message": f"the horizon is over: {v.get('label', v.get('status'))}; braking", "done": True}
                 if tag is not None:
                     reply["id"] = tag
                 return reply

@@ -143,10 +143,9 @@
     if (w.output_names.length !== 2) {
       banner(`This page draws 2-D workspaces; ${w.scenario} has ${w.output_names.length} outputs (the WebSocket works).`, "bad");
     } else if (w.phase === "finished" && w.verdict) {
-      const v = w.verdict, rho = v.robustness === null ? "-" : v.robustness.toFixed(3);
-      banner(`Run over: the executed path ${v.status === "satisfied" ? "satisfies" : "violates"} the specification ` +
-             `(robustness ${rho}, required ${v.rho_d}). Press Reset to run again.`,
-             v.status === "satisfied" ? "good" : "bad");
+      // the server's sentence for the verdict (satisfied, below the margin by how much and where, violated)
+      const v = w.verdict, kinds = {satisfied: "good", satisfied_below_margin: "warn"};
+      banner(`Run over: ${v.label || v.status}. Press Reset to run again.`, kinds[v.status] || "bad");
     } else if (!(state.last && state.last.status === "infeasible")) {
       banner("", "");
     }
