@@ -77,3 +77,33 @@ def recv(ws, timeout: float = 30.0, skip_world: bool = True) -> dict:
         message = checked(ws.recv(timeout=max(deadline - time.monotonic(), 0.01)))
         if not (skip_world and message["type"] == "world"):
             return message
+
+
+#: Where a browser may be (Debian's first); MTLMILP_CHROMIUM overrides.
+CHROMIUM_NAMES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
+
+
+def launch_chromium(playwright):
+    """Debian's Chromium (or MTLMILP_CHROMIUM) through ``executable_path``; Playwright's own as a last resort."""
+    import shutil
+
+    import pytest
+
+    path = os.environ.get("MTLMILP_CHROMIUM") or next(filter(None, map(shutil.which, CHROMIUM_NAMES)), None)
+    try:
+        return playwright.chromium.launch(executable_path=path, headless=True) if path else \
+            playwright.chromium.launch(headless=True)
+    except Exception as exc:  # noqa: BLE001 - turned into one actionable line
+        pytest.fail(f"no Chromium for the browser test ({type(exc).__name__}): `sudo apt-get install -y chromium`, "
+                    "or point MTLMILP_CHROMIUM at a Chromium binary", pytrace=False)
+
+
+def wait_js(page, expression: str, what: str = "", timeout: float = 60.0):
+    """Poll a JS expression until truthy; the bound only turns a hang into a failure (not a timing claim)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = page.evaluate(expression)
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what or expression}")
