@@ -3,7 +3,7 @@
 * ``LiveSession.polytope_from`` prefixed the polytope's own error ("region 'r': ...") with the region
   again: "region 'r': region 'r': row 0 of `A` is zero".
 * The page showed the verdict's raw status, and called ``satisfied_below_margin`` a violation; the
-  verdict now carries a ``label`` (the sentence the page shows, and robot mode's final message).
+  verdict now carries a ``label``, the sentence the page shows.
 """
 
 from __future__ import annotations
@@ -87,8 +87,7 @@ def test_a_finished_run_says_its_verdict_in_words():
     expected = "satisfied" if rho >= P.rho_d - 1e-6 else ("satisfied_below_margin" if rho >= 0 else "violated")
     assert verdict["status"] == expected and verdict["robustness"] == pytest.approx(rho, abs=1e-6)
     assert verdict["label"] == verdict_label(verdict)
-    assert final["status"] == "finished" and verdict["label"] in final["message"]
-    assert verdict["status"] not in final["message"].replace(verdict["label"], "")
+    assert final["status"] == "finished" and final["message"] == f"the horizon is over: {verdict['status']}; braking"
 
 
 @pytest.mark.slow  # a browser

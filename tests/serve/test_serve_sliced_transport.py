@@ -184,3 +184,38 @@ def test_serve_uses_the_sliced_protocol(monkeypatch):
 
     main(["serve", "phi2", "--no-simulate", "--port", "0"])
     assert seen["ws"] is websocket_protocol() is transport.SlicedWebSocketProtocol
+
+
+def test_after_the_server_closes_the_peers_close_reply_is_still_found():
+    """The application closes with QUEUE_MAX messages unread and reads no more; the backlog behind them
+    must still be parsed, or the peer's close reply in it would wait for uvicorn's 10 s close timer."""
+    from websockets.frames import Close
+
+    texts = [f"m{k}" for k in range(QUEUE_MAX * 20)]
+    close = Frame(Opcode.CLOSE, Close(1000, "").serialize()).serialize(mask=True)
+
+    async def scenario():
+        go = asyncio.Event()
+
+        async def app(scope, receive, send):
+            await receive()
+            await send({"type": "websocket.accept"})
+            await go.wait()
+            await send({"type": "websocket.close", "code": 1000})  # and reads nothing more
+
+        proto = _protocol(app)
+        fake = FakeTransport()
+        proto.connection_made(fake)
+        proto.data_received(_handshake_and_frames(texts) + close)
+        for _ in range(1000):
+            await asyncio.sleep(0)
+        assert proto.queue.qsize() >= QUEUE_MAX and proto.backlog  # full, and more behind
+        go.set()
+        for _ in range(10000):
+            if fake.closing:
+                break
+            await asyncio.sleep(0)
+        return fake, proto
+
+    fake, proto = asyncio.run(scenario())
+    assert fake.closing and not proto.backlog  # the close reply was parsed and the connection closed

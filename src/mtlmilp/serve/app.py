@@ -19,7 +19,9 @@ Connections.  Each client has its own reader (the rate limit is a token bucket c
 arrive, before anything else), its own worker (the accepted messages, in order) and its own outbox
 (sent by its own task), so a client that floods, solves or stops reading holds up nobody else and
 never the real-time loop.  Every message is checked (:mod:`.protocol`); whatever a message does
-wrong, the reply is one ``error`` line and the session is unchanged.
+wrong, the reply is one ``error`` line and the session is unchanged.  uvicorn runs this app with
+:mod:`.transport`'s WebSocket protocol, which parses a connection's bytes a slice per event-loop turn
+(a flood parsed a read at a time held up every other client for 0.2 s).
 """
 
 from __future__ import annotations

@@ -468,7 +468,7 @@ class LiveSession:
                          "u": u.tolist(), "plan": [x.tolist()], "plan_y": [y.tolist()], "status": "finished",
                          "controller_status": "finished", "fallback": "brake", "robustness": v.get("robustness"),
                          "solve_s": 0.0, "over_budget": False, "braking": True, "regions_changed": [],
-                         "message": f"the horizon is over: {v.get('label', v.get('status'))}; braking", "done": True}
+                         "message": f"the horizon is over: {v.get('status')}; braking", "done": True}
                 if tag is not None:
                     reply["id"] = tag
                 return reply

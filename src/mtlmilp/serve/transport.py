@@ -60,27 +60,36 @@ if WebSocketsSansIOProtocol is not None:
             if self.disconnected:
                 self.backlog.clear()
                 return
-            if self.backlog and self.queue.qsize() < QUEUE_MAX:
+            if self.backlog and self.has_room():
                 piece = bytes(self.backlog[:SLICE_BYTES])
                 del self.backlog[:SLICE_BYTES]
                 super().data_received(piece)
             if self.backlog:
-                if self.queue.qsize() < QUEUE_MAX:
+                if self.has_room():
                     self.schedule_feed()
                 # else: receive() schedules the next slice when the application takes a message
             elif self.read_paused and self.queue.empty():  # all parsed, nothing waiting: read the socket again
                 self.read_paused = False
                 self.transport.resume_reading()
 
+        def has_room(self) -> bool:
+            # after our close the application reads no more: parse on, to find the peer's close reply
+            return self.close_sent or self.queue.qsize() < QUEUE_MAX
+
         def schedule_feed(self) -> None:
             if not self.feed_scheduled:
                 self.feed_scheduled = True
                 self.loop.call_soon(self.feed)
 
+        async def send(self, message: Any) -> None:
+            await super().send(message)
+            if message.get("type") == "websocket.close" and self.backlog:
+                self.schedule_feed()  # the application reads no more: parse on, for the peer's close reply
+
         async def receive(self) -> Any:
             message = await self.queue.get()
             if self.backlog:
-                if self.queue.qsize() < QUEUE_MAX:
+                if self.has_room():
                     self.schedule_feed()
             elif self.read_paused and self.queue.empty():
                 self.read_paused = False
