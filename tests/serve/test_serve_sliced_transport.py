@@ -6,7 +6,8 @@ small frames) in one event-loop callback: 0.21-0.25 s during which no other clie
 turn and only while the application keeps up.  These tests check the behaviour, not the timing: a read
 of thousands of frames is parsed in slices, in order, with other tasks running between the slices and
 the socket not read meanwhile; every frame reaches the application exactly once; the server
-``mtlmilp serve`` starts uses it.
+``mtlmilp serve`` starts uses it.  And a client's worker handles its accepted messages one per turn
+(a burst of 100 accepted pauses ran as one step of the event loop).
 """
 
 from __future__ import annotations
@@ -219,3 +220,45 @@ def test_after_the_server_closes_the_peers_close_reply_is_still_found():
 
     fake, proto = asyncio.run(scenario())
     assert fake.closing and not proto.backlog  # the close reply was parsed and the connection closed
+
+
+def test_a_burst_of_accepted_messages_is_handled_one_per_turn():
+    """A client's worker gives up the event loop after each message: 100 accepted pauses (each building and
+    broadcasting the world) no longer run as one step while every other client waits."""
+    from mtlmilp.scenarios import load_scenario
+    from mtlmilp.serve.app import Connection, LiveServer
+    from mtlmilp.serve.protocol import RateLimiter
+    from mtlmilp.serve.session import LiveSession
+
+    session = LiveSession(load_scenario("phi2"), simulate=False)
+
+    async def scenario():
+        server = LiveServer(session)
+        conn = Connection(ws=None, limiter=RateLimiter())  # type: ignore[arg-type]  # replies only queue up
+        server.clients.add(conn)
+        burst = 20
+        for k in range(burst):
+            conn.inbox.put_nowait('{"type": "pause", "paused": %s, "id": %d}' % ("true" if k % 2 == 0 else "false", k))
+        turns_between: list[int] = []
+        turns = 0
+        real_handle = server.handle
+
+        async def counted(c, raw):
+            turns_between.append(turns)
+            await real_handle(c, raw)
+
+        server.handle = counted  # type: ignore[method-assign]
+        worker = asyncio.create_task(server.work(conn))
+        while len(turns_between) < burst:
+            turns += 1
+            await asyncio.sleep(0)
+        worker.cancel()
+        return turns_between, conn
+
+    turns_between, conn = asyncio.run(scenario())
+    # another task ran between every two messages of the burst
+    assert all(b > a for a, b in zip(turns_between, turns_between[1:])), turns_between
+    import json
+
+    acks = [json.loads(text) for text, _ in conn.outbox if '"ack"' in text]
+    assert [a["id"] for a in acks] == list(range(20)) and {a["message"] for a in acks} == {"paused", "resumed"}

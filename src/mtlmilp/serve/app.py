@@ -392,10 +392,16 @@ class LiveServer:
             self.error(conn, f"internal error: {type(exc).__name__}: {exc}", msg)
 
     async def work(self, conn: Connection) -> None:
-        """One client's accepted messages, one at a time and in order."""
+        """One client's accepted messages, one at a time and in order, one per turn of the event loop.
+
+        Neither ``inbox.get()`` with messages waiting nor a message handled without a solve (a pause, a
+        region) gives up the loop, so without the explicit turn a burst of 100 accepted pauses, each
+        building and broadcasting the world, ran as one 40-50 ms step while the other clients waited.
+        """
         while True:
             raw = await conn.inbox.get()
             await self.handle(conn, raw)
+            await asyncio.sleep(0)
 
     async def websocket(self, ws: WebSocket) -> None:
         """Read one client: the rate limit is checked on arrival, so a message waiting behind a slow one
