@@ -51,7 +51,9 @@ def _client_ready(address: str):
 
 def probe(address: str, seconds: float) -> None:
     ws = _client_ready(address)
-    latencies, sent_at, seen = [], [], {}
+    latencies: list[float] = []
+    sent_at: list[float] = []
+    seen: dict[str, int] = {}
     k, end = 0, time.monotonic() + seconds
     while time.monotonic() < end:
         t0 = time.perf_counter()

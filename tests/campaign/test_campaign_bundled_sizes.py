@@ -8,12 +8,16 @@ in the small one's folder runs only the other 80 worlds.
 
 from __future__ import annotations
 
-import tomllib
 from importlib import resources
 
 import pytest
 
 from mtlmilp.campaign import list_campaigns, load_campaign
+
+try:
+    import tomllib
+except ImportError:  # Python 3.10
+    import tomli as tomllib
 
 
 def _data(name: str) -> dict:

@@ -234,7 +234,7 @@ def test_a_burst_of_accepted_messages_is_handled_one_per_turn():
 
     async def scenario():
         server = LiveServer(session)
-        conn = Connection(ws=None, limiter=RateLimiter())  # type: ignore[arg-type]  # replies only queue up
+        conn = Connection(ws=None, limiter=RateLimiter())  # no socket: the replies only queue up
         server.clients.add(conn)
         burst = 20
         for k in range(burst):
@@ -247,7 +247,7 @@ def test_a_burst_of_accepted_messages_is_handled_one_per_turn():
             turns_between.append(turns)
             await real_handle(c, raw)
 
-        server.handle = counted  # type: ignore[method-assign]
+        server.handle = counted
         worker = asyncio.create_task(server.work(conn))
         while len(turns_between) < burst:
             turns += 1
