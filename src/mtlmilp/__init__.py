@@ -17,7 +17,7 @@ from .continuous import robustness
 from .solvers.api import solve
 from .result import SynthesisResult
 from .status import Status
-from .systems import LinearSystem, MLDSystem, double_integrator
+from .systems import Disturbance, DisturbancePolicy, LinearSystem, MLDSystem, double_integrator
 
 _moved.install()  # old import paths of moved modules (mtlmilp.result, ...) for one release
 
@@ -42,6 +42,6 @@ __all__ = [
     "ControllerError", "EncodingError", "Monitor", "Problem", "SynthesisResult", "solve", "MtlMilpError", "ParseError", "Polytope", "RegionError", "RobustnessResult",
     "ScenarioError", "SolverError", "SpecError", "Status", "SystemModelError", "TrajectoryError",
     "UnknownRegionError", "horizon", "nnf", "parse", "polarity", "robustness", "__version__",
-    "LinearSystem", "MLDSystem", "double_integrator", "RecedingHorizonController",
+    "Disturbance", "DisturbancePolicy", "LinearSystem", "MLDSystem", "double_integrator", "RecedingHorizonController",
     "run_receding_horizon",
 ]

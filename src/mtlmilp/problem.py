@@ -42,6 +42,7 @@ from .logic import horizon as formula_horizon
 from .logic.bounds import robustness_cap
 from .systems.checks import argument_error, check_weights, check_x0, check_x_ref, float_array, is_real, read_only
 from .systems.kind import system_kind
+from .systems.disturbance import POLICIES, Disturbance
 from .systems.linear import DiscreteSystem
 from .logic.transform import minimum_horizon, output_names as formula_output_names, seconds_to_steps
 from .objective import Objective
@@ -238,6 +239,36 @@ def _problem_iv(problem: "Problem") -> None:
         _check_team(problem.team, system)
 
 
+def _check_robust(problem: "Problem") -> None:
+    """The rules of ``disturbance``, ``robust`` and ``policy`` (each refusal one line that says why)."""
+    dist = problem.disturbance
+    if dist is not None:
+        if not isinstance(dist, Disturbance):
+            raise SpecError(f"`disturbance` must be a mtlmilp.systems.Disturbance, got {type(dist).__name__}")
+        dist.check_system(problem.system.n_states)
+    if not isinstance(problem.robust, (bool, np.bool_)):
+        raise SpecError(f"`robust` must be true or false, got {problem.robust!r}")
+    if problem.policy not in POLICIES:
+        raise SpecError(f"`policy` must be one of {', '.join(POLICIES)}, got {problem.policy!r}")
+    if not problem.robust:
+        return
+    if dist is None:
+        raise SpecError("robust synthesis needs a disturbance: give disturbance=Disturbance(E, lower, upper) "
+                        "(a scenario's [disturbance] table)")
+    if system_kind(problem.system) != "linear":
+        raise SpecError("robust synthesis supports linear systems only (an MLD system's switching is not "
+                        "affine in the disturbance)")
+    if problem.continuous_time:
+        raise SpecError("robust synthesis is judged at the samples: it cannot be combined with continuous_time")
+    if problem.uses_inputs:
+        raise SpecError("robust synthesis: predicates on inputs are not supported (the inputs depend on the "
+                        "disturbance); use output predicates")
+    if problem.objective.maximises_robustness:
+        raise SpecError("robust synthesis: objective max_robustness is not supported; use l1 or quadratic")
+    if problem.fixed_inputs is not None:
+        raise SpecError("robust synthesis plans from the measured state: fixed past inputs are not supported")
+
+
 def _check_team(team, system) -> None:
     """A team layout must tile the stacked system's states, inputs and outputs."""
     if not isinstance(team, Team):
@@ -305,6 +336,14 @@ class Problem:
     team : Team, optional
         Set by :meth:`multi_agent`: the agents' names and where each lives in the stacked
         states, inputs and outputs (:class:`mtlmilp.team.Team`), so results split per agent.
+    disturbance : Disturbance, optional
+        ``x_{k+1} = A x_k + B u_k + E w_k`` with ``w_k`` in a box (:mod:`mtlmilp.systems.disturbance`);
+        read only by robust synthesis (a plain solve plans for ``w = 0``).
+    robust : bool
+        Plan a disturbance-feedback policy whose trajectory meets ``rho_d`` and every bound for *every*
+        disturbance in the box (:mod:`mtlmilp.solvers.robust`); needs ``disturbance``.
+    policy : {"affine", "open-loop"}
+        The policy class of robust synthesis: ``u_k = v_k + sum_{j<k} K_kj w_j``, or ``K = 0``.
     """
 
     system: DiscreteSystem
@@ -323,10 +362,14 @@ class Problem:
     continuous_time: bool = False
     path_system: DiscreteSystem | None = field(default=None, repr=False, compare=False)
     team: "Team | None" = field(default=None, repr=False, compare=False)
+    disturbance: Disturbance | None = field(default=None, repr=False, compare=False)
+    robust: bool = False
+    policy: str = "affine"
     normal_form: Formula = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         _problem_iv(self)
+        _check_robust(self)
         form = nnf(self.formula)
         if not isinstance(self.continuous_time, (bool, np.bool_)):
             raise SpecError(f"`continuous_time` must be true or false, got {self.continuous_time!r}")
@@ -363,6 +406,9 @@ class Problem:
         rho_max: float | None = None,
         continuous_time: bool = False,
         team: "Team | None" = None,
+        disturbance: Disturbance | None = None,
+        robust: bool = False,
+        policy: str = "affine",
     ) -> "Problem":
         """Validate and build a problem.
 
@@ -406,6 +452,12 @@ class Problem:
             system known only in discrete time); see :mod:`mtlmilp.continuous`.
         team : Team, optional
             The layout of a stacked team (set by :meth:`multi_agent`).
+        disturbance : Disturbance, optional
+            ``E w_k`` added to the dynamics, ``w_k`` in a box (used by robust synthesis).
+        robust : bool
+            Synthesise a policy that meets ``rho_d`` for every disturbance (needs ``disturbance``).
+        policy : {"affine", "open-loop"}
+            Robust synthesis's policy class (default disturbance feedback, ``affine``).
 
         Returns
         -------
@@ -456,7 +508,8 @@ class Problem:
                              rho_max if rho_max is not None else goal.rho_max)
         return cls(system=system, x0=x0, formula=formula, regions=regions, horizon_steps=steps, rho_d=rho_d,
                    input_weights=input_weights, state_weights=state_weights, x_ref=x_ref, name=name,
-                   objective=goal, continuous_time=continuous_time, team=team)
+                   objective=goal, continuous_time=continuous_time, team=team, disturbance=disturbance,
+                   robust=robust, policy=policy)
 
     @classmethod
     def multi_agent(cls, agents, regions=None, formula=None, separation=None, **options) -> "Problem":

@@ -264,6 +264,10 @@ class Rescale(Reduction):
     def __init__(self, method: str = "") -> None:
         self.method = method
 
+    def accepts(self, problem: Problem) -> bool:
+        # a robust problem's disturbance box is in the user's units (it is not rescaled yet): solved as it is
+        return not problem.robust
+
     def apply(self, problem: Problem, method_options: dict) -> tuple[Problem, dict, tuple | None]:
         s = check_scalable(problem)
         atoms = not _keeps_values(problem) and _needs_atoms(problem.formula)

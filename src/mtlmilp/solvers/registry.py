@@ -86,12 +86,18 @@ def _problem_atoms(request: Request):
     return "inputs" if request.problem is not None and request.problem.uses_inputs else None
 
 
+def _problem_robust(request: Request):
+    """``"robust"`` for a robust synthesis problem (a policy for every disturbance); else no constraint."""
+    return "robust" if request.problem is not None and getattr(request.problem, "robust", False) else None
+
+
 #: The capability dimensions every method declares (see the module docstring to add one).
 DIMENSIONS: tuple[Dimension, ...] = (
     Dimension("solver", "solver", lambda r: r.solver, SolverOptionsError, "highs"),
     Dimension("encoding", "encoding", lambda r: r.encoding, SpecError, "boolean"),
     Dimension("system", "system", _problem_system_kind, SpecError, "linear"),
     Dimension("atoms", "atoms over", _problem_atoms, SpecError, "outputs"),
+    Dimension("synthesis", "synthesis", _problem_robust, SpecError, "nominal"),
 )
 
 #: What a problem's objective can require of a method and its backend (name -> how a refusal names it).
@@ -267,7 +273,7 @@ REGISTRY: tuple[MethodInfo, ...] = (
         "full", "mtlmilp.solvers.full:solve_full", "full",
         "one MILP of the whole formula (Boolean or BluSTL's robustness encoding)", "exact",
         supports={"solver": ("highs", "gurobi"), "encoding": ("boolean", "robustness"), "system": ("linear", "mld"),
-                  "atoms": ("outputs", "inputs")},
+                  "atoms": ("outputs", "inputs"), "synthesis": ("nominal", "robust")},
         attributes={"highs": frozenset({"robustness_objective"}),
                     "gurobi": frozenset({"robustness_objective", "quadratic_cost"})},
         reasons={"quadratic_cost": _NO_MIQP},
@@ -282,6 +288,8 @@ REGISTRY: tuple[MethodInfo, ...] = (
         reasons={"encoding": "Algorithm 1 has one encoding of its critical constraints",
                  "robustness_objective": "Algorithm 1 stops at the first trajectory with robustness >= rho_d, so it "
                                          "cannot maximise robustness",
+                 "synthesis": "its critical atoms are those of one trajectory, not of every disturbance: use "
+                              "method 'full'",
                  "quadratic_cost": _NO_MIQP},
     ),
     MethodInfo(
@@ -293,7 +301,9 @@ REGISTRY: tuple[MethodInfo, ...] = (
                  "encoding": "it branches on the formula's Boolean structure with its own big-M-free rows",
                  "system": "an MLD system has integer auxiliaries: use method 'full'",
                  "atoms": "its row bank and output boxes cover the outputs only, not predicates on inputs "
-                          "such as 'u0 <= 0.5': use method 'full'"},
+                          "such as 'u0 <= 0.5': use method 'full'",
+                 "synthesis": "its row bank has no robust counterparts of the rows and it searches one trajectory, "
+                              "not a disturbance-feedback policy: use method 'full'"},
         reports_encoding=False,
     ),
 )
