@@ -8,6 +8,7 @@ the dynamics residual, and turns a solution that fails either into an
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 from typing import Any, Hashable, Mapping, cast
 
@@ -20,6 +21,7 @@ from .errors import SpecError
 from .problem import Problem
 from .team import AgentTrajectory, Team
 from .status import Status
+from .systems.disturbance import DisturbancePolicy
 from .systems.kind import is_linear, is_mld
 
 DYNAMICS_TOLERANCE = 1e-7
@@ -108,6 +110,56 @@ class WarmStart:
                 f"iterate={'yes' if self.iterate is not None else None})")
 
 
+@dataclass(frozen=True, eq=False)
+class RobustReport:
+    """What robust synthesis proved about its policy (:mod:`mtlmilp.solvers.robust`).
+
+    Attributes
+    ----------
+    worst_robustness : float
+        The adversary's proven minimum of the robustness over every disturbance of the box (a lower
+        bound, equal up to the MIP gap); ``-inf`` when not proven.
+    worst_disturbance : numpy.ndarray, shape (N, q)
+        A disturbance sequence that attains it.
+    worst_sampled : float
+        The monitor's robustness of the policy's trajectory under ``worst_disturbance``.
+    certified : bool
+        ``worst_robustness >= rho_d`` and every state and input bound holds over the box (proven).
+    counterexamples : tuple of numpy.ndarray
+        Every disturbance sequence the adversary found against an earlier policy (each a scenario of
+        the counterexample-guided synthesis); empty when the first policy was certified.
+    policy : str
+        ``affine`` or ``open-loop``.
+    bounds_margin : float
+        The least slack of the state and input bounds over the box.
+    rounds : int
+        Synthesis MILPs solved.
+    adversary_s : float
+        Seconds in the adversary's MILPs.
+    """
+
+    worst_robustness: float
+    worst_disturbance: np.ndarray
+    worst_sampled: float
+    certified: bool
+    counterexamples: tuple[np.ndarray, ...] = ()
+    policy: str = "affine"
+    bounds_margin: float = math.inf
+    rounds: int = 1
+    adversary_s: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        def num(v):
+            return None if v is None or not np.isfinite(v) else float(v)
+
+        return {"worst_robustness": num(self.worst_robustness),
+                "worst_disturbance": np.asarray(self.worst_disturbance).tolist(),
+                "worst_sampled": num(self.worst_sampled), "certified": self.certified,
+                "counterexamples": [np.asarray(w).tolist() for w in self.counterexamples],
+                "policy": self.policy, "bounds_margin": num(self.bounds_margin), "rounds": self.rounds,
+                "adversary_s": self.adversary_s}
+
+
 @dataclass(frozen=True)
 class SynthesisResult:
     """What a synthesis method returns (see :func:`mtlmilp.solve`).
@@ -188,6 +240,11 @@ class SynthesisResult:
     portfolio : PortfolioReport, optional
         ``method="auto"`` run as a portfolio (:mod:`mtlmilp.solvers.portfolio`): which entrant won and
         what each did; ``None`` when one method ran alone.
+    policy : DisturbancePolicy, optional
+        Robust synthesis: ``u_k = v_k + sum_{j<k} K_kj w_j`` (``x``, ``u`` are then the trajectory at the
+        disturbance box's midpoint); ``None`` otherwise.
+    robust : RobustReport, optional
+        Robust synthesis: the adversary's certificate (worst robustness and disturbance, counterexamples).
     """
 
     status: Status
@@ -222,6 +279,8 @@ class SynthesisResult:
     objective: str = "l1"
     team: Team | None = field(default=None, repr=False, compare=False)
     portfolio: Any = field(default=None, compare=False)
+    policy: DisturbancePolicy | None = field(default=None, compare=False)
+    robust: RobustReport | None = field(default=None, compare=False)
 
     @property
     def agents(self) -> dict[str, AgentTrajectory]:
@@ -298,6 +357,8 @@ class SynthesisResult:
             "extra_stats": {k: num(v) for k, v in self.extra_stats.items()},
             "trajectory": trajectory,
             "portfolio": None if self.portfolio is None else self.portfolio.to_dict(),
+            "policy": None if self.policy is None else self.policy.to_dict(),
+            "robust": None if self.robust is None else self.robust.to_dict(),
         }
         if self.team is not None:
             out["team"] = self.team.to_dict()
@@ -335,7 +396,8 @@ def problem_cost(problem: Problem, x: np.ndarray, u: np.ndarray, robustness: flo
 
 
 def dynamics_residual(problem: Problem, x: np.ndarray, u: np.ndarray) -> float:
-    """Largest ``|x_0 - x0|`` and ``|x_{k+1} - A x_k - B u_k|`` (linear systems).
+    """Largest ``|x_0 - x0|`` and ``|x_{k+1} - A x_k - B u_k|`` (linear systems; ``+ E c`` for a robust
+    problem, whose reported trajectory is the one at the disturbance box's midpoint ``c``).
 
     An MLD system's equations need the auxiliary variables: :func:`verified_result` checks them
     with ``aux``; here only the initial state is compared.
@@ -344,6 +406,8 @@ def dynamics_residual(problem: Problem, x: np.ndarray, u: np.ndarray) -> float:
     start = float(np.abs(x[0] - problem.x0).max())
     if is_linear(sysm):
         pred = x[:-1] @ np.asarray(sysm.A).T + u @ np.asarray(sysm.B).T
+        if problem.robust and problem.disturbance is not None:  # the trajectory at the box's midpoint
+            pred = pred + problem.disturbance.matrix @ problem.disturbance.midpoint
         res = float(np.abs(x[1:] - pred).max()) if len(u) else 0.0
         return max(res, start)
     return start

@@ -134,6 +134,7 @@ def encode_dynamics(
     state_weights=None,
     x_ref=None,
     cost: str | None = "l1",
+    drift=None,
 ) -> TrajectoryVars:
     """Add the trajectory of ``system`` over ``horizon_steps`` steps to ``builder``.
 
@@ -156,6 +157,9 @@ def encode_dynamics(
         Reference for the tracking term (default zero).
     cost : {"l1", "quadratic"} or None
         The form of the cost (see the module docstring).
+    drift : array_like, shape (n,) or (N, n), optional
+        A known term added to the dynamics, :math:`x_{k+1} = \dots + e_k` (a disturbance
+        ``E w_k`` fixed in advance: robust synthesis's midpoint or one of its scenarios).
 
     Returns
     -------
@@ -223,7 +227,8 @@ def encode_dynamics(
     ]
     if isinstance(system, MLDSystem):
         parts += [_apply(B2, delta, n, -1.0), _apply(B3, z, n, -1.0)]
-    builder.add_rows(*_stack(*parts), 0.0, 0.0, name="dynamics", n_rows=N * n)
+    offset = 0.0 if drift is None else np.broadcast_to(np.asarray(drift, dtype=float), (N, n)).reshape(-1)
+    builder.add_rows(*_stack(*parts), offset, offset, name="dynamics", n_rows=N * n)
 
     # -- outputs: y_k - C x_k - D1 u_k - D2 delta_k - D3 z_k = 0 ----------
     parts = [_apply(np.eye(p), y, p), _apply(system.C, x, p, -1.0)]

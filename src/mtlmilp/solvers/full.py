@@ -43,6 +43,7 @@ from ..problem import Problem
 from ..status import Status
 from ..systems.kind import is_mld
 from .registry import check, method_info
+from .robust import build_robust_model, solve_robust
 from .backends import SolverOptions, make_backend
 from ..reductions.scaling import big_m_box
 from ..result import Counts, SynthesisResult, Timings, WarmStart, verified_result
@@ -55,6 +56,11 @@ def build_full_model(problem: Problem, encoding: str | None = "boolean") -> tupl
     encoding = encoding or ENCODINGS[0]
     if encoding not in ENCODINGS:
         raise SpecError(f"encoding must be one of {', '.join(ENCODINGS)}, got {encoding!r}")
+    if problem.robust:  # the robust counterpart of the Boolean rows (mtlmilp.solvers.robust)
+        if encoding != "boolean":
+            raise SpecError("robust synthesis has the Boolean encoding only (its rows get robust counterparts)")
+        model, traj, _gains = build_robust_model(problem)
+        return model, traj
     builder, traj = base_model(problem)
     y_lo, y_hi = big_m_box(problem, traj.y_lower, traj.y_upper)
     rho_col = rho_hi = None
@@ -103,6 +109,8 @@ def solve_full(problem: Problem, *, encoding: str | None = None, solver: str = "
     """
     encoding = encoding or method_info("full").encodings[0]  # the request was checked before dispatch
     options = options or SolverOptions()
+    if problem.robust:  # a policy for every disturbance, certified by the adversary
+        return solve_robust(problem, encoding=encoding, solver=solver, options=options)
     t0 = time.perf_counter()
     model, traj = build_full_model(problem, encoding)
     t1 = time.perf_counter()

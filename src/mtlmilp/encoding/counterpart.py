@@ -1,0 +1,336 @@
+"""The robust counterpart of every row over a disturbance box (robust synthesis, :mod:`mtlmilp.solvers.robust`).
+
+With ``w_j = c + d_j``, ``|d_j| <= r`` (the box's midpoint and radius) and the policy written about
+the midpoint, ``u_k = ubar_k + sum_{j<k} K_kj d_j``, the state is
+
+.. math::
+
+    x_k = \\bar x_k + \\sum_{j<k} P_{kj} d_j, \\qquad \\bar x_{k+1} = A \\bar x_k + B \\bar u_k + E c,
+    \\qquad P_{j+1,j} = E, \\quad P_{k+1,j} = A P_{kj} + B K_{kj},
+
+linear in ``(ubar, K)`` (Goulart, Kerrigan and Maciejowski 2006).  A row ``a.y_k >= b`` holds for
+every ``d`` iff
+
+.. math::
+
+    a.\\bar y_k - \\sum_{j<k} \\sum_q r_q\\, |a.C P_{kj}[:, q]| \\ge b ,
+
+so each row gets one *margin* column ``S = sum_{j,q} r_q t_{jq}`` with ``t_{jq} >= +-(a.C P_kj)[:, q]``
+(exact at the optimum: nothing gains from a larger ``t``).  Margins are shared by every row whose
+direction ``C^T a`` is the same up to scale and sign (a box's opposite faces, a state bound on the
+same coordinate), so their number is the number of directions times ``N^2 q / 2``, not the number of
+rows.  Input bounds get the same treatment with ``K``; since ``2 sum_{j,q} r_q |K_kj[i,q]| <= hi_i - lo_i``,
+finite input bounds bound ``K``, hence ``P`` and every margin, hence finite big-M values.
+
+Open loop (``K = 0``) makes every ``P`` a constant, every margin a number: the rows are only tightened.
+
+Under a disjunction the robust row is guarded as the nominal one (:mod:`mtlmilp.encoding.predicates`),
+so a choice of face or step is made once for all disturbances: sound, and conservative.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import cast
+
+import numpy as np
+
+from ..errors import EncodingError
+from ..problem import Problem
+from ..systems.linear import LinearSystem, interval_image
+from .model import MilpBuilder
+from .predicates import _FEAS_TOL, AtomEncoder
+
+__all__ = ["PolicyColumns", "RobustAtomEncoder", "encode_policy"]
+
+
+@dataclass
+class PolicyColumns:
+    """The policy's columns and the state responses, and the shared margin columns.
+
+    ``K[k, j]`` (m, q) column indices of ``K_kj`` (``-1``: none, ``j >= k`` or open loop), ``|K| <= K_max``;
+    ``P[k, j]`` (n, q) column indices of ``P_kj`` (``-1``: a constant, ``P_const[k, j]``), with
+    interval bounds ``P_lo``, ``P_hi``.
+    """
+
+    problem: Problem
+    builder: MilpBuilder
+    affine: bool
+    K: np.ndarray
+    K_max: np.ndarray
+    P: np.ndarray
+    P_const: np.ndarray
+    P_lo: np.ndarray
+    P_hi: np.ndarray
+    radius: np.ndarray
+    _margins: dict = field(default_factory=dict)
+    _t_rows: list = field(default_factory=list)
+
+    @property
+    def N(self) -> int:
+        return self.P.shape[1]
+
+    def state_margin(self, c: np.ndarray, k: int) -> tuple[int | None, float, float, float]:
+        """The largest increase of ``c.x_k`` over the box: ``coef * column + const`` (column may be None), and
+        the largest value of the column part, as ``(column, coef, const, max_term)``."""
+        c = np.asarray(c, dtype=float)
+        nrm = float(np.linalg.norm(c))
+        if k == 0 or nrm == 0.0:
+            return None, 0.0, 0.0, 0.0
+        unit = c / nrm
+        first = unit[np.flatnonzero(np.abs(unit) > 1e-12)[0]]
+        unit = unit if first > 0 else -unit
+        key = (k, tuple(np.round(unit, 12)))
+        got = self._margins.get(key)
+        if got is None:
+            got = self._margins[key] = self._margin(unit, k)
+        col, const, hi = got
+        return col, nrm, nrm * const, nrm * hi
+
+    def _margin(self, c: np.ndarray, k: int) -> tuple[int | None, float, float]:
+        """``S = sum_{j<k} sum_q r_q |c.P_kj[:, q]|`` as ``(column or None, constant part, max of the column)``."""
+        r = self.radius
+        const = 0.0
+        terms: list[tuple[int, int, np.ndarray, np.ndarray, float, float]] = []  # (j, q, cols, vals, |max|, r_q)
+        for j in range(k):
+            for q in range(len(r)):
+                if r[q] == 0:
+                    continue
+                cols = self.P[k, j, :, q]
+                fixed = cols < 0
+                if fixed.all():
+                    const += r[q] * abs(float(c @ self.P_const[k, j, :, q]))
+                    continue
+                lo, hi = interval_image(c[None, :], self.P_lo[k, j, :, q], self.P_hi[k, j, :, q])
+                bound = max(abs(float(lo[0])), abs(float(hi[0])))
+                if bound <= 0:
+                    continue
+                terms.append((j, q, cols, c, bound, float(r[q])))
+        if not terms:
+            return None, const, 0.0
+        b = self.builder
+        t = b.add_vars(len(terms), 0.0, [tm[4] for tm in terms], name="robust_abs")
+        total = float(sum(tm[4] * tm[5] for tm in terms))
+        S = int(b.add_vars(1, 0.0, total, name="robust_margin")[0])
+        for ti, (j, q, cols, cvec, _bound, _rq) in zip(t, terms):
+            nz = np.flatnonzero((cols >= 0) & (cvec != 0))
+            cst = float(cvec[cols < 0] @ self.P_const[k, j, cols < 0, q]) if np.any(cols < 0) else 0.0
+            # t >= c.P and t >= -c.P
+            self._t_rows.append((np.append(cols[nz], ti), np.append(-cvec[nz], 1.0), cst, np.inf))
+            self._t_rows.append((np.append(cols[nz], ti), np.append(cvec[nz], 1.0), -cst, np.inf))
+        rq = np.array([tm[5] for tm in terms])
+        self._t_rows.append((np.append(t, S), np.append(-rq, 1.0), 0.0, 0.0))
+        return S, 0.0, total
+
+    def flush(self) -> None:
+        """Add the margins' rows (collected while the atoms asked for them)."""
+        if not self._t_rows:
+            return
+        sizes = [len(cols) for cols, *_ in self._t_rows]
+        rows = np.repeat(np.arange(len(sizes)), sizes)
+        self.builder.add_rows(rows, np.concatenate([c for c, *_ in self._t_rows]),
+                              np.concatenate([v for _, v, *_ in self._t_rows]),
+                              np.array([lo for *_, lo, _ in self._t_rows]),
+                              np.array([hi for *_, hi in self._t_rows]), name="robust_margins", n_rows=len(sizes))
+        self._t_rows.clear()
+
+
+def encode_policy(builder: MilpBuilder, problem: Problem, traj, affine: bool) -> PolicyColumns:
+    """Add the policy's gains, the state responses ``P``, and the robust state and input bounds.
+
+    ``traj`` is the nominal trajectory (its ``u`` columns are ``ubar``, its dynamics carry ``E c``).
+    """
+    sysm = problem.system
+    dist = problem.disturbance
+    assert dist is not None  # Problem's validator: robust needs a disturbance
+    A, B, E = np.asarray(sysm.A, float), np.asarray(cast(LinearSystem, sysm).B, float), dist.matrix
+    n, m = B.shape
+    q = E.shape[1]
+    N = problem.horizon_steps
+    r = dist.radius
+    ulo, uhi = np.asarray(sysm.input_lower, float), np.asarray(sysm.input_upper, float)
+    K = -np.ones((N, N, m, q), dtype=np.int64)
+    K_lo = np.zeros((N, N, m, q))
+    K_hi = np.zeros((N, N, m, q))
+    if affine:
+        span = uhi - ulo
+        active = r > 0
+        if np.any(active) and not np.all(np.isfinite(span)):
+            raise EncodingError("affine disturbance feedback needs finite input bounds (they bound the gains, "
+                                "hence the big-M values): give input_lower/input_upper, or use policy open-loop")
+        with np.errstate(divide="ignore", invalid="ignore"):
+            kmax = np.where(active[None, :], span[:, None] / (2.0 * np.where(active, r, 1.0))[None, :], 0.0)
+        for k in range(1, N):
+            for j in range(k):
+                cols = builder.add_vars(m * q, (-kmax).reshape(-1), kmax.reshape(-1), name="gain").reshape(m, q)
+                K[k, j] = cols
+                K_lo[k, j], K_hi[k, j] = -kmax, kmax
+    P = -np.ones((N + 1, N, n, q), dtype=np.int64)
+    P_const = np.zeros((N + 1, N, n, q))
+    P_lo = np.zeros((N + 1, N, n, q))
+    P_hi = np.zeros((N + 1, N, n, q))
+    rows: list[tuple[np.ndarray, np.ndarray, float]] = []
+    for j in range(N):
+        P_const[j + 1, j] = E
+        P_lo[j + 1, j] = P_hi[j + 1, j] = E
+        for k in range(j + 1, N):
+            if not affine:
+                P_const[k + 1, j] = A @ P_const[k, j]
+                P_lo[k + 1, j] = P_hi[k + 1, j] = P_const[k + 1, j]
+                continue
+            # interval bounds of A P_kj + B K_kj, column by column
+            for qq in range(q):
+                alo, ahi = interval_image(A, P_lo[k, j, :, qq], P_hi[k, j, :, qq])
+                blo, bhi = interval_image(B, K_lo[k, j, :, qq], K_hi[k, j, :, qq])
+                P_lo[k + 1, j, :, qq], P_hi[k + 1, j, :, qq] = alo + blo, ahi + bhi
+            cols = builder.add_vars(n * q, P_lo[k + 1, j].reshape(-1), P_hi[k + 1, j].reshape(-1),
+                                    name="response").reshape(n, q)
+            P[k + 1, j] = cols
+            # P_{k+1,j} - A P_kj - B K_kj = 0 (P_kj a constant when k = j + 1)
+            for i in range(n):
+                for qq in range(q):
+                    cs, vs = [int(cols[i, qq])], [1.0]
+                    rhs = 0.0
+                    for l in np.flatnonzero(A[i]):
+                        if P[k, j, l, qq] >= 0:
+                            cs.append(int(P[k, j, l, qq]))
+                            vs.append(-A[i, l])
+                        else:
+                            rhs += A[i, l] * P_const[k, j, l, qq]
+                    for l in np.flatnonzero(B[i]):
+                        if K[k, j, l, qq] >= 0:
+                            cs.append(int(K[k, j, l, qq]))
+                            vs.append(-B[i, l])
+                    rows.append((np.array(cs), np.array(vs), rhs))
+    if rows:
+        sizes = [len(c) for c, *_ in rows]
+        builder.add_rows(np.repeat(np.arange(len(rows)), sizes), np.concatenate([c for c, *_ in rows]),
+                         np.concatenate([v for _, v, _ in rows]), np.array([x[2] for x in rows]),
+                         np.array([x[2] for x in rows]), name="responses", n_rows=len(rows))
+    pc = PolicyColumns(problem, builder, affine, K, K_hi, P, P_const, P_lo, P_hi, r)
+    _robust_bounds(pc, traj)
+    return pc
+
+
+def _robust_bounds(pc: PolicyColumns, traj) -> None:
+    """``xbar_k +- S <= bounds`` for every finite state bound, ``ubar_k +- S^u`` for every finite input bound."""
+    problem, builder = pc.problem, pc.builder
+    sysm = problem.system
+    n = sysm.n_states
+    N = pc.N
+    lo, hi = np.asarray(sysm.state_lower, float), np.asarray(sysm.state_upper, float)
+    cols_l, vals_l, los, his = [], [], [], []
+    for k in range(1, N + 1):
+        for i in range(n):
+            if not (np.isfinite(lo[i]) or np.isfinite(hi[i])):
+                continue
+            col, coef, const, _ = pc.state_margin(np.eye(n)[i], k)
+            x = int(traj.x[k, i])
+            for sign, bound in ((1.0, hi[i]), (-1.0, lo[i])):
+                if not np.isfinite(bound):
+                    continue
+                # sign * x + S <= sign * bound
+                cs, vs = [x], [sign]
+                if col is not None:
+                    cs.append(col)
+                    vs.append(coef)
+                cols_l.append(cs)
+                vals_l.append(vs)
+                los.append(-np.inf)
+                his.append(sign * bound - const)
+    ulo, uhi = np.asarray(sysm.input_lower, float), np.asarray(sysm.input_upper, float)
+    r = pc.radius
+    if pc.affine:
+        for k in range(1, N):
+            for i in range(sysm.n_inputs):
+                terms = [(int(pc.K[k, j, i, q]), float(r[q]), float(pc.K_max[k, j, i, q]))
+                         for j in range(k) for q in range(len(r)) if r[q] > 0 and pc.K[k, j, i, q] >= 0]
+                if not terms:
+                    continue
+                t = builder.add_vars(len(terms), 0.0, [tm[2] for tm in terms], name="robust_abs")
+                for ti, (kc, _rq, _b) in zip(t, terms):
+                    cols_l += [[kc, int(ti)], [kc, int(ti)]]
+                    vals_l += [[-1.0, 1.0], [1.0, 1.0]]
+                    los += [0.0, 0.0]
+                    his += [np.inf, np.inf]
+                u = int(traj.u[k, i])
+                for sign, bound in ((1.0, uhi[i]), (-1.0, ulo[i])):
+                    if not np.isfinite(bound):
+                        continue
+                    cols_l.append([u, *map(int, t)])
+                    vals_l.append([sign, *(tm[1] for tm in terms)])
+                    los.append(-np.inf)
+                    his.append(sign * bound)
+    if cols_l:
+        sizes = [len(c) for c in cols_l]
+        builder.add_rows(np.repeat(np.arange(len(sizes)), sizes), np.concatenate(cols_l), np.concatenate(vals_l),
+                         np.array(los), np.array(his), name="robust_bounds", n_rows=len(sizes))
+
+
+class RobustAtomEncoder(AtomEncoder):
+    """:class:`AtomEncoder` whose every row holds for every disturbance of the box (its robust counterpart).
+
+    A safe row ``a.y_k <= thr`` becomes ``a.ybar_k + S <= thr``, a separating face ``a.y_k >= thr``
+    becomes ``a.ybar_k - S >= thr``, with ``S`` the margin of direction ``C^T a`` at step ``k``
+    (:meth:`PolicyColumns.state_margin`); big-M values add the margin's largest value.
+    """
+
+    def __init__(self, *args, policy: PolicyColumns, C: np.ndarray, **kwargs):
+        super().__init__(*args, **kwargs)
+        if self.rho_col is not None:
+            raise EncodingError("robust synthesis does not maximise robustness")
+        self.policy = policy
+        self.C = np.asarray(C, float)
+
+    def _margin(self, a: np.ndarray, k: int):
+        return self.policy.state_margin(self.C.T @ a, k)
+
+    def safe(self, node, k: int, guard: int | None) -> None:
+        hs = self.halfspaces(node, k)
+        cols_k = self.y[k]
+        for a, b, (nz, a_nz) in zip(hs.A, hs.b, self._face_nonzeros(node, hs, k)):
+            col, coef, const, top = self._margin(a, k)
+            thr = b - self.rho - const
+            cols, vals = cols_k[nz], a_nz
+            if col is not None:
+                cols, vals = np.append(cols, col), np.append(vals, coef)
+            if guard is None:
+                self.sink.add(cols, vals, -np.inf, thr)
+                continue
+            _, mx = self._bounds(a, k, hs.label, "max")
+            M = mx + top - thr
+            if M <= _FEAS_TOL:
+                continue
+            self.sink.add(np.append(cols, guard), np.append(vals, M), -np.inf, thr + M)
+
+    def unsafe(self, node, k: int, guard: int | None) -> np.ndarray | None:
+        hs = self.halfspaces(node, k)
+        cols_k = self.y[k]
+        faces, Ms, margins = [], [], []
+        for i, (a, b) in enumerate(zip(hs.A, hs.b)):
+            col, coef, const, top = self._margin(a, k)
+            thr = b + self.rho + const
+            mn, mx = self._bounds(a, k, hs.label, "min")
+            if mn - top >= thr - _FEAS_TOL:
+                return None  # this face always separates, whatever the disturbance
+            if mx < thr - _FEAS_TOL:
+                continue  # this face can never separate
+            faces.append(i)
+            Ms.append(thr + top - mn)
+            margins.append((col, coef, thr))
+        if not faces:
+            self.false(guard)
+            return np.zeros(0, dtype=np.int64)
+        w = self.builder.add_vars(len(faces), 0.0, 1.0, integer=True, name="face")
+        if guard is None:
+            self.sink.add(w, np.ones(len(faces)), 1.0, np.inf)
+        else:
+            self.sink.add(np.append(w, guard), np.append(np.ones(len(faces)), -1.0), 0.0, np.inf)
+        nonzeros = self._face_nonzeros(node, hs, k)
+        for wi, i, M, (col, coef, thr) in zip(w, faces, Ms, margins):
+            nz, a_nz = nonzeros[i]
+            cols, vals = np.append(cols_k[nz], wi), np.append(a_nz, -M)
+            if col is not None:
+                cols, vals = np.append(cols, col), np.append(vals, -coef)
+            self.sink.add(cols, vals, thr - M, np.inf)
+        return w
