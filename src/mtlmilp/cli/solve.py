@@ -49,6 +49,12 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--continuous-time", action="store_true",
                    help="require rho_d between samples too, on the true path (default: the scenario's "
                         "[spec] continuous_time)")
+    p.add_argument("--robust", action="store_true",
+                   help="synthesise a policy that meets rho_d and every bound for every disturbance of the "
+                        "scenario's [disturbance] box, certified by an exact adversary (default: [spec] robust)")
+    p.add_argument("--policy", choices=("open-loop", "affine"), default=None,
+                   help="robust synthesis's policy class: affine disturbance feedback u_k = v_k + sum_j<k K_kj w_j "
+                        "(default: [spec] policy, else affine) or open loop (K = 0)")
     p.add_argument("--time-limit", type=float, default=None, metavar="S", help="seconds for the whole method")
     p.add_argument("--threads", type=int, default=1, help="solver threads (default 1)")
     p.add_argument("--mip-gap", type=float, default=1e-6, help="relative MIP gap (default 1e-6)")
@@ -94,6 +100,12 @@ def run(args: argparse.Namespace) -> int:
     problem = scenario.problem
     if args.continuous_time and not problem.continuous_time:
         problem = with_continuous_time(problem)
+    if args.robust or args.policy is not None:
+        if problem.disturbance is None:
+            error(f"{'--robust' if args.robust else '--policy'} needs a [disturbance] table (matrix, lower, upper) "
+                  "in the scenario")
+            return EXIT_BAD_INPUT
+        problem = with_robust(problem, args.robust or problem.robust, args.policy)
     report = Report()  # a closed stdout (`| head -1`) must not cost the files asked for
     if args.write_model is not None:
         write_full_model(problem, args.write_model, encoding=encoding,
@@ -158,6 +170,14 @@ def _with_conflict(result, problem):
     limit = min(CONFLICT_SEARCH_S, max(2.0, 2.0 * result.timings.total_s))
     found = conflicting_parts(problem, time_limit=limit)
     return result if found is None else replace(result, message=f"{result.message}; {found}")
+
+
+def with_robust(problem, robust: bool, policy: str | None):
+    """``problem`` with robust synthesis on (and its policy class, if given); the problem's rules refuse what
+    cannot be robust (an MLD system, continuous time) in one line."""
+    from dataclasses import replace
+
+    return replace(problem, robust=robust, policy=policy or problem.policy)
 
 
 def with_continuous_time(problem):
@@ -247,6 +267,13 @@ def summary(result, scenario, verbose: bool = False) -> str:
     if r.robustness_continuous is not None:
         mode = "required" if r.continuous_time else "not required"
         lines.append(f"  continuous-time robustness >= {r.robustness_continuous:.6g} (between samples; {mode})")
+    if r.robust is not None:
+        rb = r.robust
+        state = "certified" if rb.certified else "NOT certified"
+        lines.append(f"  robust ({rb.policy} policy): {state}; worst robustness over the box {rb.worst_robustness:.6g} "
+                     f"(monitor at the worst disturbance: {rb.worst_sampled:.6g}); {len(rb.counterexamples)} "
+                     f"counterexamples, {rb.rounds} synthesis MILPs, adversary {rb.adversary_s * 1e3:.0f} ms")
+        lines.append("  the cost and the trajectory above are those at the disturbance box's midpoint")
     if r.critical is not None:
         c = r.critical
         face = "" if c.face is None else f", face {c.face}"
@@ -268,6 +295,30 @@ def summary(result, scenario, verbose: bool = False) -> str:
             lines.append(f"    {it.iteration:>3} {it.atom:<16} {it.step:>4} {str(it.safe):>5} "
                          f"{it.robustness:>11.4g} {cost:>10} {it.binaries:>8} {it.solve_s * 1e3:>9.1f}")
     return "\n".join(lines)
+
+
+#: Sampled disturbance sequences drawn in a robust result's figure.
+PLOT_SAMPLES = 200
+
+
+def _draw_disturbed(ax, result, problem) -> None:
+    """The policy's paths under uniformly sampled disturbances, and under the adversary's worst one."""
+    import numpy as np
+
+    from ..plotting.disturbed import plot_disturbed_paths
+    from ..solvers.adversary import policy_trajectory
+
+    if problem.system.n_outputs < 2:
+        return
+    rng = np.random.default_rng(0)
+    dist = problem.disturbance
+    paths = [problem.outputs(policy_trajectory(problem, result.policy, dist.sample(rng, problem.horizon_steps))[0])
+             for _ in range(PLOT_SAMPLES)]
+    worst = None
+    if result.robust is not None:
+        worst = problem.outputs(policy_trajectory(problem, result.policy, result.robust.worst_disturbance)[0])
+    plot_disturbed_paths(ax, paths, worst=worst, label=f"{PLOT_SAMPLES} sampled disturbances")
+    ax.legend(fontsize=7, loc="best")
 
 
 #: A team's figure shows the inputs too when it has at most this many agents.
@@ -298,6 +349,8 @@ def save_plot(result, scenario, path: str) -> None:
         fig, (ax_y, ax_u) = plt.subplots(1, 2, figsize=(11, 4.8), gridspec_kw={"width_ratios": [1.3, 1]})
     try:
         plot_scenario(result, problem, ax=ax_y, workspace=scenario.workspace)
+        if result.policy is not None and layout != "space":
+            _draw_disturbed(ax_y, result, problem)
         if ax_u is not None:
             names = None if team is None else [f"{a.name}.u{k}" for a in team.agents
                                                for k in range(a.inputs[1] - a.inputs[0])]

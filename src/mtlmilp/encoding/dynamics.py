@@ -158,7 +158,7 @@ def encode_dynamics(
     cost : {"l1", "quadratic"} or None
         The form of the cost (see the module docstring).
     drift : array_like, shape (n,) or (N, n), optional
-        A known term added to the dynamics, :math:`x_{k+1} = \dots + e_k` (a disturbance
+        A known term added to the dynamics, :math:`x_{k+1} = \\dots + e_k` (a disturbance
         ``E w_k`` fixed in advance: robust synthesis's midpoint or one of its scenarios).
 
     Returns

@@ -20,6 +20,11 @@ The layout (issue 3, part 6) is::
     robustness = 0.5                  # rho_d (margin semantics)
     horizon = 10.0                    # seconds; optional when every operator is bounded
     continuous_time = false           # true: rho_d between samples too (mtlmilp.continuous)
+    robust = false                    # true: a policy for every disturbance of [disturbance]
+    policy = "affine"                 # or "open-loop" (robust synthesis's policy class)
+    [disturbance]                     # x_{k+1} = A x_k + B u_k + E w_k, lower <= w_k <= upper
+    matrix = [[0, 0], [0, 0], [1, 0], [0, 1]]   # E (n x q)
+    lower = [-0.1, -0.1]; upper = [0.1, 0.1]
     [objective]
     kind = "l1"                       # or "quadratic" or "max_robustness" (mtlmilp.objective)
     input_weights = [1.0, 1.0]        # R of J = sum_k ||diag(R) u_k||_1 (quadratic: u_k' R u_k)
@@ -98,6 +103,7 @@ from ..logic import parse, polarity
 from ..logic import regions as formula_regions
 from ..problem import Problem, negative_rho_d_message
 from ..systems.checks import check_weights, check_x0
+from ..systems.disturbance import POLICIES, Disturbance
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -117,7 +123,7 @@ MAX_MAGNITUDE = 1e12
 PLACEHOLDER_SIDE = 1e-3
 
 _TOP_KEYS = ("name", "description", "dt", "system", "agents", "regions", "spec", "objective", "solver", "workspace",
-             "events")
+             "events", "disturbance")
 _BOUND_KEYS = ("state_lower", "state_upper", "input_lower", "input_upper")
 _SYSTEM_KEYS = {
     "double_integrator": ("kind", "dim", "x0", *_BOUND_KEYS, "outputs", "output_names"),
@@ -129,7 +135,8 @@ _SYSTEM_KEYS = {
 _REGION_KEYS = ("box", "A", "b")
 #: A shared region's name in a team (it is qualified per agent: ``r1.NAME``).
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
-_SPEC_KEYS = ("formula", "robustness", "horizon", "continuous_time", "separation")
+_SPEC_KEYS = ("formula", "robustness", "horizon", "continuous_time", "separation", "robust", "policy")
+_DISTURBANCE_KEYS = ("matrix", "lower", "upper")
 _AGENT_KEYS = ("name", "x0", "system", "formula")
 #: A team problem's argument -> its TOML key; else the first key whose words occur in the message.
 _TEAM_KEYS: dict[str | None, str] = {"separation": "spec.separation", "formula": "spec.formula", "input_weights": "objective.input_weights",
@@ -506,11 +513,12 @@ class _Parser:
         weights.update(self.objective(objective))
 
         solver = self.solver(data.get("solver", {}))
+        robust = self.robust_options(spec, data.get("disturbance"), system.n_states)
 
         all_regions = {**regions, **{k: v for k, v in placeholders.items() if k in formula_regions(formula)}}
         try:
             problem = Problem.create(system, x0, formula, all_regions, rho_d=rho_d, horizon=horizon, name=name,
-                                     continuous_time=continuous_time, **weights)
+                                     continuous_time=continuous_time, **weights, **robust)
         except MtlMilpError as exc:
             key = _PROBLEM_KEYS.get(getattr(exc, "argument", None))
             if key is not None:  # one of Problem's rules, under the TOML key of its argument
@@ -566,6 +574,36 @@ class _Parser:
             raise self.fail("spec.continuous_time", f"must be true or false, got {_type(continuous_time)}")
         return rho_d, horizon, continuous_time
 
+    def robust_options(self, spec, table, n_states: int) -> dict:
+        """``disturbance``, ``robust`` and ``policy`` for :meth:`Problem.create` from ``[disturbance]`` and ``[spec]``."""
+        out: dict[str, Any] = {}
+        robust = spec.get("robust", False)
+        if not isinstance(robust, bool):
+            raise self.fail("spec.robust", f"must be true or false, got {_type(robust)}")
+        if "policy" in spec:
+            out["policy"] = self.string(spec["policy"], "spec.policy", POLICIES)
+        if table is not None:
+            t = self.table(table, "disturbance", _DISTURBANCE_KEYS)
+            for key in _DISTURBANCE_KEYS:
+                if key not in t:
+                    raise self.fail(f"disturbance.{key}", "is missing")
+            E = self.matrix(t["matrix"], "disturbance.matrix", rows=n_states, what_rows=f"the system has {n_states} states")
+            q = E.shape[1]
+            lower = self.vector(t["lower"], "disturbance.lower", q, f"one entry per column of the matrix ({q})")
+            upper = self.vector(t["upper"], "disturbance.upper", q, f"one entry per column of the matrix ({q})")
+            try:
+                out["disturbance"] = Disturbance(E, lower, upper)
+            except MtlMilpError as exc:
+                carried = cast(_ArgumentError, exc)
+                key = getattr(exc, "argument", "disturbance")
+                raise self.fail(key if getattr(exc, "index", None) is None else f"{key}[{carried.index}]",
+                                getattr(exc, "detail", str(exc))) from None
+        elif robust:
+            raise self.fail("disturbance", "is missing: `[spec] robust = true` needs a [disturbance] table "
+                                           "(matrix, lower, upper)")
+        out["robust"] = robust
+        return out
+
     def team_scenario(self, data, name: str, description: str, dt: float) -> Scenario:
         """A team (``[[agents]]``): one stacked problem (:mod:`mtlmilp.team`)."""
         from ..team import Agent
@@ -606,6 +644,9 @@ class _Parser:
         p = agents[0].system.n_outputs
         regions, workspace = self.regions(data, p)
         spec = self.table(data.get("spec", {}), "spec", _SPEC_KEYS)
+        if "disturbance" in data or spec.get("robust", False):
+            raise self.fail("disturbance" if "disturbance" in data else "spec.robust",
+                            "robust synthesis of a team is not supported yet (one system only)")
         joint = self.formula(spec["formula"], "spec.formula") if "formula" in spec else None
         separation = None
         if "separation" in spec:
