@@ -41,34 +41,38 @@ from ..systems.linear import LinearSystem, interval_image
 from .model import MilpBuilder
 from .predicates import _FEAS_TOL, AtomEncoder
 
-__all__ = ["PolicyColumns", "RobustAtomEncoder", "encode_policy"]
+__all__ = ["PolicyColumns", "RobustAtomEncoder", "encode_policy", "robust_state_bounds"]
 
 
 @dataclass
 class PolicyColumns:
     """The policy's columns and the state responses, and the shared margin columns.
 
-    ``K[k, j]`` (m, q) column indices of ``K_kj`` (``-1``: none, ``j >= k`` or open loop), ``|K| <= K_max``;
-    ``P[k, j]`` (n, q) column indices of ``P_kj`` (``-1``: a constant, ``P_const[k, j]``), with
-    interval bounds ``P_lo``, ``P_hi``.
+    ``K_kj = Kp[k, j] - Km[k, j]`` (m, q) column indices of its non-negative parts (``-1``: none, ``j >= k``
+    or open loop), ``|K| <= K_max``; ``P_kj = Pp[k, j] - Pm[k, j]`` (n, q) likewise (``-1``: a constant,
+    ``P_const[k, j]``), with interval bounds ``P_lo``, ``P_hi``.
     """
 
     problem: Problem
     builder: MilpBuilder
     affine: bool
-    K: np.ndarray
+    Kp: np.ndarray
+    Km: np.ndarray
     K_max: np.ndarray
-    P: np.ndarray
+    Pp: np.ndarray
+    Pm: np.ndarray
     P_const: np.ndarray
     P_lo: np.ndarray
     P_hi: np.ndarray
     radius: np.ndarray
     _margins: dict = field(default_factory=dict)
     _t_rows: list = field(default_factory=list)
+    #: State coordinates whose robust bounds a margin's column bound relies on (they must get their rows).
+    relied_on: set = field(default_factory=set)
 
     @property
     def N(self) -> int:
-        return self.P.shape[1]
+        return self.Pp.shape[1]
 
     def state_margin(self, c: np.ndarray, k: int) -> tuple[int | None, float, float, float]:
         """The largest increase of ``c.x_k`` over the box: ``coef * column + const`` (column may be None), and
@@ -88,38 +92,60 @@ class PolicyColumns:
         return col, nrm, nrm * const, nrm * hi
 
     def _margin(self, c: np.ndarray, k: int) -> tuple[int | None, float, float]:
-        """``S = sum_{j<k} sum_q r_q |c.P_kj[:, q]|`` as ``(column or None, constant part, max of the column)``."""
+        """``S = sum_{j<k} sum_q r_q |c.P_kj[:, q]|`` as ``(column or None, constant part, max of the column)``.
+
+        ``P = P+ - P-`` with both parts non-negative, so along a coordinate ``e_i`` the term is
+        ``r_q (P+ + P-)[i, q]`` (no row: at least ``|P[i, q]|``, and equal where it matters); along any
+        other direction an auxiliary ``t >= +-c.P`` per (step, component).
+        """
         r = self.radius
         const = 0.0
-        terms: list[tuple[int, int, np.ndarray, np.ndarray, float, float]] = []  # (j, q, cols, vals, |max|, r_q)
+        nonzero = np.flatnonzero(c != 0)
+        coordinate = int(nonzero[0]) if len(nonzero) == 1 else None
+        s_cols: list[int] = []
+        s_vals: list[float] = []
+        total = 0.0
+        t_terms: list[tuple[int, int, float, float]] = []  # (j, q, bound, r_q)
         for j in range(k):
             for q in range(len(r)):
                 if r[q] == 0:
                     continue
-                cols = self.P[k, j, :, q]
-                fixed = cols < 0
-                if fixed.all():
+                if self.Pp[k, j, 0, q] < 0:  # a constant response (k = j + 1: E)
                     const += r[q] * abs(float(c @ self.P_const[k, j, :, q]))
                     continue
                 lo, hi = interval_image(c[None, :], self.P_lo[k, j, :, q], self.P_hi[k, j, :, q])
                 bound = max(abs(float(lo[0])), abs(float(hi[0])))
                 if bound <= 0:
                     continue
-                terms.append((j, q, cols, c, bound, float(r[q])))
-        if not terms:
+                total += r[q] * bound
+                if coordinate is not None:
+                    s_cols += [int(self.Pp[k, j, coordinate, q]), int(self.Pm[k, j, coordinate, q])]
+                    s_vals += [float(r[q] * c[coordinate])] * 2
+                else:
+                    t_terms.append((j, q, bound, float(r[q])))
+        if not s_cols and not t_terms:
             return None, const, 0.0
         b = self.builder
-        t = b.add_vars(len(terms), 0.0, [tm[4] for tm in terms], name="robust_abs")
-        total = float(sum(tm[4] * tm[5] for tm in terms))
+        # the robust state bounds (always added) give S_{e_i} <= (hi_i - lo_i) / 2, and |c.v| <= sum_i |c_i| |v_i|:
+        # a far smaller bound than the intervals of P when the gains' bounds are loose (big-M values follow it)
+        sysm = self.problem.system
+        half = (np.asarray(sysm.state_upper, float) - np.asarray(sysm.state_lower, float)) / 2.0
+        used = np.abs(c) > 0
+        if np.all(np.isfinite(half[used])):
+            total = min(total, float(np.abs(c[used]) @ half[used]))
+            self.relied_on.update(int(i) for i in np.flatnonzero(used))
+        if t_terms:
+            t = b.add_vars(len(t_terms), 0.0, [tm[2] for tm in t_terms], name="robust_abs")
+            for ti, (j, q, _bound, rq) in zip(t, t_terms):
+                cols = np.concatenate([self.Pp[k, j, nonzero, q], self.Pm[k, j, nonzero, q], [ti]])
+                pv = c[nonzero]
+                # t - c.P+ + c.P- >= 0 and t + c.P+ - c.P- >= 0
+                self._t_rows.append((cols, np.concatenate([-pv, pv, [1.0]]), 0.0, np.inf))
+                self._t_rows.append((cols, np.concatenate([pv, -pv, [1.0]]), 0.0, np.inf))
+                s_cols.append(int(ti))
+                s_vals.append(rq)
         S = int(b.add_vars(1, 0.0, total, name="robust_margin")[0])
-        for ti, (j, q, cols, cvec, _bound, _rq) in zip(t, terms):
-            nz = np.flatnonzero((cols >= 0) & (cvec != 0))
-            cst = float(cvec[cols < 0] @ self.P_const[k, j, cols < 0, q]) if np.any(cols < 0) else 0.0
-            # t >= c.P and t >= -c.P
-            self._t_rows.append((np.append(cols[nz], ti), np.append(-cvec[nz], 1.0), cst, np.inf))
-            self._t_rows.append((np.append(cols[nz], ti), np.append(cvec[nz], 1.0), -cst, np.inf))
-        rq = np.array([tm[5] for tm in terms])
-        self._t_rows.append((np.append(t, S), np.append(-rq, 1.0), 0.0, 0.0))
+        self._t_rows.append((np.array([S, *s_cols]), np.array([1.0, *(-v for v in s_vals)]), 0.0, 0.0))
         return S, 0.0, total
 
     def flush(self) -> None:
@@ -136,9 +162,11 @@ class PolicyColumns:
 
 
 def encode_policy(builder: MilpBuilder, problem: Problem, traj, affine: bool) -> PolicyColumns:
-    """Add the policy's gains, the state responses ``P``, and the robust state and input bounds.
+    """Add the policy's gains, the state responses ``P`` and the robust input bounds.
 
     ``traj`` is the nominal trajectory (its ``u`` columns are ``ubar``, its dynamics carry ``E c``).
+    The robust state bounds follow with :func:`robust_state_bounds` (after the formula's rows, which
+    decide which margins exist).
     """
     sysm = problem.system
     dist = problem.disturbance
@@ -149,7 +177,8 @@ def encode_policy(builder: MilpBuilder, problem: Problem, traj, affine: bool) ->
     N = problem.horizon_steps
     r = dist.radius
     ulo, uhi = np.asarray(sysm.input_lower, float), np.asarray(sysm.input_upper, float)
-    K = -np.ones((N, N, m, q), dtype=np.int64)
+    Kp = -np.ones((N, N, m, q), dtype=np.int64)
+    Km = -np.ones((N, N, m, q), dtype=np.int64)
     K_lo = np.zeros((N, N, m, q))
     K_hi = np.zeros((N, N, m, q))
     if affine:
@@ -162,14 +191,15 @@ def encode_policy(builder: MilpBuilder, problem: Problem, traj, affine: bool) ->
             kmax = np.where(active[None, :], span[:, None] / (2.0 * np.where(active, r, 1.0))[None, :], 0.0)
         for k in range(1, N):
             for j in range(k):
-                cols = builder.add_vars(m * q, (-kmax).reshape(-1), kmax.reshape(-1), name="gain").reshape(m, q)
-                K[k, j] = cols
+                Kp[k, j] = builder.add_vars(m * q, 0.0, kmax.reshape(-1), name="gain").reshape(m, q)
+                Km[k, j] = builder.add_vars(m * q, 0.0, kmax.reshape(-1), name="gain").reshape(m, q)
                 K_lo[k, j], K_hi[k, j] = -kmax, kmax
-    P = -np.ones((N + 1, N, n, q), dtype=np.int64)
+    Pp = -np.ones((N + 1, N, n, q), dtype=np.int64)
+    Pm = -np.ones((N + 1, N, n, q), dtype=np.int64)
     P_const = np.zeros((N + 1, N, n, q))
     P_lo = np.zeros((N + 1, N, n, q))
     P_hi = np.zeros((N + 1, N, n, q))
-    rows: list[tuple[np.ndarray, np.ndarray, float]] = []
+    rows: list[tuple[list[int], list[float], float]] = []
     for j in range(N):
         P_const[j + 1, j] = E
         P_lo[j + 1, j] = P_hi[j + 1, j] = E
@@ -183,45 +213,51 @@ def encode_policy(builder: MilpBuilder, problem: Problem, traj, affine: bool) ->
                 alo, ahi = interval_image(A, P_lo[k, j, :, qq], P_hi[k, j, :, qq])
                 blo, bhi = interval_image(B, K_lo[k, j, :, qq], K_hi[k, j, :, qq])
                 P_lo[k + 1, j, :, qq], P_hi[k + 1, j, :, qq] = alo + blo, ahi + bhi
-            cols = builder.add_vars(n * q, P_lo[k + 1, j].reshape(-1), P_hi[k + 1, j].reshape(-1),
-                                    name="response").reshape(n, q)
-            P[k + 1, j] = cols
+            big = np.maximum(np.abs(P_lo[k + 1, j]), np.abs(P_hi[k + 1, j])).reshape(-1)
+            Pp[k + 1, j] = builder.add_vars(n * q, 0.0, big, name="response").reshape(n, q)
+            Pm[k + 1, j] = builder.add_vars(n * q, 0.0, big, name="response").reshape(n, q)
             # P_{k+1,j} - A P_kj - B K_kj = 0 (P_kj a constant when k = j + 1)
             for i in range(n):
                 for qq in range(q):
-                    cs, vs = [int(cols[i, qq])], [1.0]
+                    cs, vs = [int(Pp[k + 1, j, i, qq]), int(Pm[k + 1, j, i, qq])], [1.0, -1.0]
                     rhs = 0.0
                     for l in np.flatnonzero(A[i]):
-                        if P[k, j, l, qq] >= 0:
-                            cs.append(int(P[k, j, l, qq]))
-                            vs.append(-A[i, l])
+                        if Pp[k, j, l, qq] >= 0:
+                            cs += [int(Pp[k, j, l, qq]), int(Pm[k, j, l, qq])]
+                            vs += [-A[i, l], A[i, l]]
                         else:
                             rhs += A[i, l] * P_const[k, j, l, qq]
                     for l in np.flatnonzero(B[i]):
-                        if K[k, j, l, qq] >= 0:
-                            cs.append(int(K[k, j, l, qq]))
-                            vs.append(-B[i, l])
-                    rows.append((np.array(cs), np.array(vs), rhs))
+                        if Kp[k, j, l, qq] >= 0:
+                            cs += [int(Kp[k, j, l, qq]), int(Km[k, j, l, qq])]
+                            vs += [-B[i, l], B[i, l]]
+                    rows.append((cs, vs, rhs))
     if rows:
-        sizes = [len(c) for c, *_ in rows]
-        builder.add_rows(np.repeat(np.arange(len(rows)), sizes), np.concatenate([c for c, *_ in rows]),
-                         np.concatenate([v for _, v, _ in rows]), np.array([x[2] for x in rows]),
+        sizes = [len(cs) for cs, _, _ in rows]
+        builder.add_rows(np.repeat(np.arange(len(rows)), sizes), np.concatenate([cs for cs, _, _ in rows]),
+                         np.concatenate([vs for _, vs, _ in rows]), np.array([x[2] for x in rows]),
                          np.array([x[2] for x in rows]), name="responses", n_rows=len(rows))
-    pc = PolicyColumns(problem, builder, affine, K, K_hi, P, P_const, P_lo, P_hi, r)
-    _robust_bounds(pc, traj)
+    pc = PolicyColumns(problem, builder, affine, Kp, Km, K_hi, Pp, Pm, P_const, P_lo, P_hi, r)
+    _robust_input_bounds(pc, traj)
     return pc
 
 
-def _robust_bounds(pc: PolicyColumns, traj) -> None:
-    """``xbar_k +- S <= bounds`` for every finite state bound, ``ubar_k +- S^u`` for every finite input bound."""
+def robust_state_bounds(pc: PolicyColumns, traj, states=None) -> None:
+    """``xbar_k +- S <= bounds`` for every finite bound of the states ``states`` (default all) and of every
+    state a margin's column bound relies on.  A caller that leaves states out solves a relaxation and must
+    check those bounds over the box afterwards (the adversary does)."""
     problem, builder = pc.problem, pc.builder
     sysm = problem.system
     n = sysm.n_states
     N = pc.N
+    chosen = set(range(n)) if states is None else set(states) | pc.relied_on
     lo, hi = np.asarray(sysm.state_lower, float), np.asarray(sysm.state_upper, float)
-    cols_l, vals_l, los, his = [], [], [], []
+    cols_l: list = []
+    vals_l: list = []
+    los: list = []
+    his: list = []
     for k in range(1, N + 1):
-        for i in range(n):
+        for i in sorted(chosen):
             if not (np.isfinite(lo[i]) or np.isfinite(hi[i])):
                 continue
             col, coef, const, _ = pc.state_margin(np.eye(n)[i], k)
@@ -238,33 +274,45 @@ def _robust_bounds(pc: PolicyColumns, traj) -> None:
                 vals_l.append(vs)
                 los.append(-np.inf)
                 his.append(sign * bound - const)
+    _add(builder, cols_l, vals_l, los, his, "robust_state_bounds")
+    pc.flush()
+
+
+def _add(builder: MilpBuilder, cols_l, vals_l, los, his, name: str) -> None:
+    if cols_l:
+        sizes = [len(c) for c in cols_l]
+        builder.add_rows(np.repeat(np.arange(len(sizes)), sizes), np.concatenate(cols_l), np.concatenate(vals_l),
+                         np.array(los), np.array(his), name=name, n_rows=len(sizes))
+
+
+def _robust_input_bounds(pc: PolicyColumns, traj) -> None:
+    """``ubar_k +- S^u <= bounds`` for every finite input bound, ``S^u = sum_{j,q} r_q |K_kj[i, q]|``."""
+    builder = pc.builder
+    sysm = pc.problem.system
+    N = pc.N
+    cols_l: list = []
+    vals_l: list = []
+    los: list = []
+    his: list = []
     ulo, uhi = np.asarray(sysm.input_lower, float), np.asarray(sysm.input_upper, float)
     r = pc.radius
     if pc.affine:
         for k in range(1, N):
             for i in range(sysm.n_inputs):
-                terms = [(int(pc.K[k, j, i, q]), float(r[q]), float(pc.K_max[k, j, i, q]))
-                         for j in range(k) for q in range(len(r)) if r[q] > 0 and pc.K[k, j, i, q] >= 0]
+                # S^u = sum r_q (K+ + K-)[i, q] >= sum r_q |K[i, q]|
+                terms = [(int(pc.Kp[k, j, i, q]), int(pc.Km[k, j, i, q]), float(r[q]))
+                         for j in range(k) for q in range(len(r)) if r[q] > 0 and pc.Kp[k, j, i, q] >= 0]
                 if not terms:
                     continue
-                t = builder.add_vars(len(terms), 0.0, [tm[2] for tm in terms], name="robust_abs")
-                for ti, (kc, _rq, _b) in zip(t, terms):
-                    cols_l += [[kc, int(ti)], [kc, int(ti)]]
-                    vals_l += [[-1.0, 1.0], [1.0, 1.0]]
-                    los += [0.0, 0.0]
-                    his += [np.inf, np.inf]
                 u = int(traj.u[k, i])
                 for sign, bound in ((1.0, uhi[i]), (-1.0, ulo[i])):
                     if not np.isfinite(bound):
                         continue
-                    cols_l.append([u, *map(int, t)])
-                    vals_l.append([sign, *(tm[1] for tm in terms)])
+                    cols_l.append([u, *(c for kp, km, _ in terms for c in (kp, km))])
+                    vals_l.append([sign, *(v for _, _, rq in terms for v in (rq, rq))])
                     los.append(-np.inf)
                     his.append(sign * bound)
-    if cols_l:
-        sizes = [len(c) for c in cols_l]
-        builder.add_rows(np.repeat(np.arange(len(sizes)), sizes), np.concatenate(cols_l), np.concatenate(vals_l),
-                         np.array(los), np.array(his), name="robust_bounds", n_rows=len(sizes))
+    _add(builder, cols_l, vals_l, los, his, "robust_input_bounds")
 
 
 class RobustAtomEncoder(AtomEncoder):

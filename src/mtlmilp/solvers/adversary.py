@@ -137,8 +137,11 @@ def _bounds_worst(problem: Problem, xbar, ubar, P, K, r, c) -> tuple[float, np.n
 
 
 def worst_case(problem: Problem, policy: DisturbancePolicy, *, solver: str = "highs",
-               time_limit: float | None = None) -> AdversaryResult:
-    """Minimise the robustness of ``policy`` over the disturbance box, exactly (see the module docstring)."""
+               time_limit: float | None = None, bounds_only: bool = False) -> AdversaryResult:
+    """Minimise the robustness of ``policy`` over the disturbance box, exactly (see the module docstring).
+
+    ``bounds_only``: the state and input bounds only (the robustness fields are then not proven).
+    """
     dist = problem.disturbance
     assert dist is not None
     N = problem.horizon_steps
@@ -150,6 +153,9 @@ def worst_case(problem: Problem, policy: DisturbancePolicy, *, solver: str = "hi
     ybar = xbar @ C.T
     p = C.shape[0]
     margin, vertex, what = _bounds_worst(problem, xbar, ubar, P, K, r, c)
+    if bounds_only:
+        w = np.repeat(c[None, :], N, axis=0)
+        return AdversaryResult(-math.inf, w, math.nan, False, margin, vertex, what, 0.0)
 
     t0 = time.perf_counter()
     builder = MilpBuilder()

@@ -32,7 +32,7 @@ from typing import cast
 import numpy as np
 
 from ..encoding.boolean import BooleanEncoder
-from ..encoding.counterpart import RobustAtomEncoder, encode_policy
+from ..encoding.counterpart import RobustAtomEncoder, encode_policy, robust_state_bounds
 from ..encoding.dynamics import TrajectoryVars, encode_dynamics
 from ..encoding.model import MilpBuilder, MilpModel
 from ..encoding.predicates import AtomEncoder
@@ -62,8 +62,12 @@ def _E(problem: Problem) -> np.ndarray:
     return problem.disturbance.matrix
 
 
-def build_robust_model(problem: Problem):
-    """The robust MILP of step 1: ``(model, nominal trajectory, policy columns)``."""
+def build_robust_model(problem: Problem, all_state_bounds: bool = True):
+    """The robust MILP of step 1: ``(model, nominal trajectory, gain columns)``.
+
+    ``all_state_bounds=False`` leaves out the robust bounds of the states no formula row and no margin
+    relies on (a relaxation: its policy's bounds are checked over the box by the adversary).
+    """
     dist = problem.disturbance
     assert dist is not None
     builder = MilpBuilder()
@@ -73,8 +77,8 @@ def build_robust_model(problem: Problem):
                               problem.signal_names, problem.rho_d, policy=pc, C=np.asarray(problem.system.C, float))
     BooleanEncoder(builder, atoms, problem.dt, problem.horizon_steps).encode(problem.normal_form)
     atoms.sink.flush(builder, "formula")
-    pc.flush()
-    return builder.build(), traj, pc.K
+    robust_state_bounds(pc, traj, None if all_state_bounds else ())
+    return builder.build(), traj, (pc.Kp, pc.Km)
 
 
 def build_scenario_model(problem: Problem, scenarios: list[np.ndarray]):
@@ -127,21 +131,28 @@ def build_scenario_model(problem: Problem, scenarios: list[np.ndarray]):
     return builder.build(), traj, K
 
 
-def _policy(problem: Problem, x: np.ndarray, traj: TrajectoryVars, K: np.ndarray) -> DisturbancePolicy:
+def _policy(problem: Problem, x: np.ndarray, traj: TrajectoryVars, K) -> DisturbancePolicy:
     """The policy ``u_k = v_k + sum K_kj w_j`` from a solution (``ubar`` is about the midpoint)."""
     dist = problem.disturbance
     assert dist is not None
     ubar = x[traj.u]
     if problem.policy != "affine":
         return DisturbancePolicy(ubar, None, kind="open-loop")
-    gains = np.where(K >= 0, x[np.maximum(K, 0)], 0.0)
+    if isinstance(K, tuple):  # K = K+ - K- (the robust MILP)
+        Kp, Km = K
+        gains = np.where(Kp >= 0, x[np.maximum(Kp, 0)] - x[np.maximum(Km, 0)], 0.0)
+    else:
+        gains = np.where(K >= 0, x[np.maximum(K, 0)], 0.0)
     v = ubar - np.einsum("kjmq,q->km", gains, dist.midpoint)
     return DisturbancePolicy(v, gains, kind="affine")
 
 
-def _solve_model(model: MilpModel, solver: str, options: SolverOptions):
-    """Solve, and polish a solution: the LP with the integers fixed at their rounded values."""
+def _solve_model(model: MilpModel, solver: str, options: SolverOptions, start: np.ndarray | None = None):
+    """Solve (from ``start``, if given), and polish a solution: the LP with the integers fixed at their
+    rounded values."""
     with make_backend(solver, model, options) as backend:
+        if start is not None:
+            backend.set_start(start)
         res = backend.solve()
         if res.status.has_solution and res.x is not None and model.n_integers:
             ints = np.flatnonzero(model.integrality)
@@ -152,6 +163,16 @@ def _solve_model(model: MilpModel, solver: str, options: SolverOptions):
             if lp.status is Status.OPTIMAL and lp.x is not None:
                 res = replace(res, x=lp.x, iterations=(res.iterations or 0) + (lp.iterations or 0))
     return res
+
+
+def _midpoint_infeasible(problem: Problem, solver: str, deadline: float | None) -> bool:
+    """Whether the problem at the box's midpoint (the robust model with a box of radius 0) is proven infeasible:
+    ``w_k = c`` is a disturbance of the box, so then no policy can meet the robust problem."""
+    dist = problem.disturbance
+    assert dist is not None
+    midpoint = replace(problem, disturbance=dist.scaled(0.0), policy="open-loop")
+    model, _, _ = build_robust_model(midpoint)
+    return _solve_model(model, solver, SolverOptions(time_limit=_left(deadline))).status is Status.INFEASIBLE
 
 
 def _left(deadline: float | None) -> float | None:
@@ -221,6 +242,10 @@ def solve_robust(problem: Problem, *, encoding: str | None = None, solver: str =
             note = (f"the robust MILP's policy was not certified (worst robustness {cert.worst_robustness:.6g}, "
                     f"bounds margin {cert.bounds_margin:.3g})")
     elif res.status is Status.INFEASIBLE:
+        if _midpoint_infeasible(problem, solver, deadline):
+            return _finish(problem, Status.INFEASIBLE, None, None, solver, started, encoded, counts, [], 1, 0.0,
+                           "the problem at the disturbance box's midpoint (w_k = c at every step, a disturbance of "
+                           "the box) is infeasible: no policy can meet it")
         # the fixed choices may lose every plan: start from the constant corners of the box
         lo, hi = dist.lower, dist.upper
         q = dist.n_components
