@@ -134,8 +134,17 @@ class Disturbance:
 
 @dataclass(frozen=True, eq=False)
 class DisturbancePolicy:
-    """``u_k = v_k + sum_{j<k} K_kj w_j``: ``feedforward`` is ``v`` (N, m), ``gains`` is ``K`` (N, N, m, q),
-    zero for ``j >= k``, or ``None`` (open loop)."""
+    """A disturbance-feedback policy ``u_k = v_k + sum_{j<k} K_kj w_j``.
+
+    Parameters
+    ----------
+    feedforward : array_like, shape (N, m)
+        ``v``.
+    gains : array_like, shape (N, N, m, q), optional
+        ``K``, zero for ``j >= k`` (causal); ``None`` in open loop.
+    kind : {"affine", "open-loop"}
+        The policy class it was synthesised in.
+    """
 
     feedforward: np.ndarray
     gains: np.ndarray | None = None
