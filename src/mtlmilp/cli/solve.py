@@ -124,7 +124,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         printer.close()
 
-    if result.status is Status.INFEASIBLE and "cannot be met" not in result.message:
+    # the parts of a formula that conflict are judged on the nominal problem: not what a robust answer proves
+    if result.status is Status.INFEASIBLE and "cannot be met" not in result.message and not problem.robust:
         result = _with_conflict(result, scenario.problem)
     out = sys.stderr if args.json == "-" else sys.stdout
     report.print(summary(result, scenario, verbose=args.verbose), file=out)
