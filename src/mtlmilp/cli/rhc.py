@@ -39,6 +39,13 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--solver", choices=BACKENDS, default="highs", help="MILP/LP backend (default highs)")
     p.add_argument("--continuous-time", action="store_true",
                    help="plan every step with rho_d between samples too (default: the scenario's [spec] continuous_time)")
+    p.add_argument("--disturbance", choices=("uniform", "worst"), default=None,
+                   help="push the plant with the scenario's [disturbance]: w_k drawn uniformly in the box every step "
+                        "(seeded by --disturbance-seed), or 'worst', the robust policy's worst disturbance sequence "
+                        "(the adversary's, from a robust solve of the scenario); the controller re-plans from the "
+                        "measured state (nominal plans) and the JSON lists the disturbances applied")
+    p.add_argument("--disturbance-seed", type=int, default=None, metavar="S",
+                   help="seed of the uniform disturbance draws (implies --disturbance uniform)")
     p.add_argument("--json", metavar="PATH|-", default=None, help="write the run as JSON (to stdout with '-')")
     p.add_argument("--animate", metavar="PATH.gif", default=None, help="write a GIF of the run")
     p.add_argument("--plot", metavar="PATH.png", default=None, help="save a summary figure")
@@ -79,6 +86,13 @@ def run(args: argparse.Namespace) -> int:
     if problem:
         error(problem)
         return EXIT_BAD_INPUT
+    if scenario.problem.robust:
+        from dataclasses import replace as _replace
+
+        # each step plans nominally from the measured state; robust re-planning per step is not built
+        scenario = _replace(scenario, problem=_replace(scenario.problem, robust=False))
+        print("mtlmilp: note: rhc re-plans nominal plans from each measured state ([spec] robust is not used per "
+              "step); --disturbance pushes the plant", file=sys.stderr)
     progress = _progress_bar(sys.stderr) if sys.stderr.isatty() else None
     import warnings
 
@@ -87,14 +101,27 @@ def run(args: argparse.Namespace) -> int:
         controller = controller_for_scenario(scenario, method=args.method, budget=args.budget, plant=args.plant,
                                              solver=args.solver, progress=progress,
                                              continuous_time=args.continuous_time)
+    pushed = None
+    if args.disturbance is not None or args.disturbance_seed is not None:
+        pushed = disturbed_plant(scenario, controller.plant, args.disturbance or "uniform", args.disturbance_seed or 0,
+                                 args.solver)
+        controller.plant = pushed
     report = Report()  # a closed stdout (`| head -1`) must not cost the files asked for
     for why in controller.warnings:  # before the run: it may take a while and then end "violated"
         report.print(f"mtlmilp: warning: {why}", file=sys.stderr)
     result = controller.run()
     out = sys.stderr if args.json == "-" else sys.stdout
     report.print(summary(result, scenario, verbose=args.verbose), file=out)
+    if pushed is not None:
+        report.print(f"  disturbances: {args.disturbance or 'uniform'}"
+                     + (f" (seed {args.disturbance_seed or 0})" if (args.disturbance or "uniform") == "uniform" else "")
+                     + f", {len(pushed.applied)} applied", file=out)
     if args.json is not None:
-        write_record(result.to_dict(), scenario, args.json, report)
+        record = result.to_dict()
+        if pushed is not None:
+            record["disturbances"] = {"mode": args.disturbance or "uniform", "seed": args.disturbance_seed,
+                                      "applied": pushed.applied}
+        write_record(record, scenario, args.json, report)
     if args.plot is not None:
         import matplotlib
 
@@ -115,6 +142,31 @@ def run(args: argparse.Namespace) -> int:
         with atomic_output(args.animate) as tmp:
             animate_rhc(result, scenario, tmp)
     return report.exit_code(EXIT_OK if result.ok else EXIT_INFEASIBLE)
+
+
+def disturbed_plant(scenario, plant, mode: str, seed: int, solver: str):
+    """``plant`` pushed by the scenario's disturbance (:class:`~mtlmilp.control.plants.DisturbedPlant`).
+
+    ``worst`` replays the worst disturbance of the scenario's robust policy (a robust solve with method
+    ``full``); a scenario without ``[disturbance]``, or without a certified robust policy, is refused.
+    """
+    from dataclasses import replace
+
+    from ..control.plants import DisturbedPlant
+    from ..errors import SpecError
+    from ..solvers.api import solve
+
+    problem = scenario.problem
+    if problem.disturbance is None:
+        raise SpecError("--disturbance needs a [disturbance] table (matrix, lower, upper) in the scenario")
+    sequence = None
+    if mode == "worst":
+        res = solve(replace(problem, robust=True), "full", solver=solver)
+        if res.robust is None:
+            raise SpecError(f"--disturbance worst: the robust solve found no policy to attack ({res.status.value}: "
+                            f"{res.message})")
+        sequence = res.robust.worst_disturbance
+    return DisturbedPlant(plant, problem.disturbance, seed=seed, sequence=sequence)
 
 
 def summary(result, scenario, verbose: bool = False) -> str:

@@ -1,6 +1,6 @@
 """Receding-horizon control (the paper's Algorithm 2) and the plants it drives."""
 
-from .plants import DoubleIntegratorPlant, ModelPlant, NoisyMeasurement, UnicyclePlant, make_plant
+from .plants import DisturbedPlant, DoubleIntegratorPlant, ModelPlant, NoisyMeasurement, UnicyclePlant, make_plant
 from .rhc import (
     MarginShortfall, RecedingHorizonController, RecedingHorizonResult, RunVerdict, StepRecord, StepStatus,
     absent_region,
@@ -9,7 +9,7 @@ from .rhc import (
 )
 
 __all__ = [
-    "DoubleIntegratorPlant", "MarginShortfall", "ModelPlant", "NoisyMeasurement", "RecedingHorizonController", "RecedingHorizonResult", "RunVerdict",
+    "DisturbedPlant", "DoubleIntegratorPlant", "MarginShortfall", "ModelPlant", "NoisyMeasurement", "RecedingHorizonController", "RecedingHorizonResult", "RunVerdict",
     "StepRecord", "StepStatus",
     "UnicyclePlant", "absent_region", "available_methods", "controller_for_scenario", "default_method", "make_plant",
     "run_receding_horizon",

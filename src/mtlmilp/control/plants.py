@@ -60,7 +60,7 @@ import numpy as np
 from ..errors import SystemModelError
 from ..systems.kind import is_linear
 
-__all__ = ["saturation_warning", "DoubleIntegratorPlant", "ModelPlant", "NoisyMeasurement", "UnicyclePlant",
+__all__ = ["saturation_warning", "DisturbedPlant", "DoubleIntegratorPlant", "ModelPlant", "NoisyMeasurement", "UnicyclePlant",
            "make_plant", "PLANTS"]
 
 #: Positions kept per sample interval from the integrator's dense output (UnicyclePlant.path).
@@ -318,6 +318,66 @@ class NoisyMeasurement:
 
     def measure(self) -> np.ndarray:
         return self._measured(self.plant.measure())
+
+class DisturbedPlant:
+    """A plant pushed by a bounded disturbance: after each step the state gains ``E w_k``.
+
+    ``w_k`` is drawn uniformly in the box of ``disturbance`` (seeded, ``numpy.random.default_rng``) or
+    read from ``sequence`` (N, q), e.g. the adversary's worst disturbance of a robust policy (after its
+    last row, the box's midpoint).  ``applied`` lists the disturbances applied so far, in order.
+
+    Parameters
+    ----------
+    plant : plant object
+        The plant pushed (``reset``/``step``/``measure``), e.g. :class:`ModelPlant`.
+    disturbance : Disturbance
+        ``E`` and the box.
+    seed : int
+        The uniform draws' seed (ignored with ``sequence``).
+    sequence : array_like, shape (N, q), optional
+        A fixed disturbance sequence to replay instead of random draws.
+    """
+
+    def __init__(self, plant, disturbance, seed: int = 0, sequence=None) -> None:
+        if not isinstance(plant, ModelPlant):
+            raise SystemModelError("a disturbance pushes the model plant only (the unicycle's state is not the "
+                                   "model's): use --plant model")
+        self.plant = plant
+        self.disturbance = disturbance
+        self.seed = seed
+        self.sequence = None if sequence is None else np.asarray(sequence, dtype=float)
+        self.name = getattr(plant, "name", type(plant).__name__)
+        self.exact = False
+        self.applied: list[list[float]] = []
+        self._rng = np.random.default_rng(seed)
+        self._x: np.ndarray | None = None
+
+    def reset(self, x0) -> np.ndarray:
+        self._rng = np.random.default_rng(self.seed)
+        self.applied = []
+        self._x = np.array(self.plant.reset(x0), dtype=float)
+        return self._x.copy()
+
+    def _next(self) -> np.ndarray:
+        k = len(self.applied)
+        if self.sequence is not None:
+            return self.sequence[k] if k < len(self.sequence) else self.disturbance.midpoint
+        return self.disturbance.sample(self._rng, 1)[0]
+
+    def step(self, u) -> np.ndarray:
+        w = self._next()
+        x = np.array(self.plant.step(u), dtype=float) + self.disturbance.matrix @ w
+        self.plant.reset(x)  # the model plant moves on from the pushed state
+        self.applied.append([float(v) for v in w])
+        self._x = x
+        return x.copy()
+
+    def measure(self) -> np.ndarray:
+        return cast(np.ndarray, self._x).copy()
+
+    def sampled_outputs(self, x_measured: np.ndarray) -> np.ndarray:
+        return self.plant.sampled_outputs(x_measured)
+
 
 #: Older names of plants, still accepted: the exact plant was called after the m3pi's model.
 PLANT_ALIASES = {"double_integrator": "model"}
