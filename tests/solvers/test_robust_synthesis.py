@@ -188,3 +188,13 @@ def test_methods_without_robust_synthesis_refuse_through_the_registry():
         with pytest.raises(SpecError):
             solve(problem, method)
     assert check("auto", problem).name == "full"
+
+
+def test_a_time_limit_never_claims_more_than_it_proved():
+    problem = _random_case(0, "affine")
+    res = solve(problem, "full", time_limit=0.02)
+    assert res.status in (Status.TIME_LIMIT, Status.NOT_FOUND, Status.FEASIBLE, Status.OPTIMAL), res.status
+    if res.ok:
+        assert res.robust.certified
+    else:
+        assert res.x is None and res.policy is None

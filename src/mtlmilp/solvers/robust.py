@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import replace
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 
@@ -234,6 +234,10 @@ def solve_robust(problem: Problem, *, encoding: str | None = None, solver: str =
         policy = _policy(problem, np.asarray(res.x), traj, K)
         cert = worst_case(problem, policy, solver=solver, time_limit=_left(deadline))
         adversary_s += cert.solve_s
+        if not cert.proven:
+            return _finish(problem, Status.NOT_FOUND, None, cert, solver, started, encoded, counts, [], 1,
+                           adversary_s, "a policy was found but the adversary did not finish (time limit): "
+                                        "it is not certified")
         if cert.certifies(problem.rho_d, tol):
             note = (f"{'optimal' if status is Status.OPTIMAL else 'a plan'} among {what} whose disjunction "
                     "choices are fixed for every disturbance")
@@ -257,7 +261,7 @@ def solve_robust(problem: Problem, *, encoding: str | None = None, solver: str =
     else:
         return _finish(problem, Status.NOT_FOUND if res.status is not Status.TIME_LIMIT else res.status, None,
                        None, solver, started, encoded, counts, [], 1, 0.0,
-                       f"the robust MILP was not solved ({res.status.value}: {res.message})".rstrip(": )") + ")")
+                       f"the robust MILP was not solved ({res.status.value}" + (f": {res.message})" if res.message else ")"))
     while counterexamples and not (cert is not None and cert.certifies(problem.rho_d, tol)):
         if len(counterexamples) > max_counterexamples or (deadline is not None and time.perf_counter() >= deadline):
             why = "counterexample limit" if len(counterexamples) > max_counterexamples else "time limit"
@@ -289,6 +293,10 @@ def solve_robust(problem: Problem, *, encoding: str | None = None, solver: str =
         cert = worst_case(problem, policy, solver=solver, time_limit=_left(deadline))
         adversary_s += cert.solve_s
         status = sres.status
+        if not cert.proven:
+            return _finish(problem, Status.NOT_FOUND, None, cert, solver, started, encoded, counts, counterexamples,
+                           rounds, adversary_s, f"{note}; a scenario policy was found but the adversary did not "
+                                                "finish (time limit): it is not certified")
         if cert.certifies(problem.rho_d, tol):
             note = (f"{note}; counterexample-guided synthesis: {'optimal' if status is Status.OPTIMAL else 'a plan'} "
                     f"among {what} after {len(counterexamples)} counterexamples (the scenario MILP relaxes the "
@@ -326,6 +334,13 @@ def _finish(problem: Problem, status: Status, policy: DisturbancePolicy | None, 
             bounds_margin=cert.bounds_margin, rounds=rounds, adversary_s=adversary_s)
     now = time.perf_counter()
     timings = Timings(encode_s=encoded - started, solve_s=now - encoded, total_s=now - started)
+    fields: dict[str, Any] = dict(timings=timings, counts=counts, policy=policy, robust=report,
+                  extra_stats={"adversary_s": adversary_s, "rounds": float(rounds)})
+    if policy is None:
+        # not verified_result's cheap causes: they judge the problem at w = 0, which need not lie in the box
+        return SynthesisResult(status=status, method="full", solver=solver, encoding="boolean",
+                               horizon_steps=problem.horizon_steps, dt=problem.dt, rho_d=problem.rho_d,
+                               name=problem.name, objective=problem.objective.kind, team=problem.team,
+                               message=message, **fields)
     return verified_result(problem, status, x, u, method="full", solver=solver, encoding="boolean",
-                           timings=timings, counts=counts, message=message, policy=policy, robust=report,
-                           extra_stats={"adversary_s": adversary_s, "rounds": float(rounds)})
+                           message=message, **fields)
