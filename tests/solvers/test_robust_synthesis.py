@@ -15,7 +15,7 @@ import pytest
 from mtlmilp import Disturbance, DisturbancePolicy, Problem, double_integrator, solve
 from mtlmilp.errors import SpecError
 from mtlmilp.geometry import Polytope
-from mtlmilp.solvers.adversary import policy_trajectory, worst_case
+from mtlmilp.solvers.adversary import policy_trajectory, responses, worst_case
 from mtlmilp.solvers.registry import check
 from mtlmilp.status import Status
 from mtlmilp.systems import LinearSystem
@@ -198,3 +198,45 @@ def test_a_time_limit_never_claims_more_than_it_proved():
         assert res.robust.certified
     else:
         assert res.x is None and res.policy is None
+
+
+@pytest.mark.parametrize("formula", [
+    "F[0,3] goal & G !bad",
+    "G[0,3] (goal | !bad)",
+    "(x >= -2) U[0,3] goal",
+    "!bad R[0,3] (x <= 2.5)",
+    "F[1,2] G[0,1] goal",
+])
+def test_the_adversary_matches_a_grid_on_random_policies(formula):
+    """The certificate alone, on policies drawn at random (not synthesised): the adversary's proven minimum is
+    never above the least value on a grid of the box, and at most its slope times half the spacing below."""
+    rng = np.random.default_rng(sum(map(ord, formula)))
+    sysm = LinearSystem(A=[[1.0, 1.0], [0.0, 1.0]], B=[[0.5], [1.0]], dt=1.0, state_lower=[-20, -10],
+                        state_upper=[20, 10], input_lower=[-5], input_upper=[5], C=[[1.0, 0.0]])
+    regions = {"goal": Polytope.box([0.5], [2.0]), "bad": Polytope.box([-0.3], [0.3])}
+    dist = Disturbance([[0.2], [1.0]], [-0.4], [0.3])
+    problem = Problem.create(sysm, [-1.0, 0.3], formula, regions, horizon=3.0, disturbance=dist, robust=True)
+    N = problem.horizon_steps
+    K = np.zeros((N, N, 1, 1))
+    for k in range(N):
+        for j in range(k):
+            K[k, j] = rng.normal(scale=0.8)
+    policy = DisturbancePolicy(rng.normal(scale=0.5, size=(N, 1)), K)
+    cert = worst_case(problem, policy)
+    assert cert.proven
+    grid = np.linspace(-0.4, 0.3, 15)
+    mon = problem.monitor()
+    brute = np.inf
+    for a in grid:
+        for b in grid:
+            for c in grid:
+                x, _ = policy_trajectory(problem, policy, np.array([[a], [b], [c]]))
+                brute = min(brute, mon.evaluate(problem.outputs(x), witness=False).value)
+    P, _ = responses(problem, policy)
+    slope = max(float(np.abs(P[k, :k, 0, 0]).sum()) for k in range(1, N + 1))
+    half = (grid[1] - grid[0]) / 2
+    assert cert.worst_robustness <= brute + TOL
+    assert cert.worst_robustness >= brute - slope * half - TOL
+    assert cert.worst_sampled == pytest.approx(
+        mon.evaluate(problem.outputs(policy_trajectory(problem, policy, cert.worst_disturbance)[0]),
+                     witness=False).value)
