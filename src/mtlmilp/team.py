@@ -81,6 +81,7 @@ from .logic.ast import (
     TRUE, Always, And, Constant, Eventually, Implies, Interval, LinearPredicate, Not, Or, Region, Release, Until,
 )
 from .logic import horizon as formula_horizon
+from .logic.transform import interval_steps
 from .systems import LinearSystem
 from .systems.checks import argument_error, check_x0
 from .systems.kind import is_linear
@@ -447,8 +448,10 @@ def stack(agents: Sequence[Agent], regions: Mapping[str, Polytope] | None = None
 
     # the formulas
     parts: list[Formula] = []
+    owns: list[Formula | None] = []
     for i, (ag, lay) in enumerate(zip(agents, layout)):
         own = _formula(ag.formula, f"agents[{i}].formula")
+        owns.append(own)
         if own is not None:
             parts.append(_qualify_own(own, lay, shared, f"agents[{i}].formula"))
     joint = _formula(formula, "formula")
@@ -474,6 +477,9 @@ def stack(agents: Sequence[Agent], regions: Mapping[str, Polytope] | None = None
                 all_regions[poly.name] = poly
                 seps.append(Always(Not(Region(poly.name)), Interval(0.0, T)))
         parts.append(conjunction(seps))
+    if separation is not None and len(layout) > 1:
+        _check_room(owns, layout, systems, x0s, shared, separation, rho_d, float(systems[0].dt),
+                    round(float(horizon) / float(systems[0].dt)))
     full_formula = conjunction(parts)
     n_agents = len(layout)
     input_weights = _per_agent(input_weights, ms, [s.n_inputs for s in systems], n_agents)
@@ -553,3 +559,96 @@ def _qualify_joint(f: Formula, team: Team, shared: Mapping[str, Polytope]) -> Fo
                                            f"{', '.join(agent.output_names)})")
 
     return rewrite_names(f, region, term)
+
+
+#: A start or goal pair counts as too close only when it misses the separation by more than this.
+ROOM_TOLERANCE = 1e-9
+
+
+def required_distance(separation: float, rho_d: float) -> float:
+    """The infinity-norm distance two agents' outputs need at a sample: ``d + sqrt(2) rho_d`` (module docstring)."""
+    return float(separation) + math.sqrt(2.0) * float(rho_d)
+
+
+def closest_pair(points: np.ndarray, need: float) -> tuple[int, int, float] | None:
+    """The first pair ``(i, j)`` (``i < j``, stacking order) of ``points`` (one row per agent) at infinity-norm
+    distance below ``need`` (by more than :data:`ROOM_TOLERANCE`), with that distance; ``None`` if there is none."""
+    P = np.asarray(points, dtype=float)
+    for i in range(len(P) - 1):
+        dist = np.abs(P[i + 1:] - P[i]).max(axis=1)
+        close = np.flatnonzero(dist < need - ROOM_TOLERANCE)
+        if close.size:
+            j = i + 1 + int(close[0])
+            return i, j, float(dist[close[0]])
+    return None
+
+
+def _required_boxes(f: Formula | None, shared: Mapping[str, Polytope], rho_d: float, dt: float, N: int,
+                    p: int, boxes: dict) -> tuple[np.ndarray, np.ndarray, list]:
+    """Outer bounds ``lo[k] <= y_k <= hi[k]`` (shape (N+1, p), infinite where nothing is known) that every
+    solution of the agent's own formula ``f`` satisfies, from the regions it must be in at fixed steps
+    (``G[a,b] goal`` and ``&`` of them at the top level; any other operator adds nothing), with the region
+    names per step.  A safe region shrunk by ``rho_d`` lies in its bounding box (exact, by LP)."""
+    lo, hi = np.full((N + 1, p), -np.inf), np.full((N + 1, p), np.inf)
+    names: list[list[str]] = [[] for _ in range(N + 1)]
+    stack_: list[tuple[Formula, int, int]] = [(f, 0, 0)] if f is not None else []
+    while stack_:
+        g, a, b = stack_.pop()
+        if isinstance(g, And):
+            stack_ += [(g.left, a, b), (g.right, a, b)]
+        elif isinstance(g, Always):
+            try:
+                s_lo, s_hi = interval_steps(g.interval, dt)
+            except SpecError:
+                continue  # the problem's validator names the bound
+            stack_.append((g.operand, a + s_lo, N if s_hi is None else min(b + s_hi, N)))
+        elif isinstance(g, Region) and g.name in shared and a <= min(b, N):
+            if g.name not in boxes:
+                poly = shared[g.name].shrink(rho_d)
+                boxes[g.name] = poly.bounding_box() if poly.chebyshev()[1] >= 0 else None  # empty: diagnose's case
+            box = boxes[g.name]
+            if box is not None:
+                steps = slice(a, min(b, N) + 1)
+                lo[steps] = np.maximum(lo[steps], box[0])
+                hi[steps] = np.minimum(hi[steps], box[1])
+                for k in range(a, min(b, N) + 1):
+                    names[k].append(g.name)
+    return lo, hi, names
+
+
+def _check_room(owns, layout, systems, x0s, shared, separation: float, rho_d: float, dt: float, N: int) -> None:
+    """Refuse a team that cannot keep its separation, where that is a proof: two agents whose starts are closer
+    than the separation, or two agents that must both be inside regions (at the same step) no two points of
+    which are far enough apart (their bounding boxes, exact, bound every point)."""
+    need = required_distance(separation, rho_d)
+    y0 = np.array([np.asarray(s.C, float) @ x for s, x in zip(systems, x0s)])
+    close = closest_pair(y0, need)
+    if close is not None:
+        i, j, dist = close
+        raise _error(SpecError, f"agents[{j}].x0", f"puts agents {layout[i].name} and {layout[j].name} "
+                     f"{dist:.6g} apart at the start (infinity norm of their outputs), closer than the separation "
+                     f"{need:g}{' (d + sqrt(2) rho_d)' if rho_d else ''}: no plan can keep them apart")
+    p = y0.shape[1]
+    boxes: dict = {}
+    cached = {}
+    for i, own in enumerate(owns):
+        if own is not None:
+            cached[i] = _required_boxes(own, shared, rho_d, dt, N, p, boxes)
+    held = sorted(cached)
+    if len(held) < 2:
+        return
+    lo = np.stack([cached[i][0] for i in held])  # (agents, N+1, p)
+    hi = np.stack([cached[i][1] for i in held])
+    for a in range(len(held) - 1):
+        # the largest distance two points of the boxes can have, per later agent and step
+        with np.errstate(invalid="ignore"):
+            spread = np.maximum(hi[a][None] - lo[a + 1:], hi[a + 1:] - lo[a][None]).max(axis=2)  # (later, N+1)
+        bad = np.argwhere(spread < need - ROOM_TOLERANCE)
+        if bad.size:
+            b, k = int(bad[0][0]) + a + 1, int(bad[0][1])
+            i, j = held[a], held[b]
+            regions_i, regions_j = " & ".join(cached[i][2][k]), " & ".join(cached[j][2][k])
+            raise _error(SpecError, "separation", f"= {separation:g} cannot hold: at t = {k * dt:g} s agent "
+                         f"{layout[i].name} must be in {regions_i} and agent {layout[j].name} in {regions_j}, "
+                         f"whose points are at most {float(spread[b - a - 1, k]):.6g} apart (infinity norm), closer "
+                         f"than {need:g}{' (d + sqrt(2) rho_d)' if rho_d else ''}")

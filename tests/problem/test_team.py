@@ -306,10 +306,12 @@ def test_a_group_that_cannot_meet_its_own_formula_makes_the_team_infeasible():
 
 
 def test_a_merged_group_that_cannot_keep_apart_is_not_blamed_on_its_agents_alone():
-    # both robots start at the same point: each can meet its formula alone, the pair cannot be kept apart
+    # both robots must stay in one small pad together for a while (within F: no cheap proof): each can meet
+    # its formula alone, the pair cannot be kept apart (two robots starting too close are refused at once)
     data = _swap2()
-    for agent in data["agents"]:
-        agent["x0"] = [1.0, 5.0, 0.0, 0.0]
+    data["regions"]["east"] = {"box": [[8.0, 8.5], [4.75, 5.25]]}
+    data["agents"][0].update(x0=[8.25, 3.5, 0.0, 0.0], formula="F[0,3] G[0,5] east")
+    data["agents"][1].update(x0=[8.25, 6.5, 0.0, 0.0], formula="F[0,3] G[0,5] east")
     r = solve(parse_scenario(data).problem, "bnb")
     assert r.status is Status.INFEASIBLE
     assert "cannot meet their part of the formula together (kept apart)" in r.message and "on its own" not in r.message

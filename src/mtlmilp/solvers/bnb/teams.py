@@ -48,7 +48,9 @@ from ...logic.ast import Always, And, LinearPredicate, Not, Region
 from ...problem import Problem
 from ...status import Status
 from ...systems import LinearSystem
-from ...team import SEPARATION_PREFIX, AgentLayout, Team, conjunction, rewrite_names
+from ...team import (
+    SEPARATION_PREFIX, AgentLayout, Team, closest_pair, conjunction, required_distance, rewrite_names,
+)
 from ..backends import SolverOptions
 from ...result import Counts, SynthesisResult, Timings, WarmStart, verified_result
 
@@ -181,6 +183,19 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
     team = problem.team
     assert team is not None  # decomposes() accepted the problem
     n = len(team.agents)
+    if team.separation is not None and n > 1:
+        # two agents that start too close: proven at once (the search would exhaust a tree to say it)
+        y0 = np.asarray(problem.system.C, float) @ problem.x0
+        close = closest_pair(np.stack([y0[a.output_slice] for a in team.agents]),
+                             required_distance(team.separation, problem.rho_d))
+        if close is not None:
+            i, j, dist = close
+            t = time.perf_counter() - t_start
+            return verified_result(
+                problem, Status.INFEASIBLE, None, None, method="bnb", solver="highs", encoding=None,
+                timings=Timings(encode_s=0.0, solve_s=t, total_s=t), counts=Counts(binaries=0, rows=0, columns=0),
+                message=f"agents {team.agents[i].name} and {team.agents[j].name} start {dist:.6g} apart (infinity "
+                        f"norm), closer than the separation {required_distance(team.separation, problem.rho_d):g}")
     owners = _Owners(problem)
     conjuncts = _conjuncts(problem.formula)
     lazy = [c for c in conjuncts if _is_separation(c) and len(owners.of(c)) > 1]
