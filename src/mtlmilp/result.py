@@ -364,6 +364,10 @@ def _with_cause(problem: Problem, message: str) -> tuple[str, bool]:
     return (f"{message}; {cause}" if message else str(cause)), True
 
 
+#: In sample mode, the informational dense-time bound of a result is computed for at most this many regions.
+DENSE_REPORT_REGIONS = 2000
+
+
 def verified_result(
     problem: Problem,
     status: Status,
@@ -409,7 +413,10 @@ def verified_result(
     signal = problem.signal(y, u)  # the outputs, and the inputs when the formula reads them
     rob = problem.sampled_monitor().evaluate(signal)
     rob_e = problem.sampled_monitor(semantics="euclidean").evaluate(signal, witness=False).value
-    dense = problem.dense_robustness(x, u, y)
+    # the dense bound is only reported in sample mode; for a formula over thousands of regions (a team's
+    # pairs) it would cost more than the solve, so it is left out there (None, as for input atoms)
+    dense = problem.dense_robustness(x, u, y) if problem.continuous_time or \
+        len(problem.regions) <= DENSE_REPORT_REGIONS else None
     cost = problem_cost(problem, x, u, rob.value)
     residual = max(dynamics_residual(problem, x, u), extra_residual, mld_residual)
     scale = problem.length_scale + float(np.abs(x).max())

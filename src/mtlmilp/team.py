@@ -76,6 +76,7 @@ import numpy as np
 
 from .errors import ParseError, SpecError, SystemModelError
 from .geometry import Polytope
+from .geometry.lifted import LiftedPolytope
 from .logic import Formula, parse
 from .logic.ast import (
     TRUE, Always, And, Constant, Eventually, Implies, Interval, LinearPredicate, Not, Or, Region, Release, Until,
@@ -256,15 +257,24 @@ def _lift_polytope(poly: Polytope, offset: int, total: int, name: str) -> Polyto
     return Polytope(A, poly.b, name)
 
 
-def separation_polytope(first: AgentLayout, second: AgentLayout, total: int, d: float) -> Polytope:
-    """``{y : |y^i - y^j|_inf <= d}`` in the stacked output space (faces ``+l, -l`` per output ``l``)."""
-    p = first.outputs[1] - first.outputs[0]
-    A = np.zeros((2 * p, total))
+def pair_polytope(p: int, d: float) -> Polytope:
+    """``{(z^i, z^j) in R^2p : |z^i - z^j|_inf <= d}``: the separation region of any pair, in the pair's own
+    outputs (faces ``+l, -l`` per output ``l``)."""
+    A = np.zeros((2 * p, 2 * p))
     for ell in range(p):
-        A[2 * ell, first.outputs[0] + ell] = 1.0
-        A[2 * ell, second.outputs[0] + ell] = -1.0
+        A[2 * ell, ell], A[2 * ell, p + ell] = 1.0, -1.0
         A[2 * ell + 1] = -A[2 * ell]
-    return Polytope(A, np.full(2 * p, float(d)), separation_name(first.name, second.name))
+    return Polytope(A, np.full(2 * p, float(d)), "sep")
+
+
+def separation_polytope(first: AgentLayout, second: AgentLayout, total: int, d: float,
+                        base: Polytope | None = None) -> LiftedPolytope:
+    """``{y : |y^i - y^j|_inf <= d}`` in the stacked output space, stored on the two agents' outputs only
+    (:class:`~mtlmilp.geometry.lifted.LiftedPolytope`; ``base``: :func:`pair_polytope`, shared by every pair)."""
+    p = first.outputs[1] - first.outputs[0]
+    base = pair_polytope(p, d) if base is None else base
+    columns = [*range(*first.outputs), *range(*second.outputs)]
+    return LiftedPolytope(base, columns, total, separation_name(first.name, second.name))
 
 
 def _block_diag(blocks: Sequence[np.ndarray]) -> np.ndarray:
@@ -471,9 +481,10 @@ def stack(agents: Sequence[Agent], regions: Mapping[str, Polytope] | None = None
     if separation is not None and len(layout) > 1:
         T = float(horizon)
         seps = []
+        base = pair_polytope(p, separation)
         for i in range(len(layout)):
             for j in range(i + 1, len(layout)):
-                poly = separation_polytope(layout[i], layout[j], ps, separation)
+                poly = separation_polytope(layout[i], layout[j], ps, separation, base)
                 all_regions[poly.name] = poly
                 seps.append(Always(Not(Region(poly.name)), Interval(0.0, T)))
         parts.append(conjunction(seps))

@@ -14,6 +14,7 @@ from ``y`` to the i-th face's hyperplane.  Two robustness measures follow:
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +23,8 @@ from numpy.typing import ArrayLike
 from ..errors import RegionError
 
 _ROW_TOL = 1e-12
+#: :meth:`Polytope.distance` keeps the projections of every face set up to this many numbers.
+_CACHED_PROJECTIONS = 200_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -201,6 +204,22 @@ class Polytope:
         self.require_nonempty()
         best = np.where((self.b[None, :] - Y @ self.A.T).min(axis=1) >= 0, 0.0, np.inf)
         tol = 1e-9 * (1.0 + np.abs(self.b).max())
+        face_sets = sum(math.comb(self.n_faces, k) for k in range(1, min(self.dim, self.n_faces) + 1))
+        if face_sets * self.dim ** 2 > _CACHED_PROJECTIONS:
+            return self._distance_by_face_sets(Y, best, tol, single)
+        P, q = self._projections()
+        if len(P):
+            # the step onto each candidate face {A_S z = b_S}: Y @ P_S - q_S (one pass over every candidate)
+            steps = np.einsum("td,cde->cte", Y, P) - q[:, None, :]          # (C, T, d)
+            Z = Y[None] - steps
+            feasible = (np.einsum("cte,fe->ctf", Z, self.A) - self.b).max(axis=2) <= tol
+            dist = np.linalg.norm(steps, axis=2)
+            dist = np.where(feasible, dist, np.inf).min(axis=0)
+            best = np.minimum(best, dist)
+        return best[0] if single else best
+
+    def _distance_by_face_sets(self, Y, best, tol, single):
+        """:meth:`distance` one face set at a time (a polytope too large to keep every projection)."""
         for size in range(1, min(self.dim, self.n_faces) + 1):
             for rows in itertools.combinations(range(self.n_faces), size):
                 As = self.A[list(rows)]
@@ -214,6 +233,27 @@ class Polytope:
                 dist = np.linalg.norm(step, axis=1)
                 best = np.where(feasible & (dist < best), dist, best)
         return best[0] if single else best
+
+    def _projections(self) -> tuple[np.ndarray, np.ndarray]:
+        """For every set ``S`` of at most ``dim`` faces with independent rows, the projection onto
+        ``{A_S z = b_S}`` as ``y -> y - (y P_S - q_S)``: ``P_S = A_S^T G^-1 A_S``, ``q_S = b_S^T G^-1 A_S``
+        (``G = A_S A_S^T``).  Cached: they depend on the polytope only."""
+        cached = self.__dict__.get("_projection_cache")
+        if cached is None:
+            Ps, qs = [], []
+            for size in range(1, min(self.dim, self.n_faces) + 1):
+                for rows in itertools.combinations(range(self.n_faces), size):
+                    As = self.A[list(rows)]
+                    gram = As @ As.T
+                    if np.linalg.matrix_rank(gram) < size:
+                        continue
+                    inv = np.linalg.inv(gram)
+                    Ps.append(As.T @ inv @ As)
+                    qs.append(self.b[list(rows)] @ inv @ As)
+            d = self.dim
+            cached = (np.array(Ps).reshape(-1, d, d), np.array(qs).reshape(-1, d))
+            object.__setattr__(self, "_projection_cache", cached)
+        return cached
 
     # --- checks -----------------------------------------------------------------
     def chebyshev(self) -> tuple[np.ndarray | None, float]:

@@ -57,10 +57,13 @@ class Formula:
         return ()
 
     def walk(self) -> Iterator["Formula"]:
-        """Every node of the tree, parents before children."""
-        yield self
-        for child in self.children():
-            yield from child.walk()
+        """Every node of the tree, parents before children (left to right; iterative: a nested generator per
+        level made a walk over a balanced tree of n nodes cost n log n resumptions)."""
+        stack: list[Formula] = [self]
+        while stack:
+            node = stack.pop()
+            yield node
+            stack.extend(reversed(node.children()))
 
     def __str__(self) -> str:
         from .printer import to_text
@@ -218,3 +221,30 @@ class Release(Formula):
 
 Atom = Union[Constant, Region, LinearPredicate]
 TEMPORAL = (Always, Eventually, Until, Release)
+
+
+def _cache_hash(cls) -> None:
+    """Keep a composite node's structural hash after the first use: the generated one hashes the whole
+    subtree every time, which made dict lookups of a team's 45,000-conjunct formula quadratic.  The
+    cache is dropped when pickled (string hashes differ between processes)."""
+    structural = cls.__hash__
+
+    def __hash__(self) -> int:
+        cached = self.__dict__.get("_hash")
+        if cached is None:
+            cached = structural(self)
+            object.__setattr__(self, "_hash", cached)
+        return cached
+
+    cls.__hash__ = __hash__  # type: ignore[method-assign]
+
+
+def _state_without_hash(self) -> dict:
+    state = dict(self.__dict__)
+    state.pop("_hash", None)
+    return state
+
+
+for _composite in (Not, And, Or, Implies, Always, Eventually, Until, Release):
+    _cache_hash(_composite)
+    _composite.__getstate__ = _state_without_hash  # type: ignore[attr-defined]

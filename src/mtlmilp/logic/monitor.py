@@ -299,10 +299,10 @@ class Monitor:
             kids = (self._compile(f.left), self._compile(f.right))
             op = _Op(f, "and" if isinstance(f, And) else "or", kids)
         elif isinstance(f, (Always, Eventually)):
-            lo, hi = interval_steps(f.interval, self.dt, f"'{f}'")
+            lo, hi = _steps(f, self.dt)
             op = _Op(f, "always" if isinstance(f, Always) else "eventually", (self._compile(f.operand),), lo, hi)
         elif isinstance(f, (Until, Release)):
-            lo, hi = interval_steps(f.interval, self.dt, f"'{f}'")
+            lo, hi = _steps(f, self.dt)
             kids = (self._compile(f.left), self._compile(f.right))
             op = _Op(f, "until" if isinstance(f, Until) else "release", kids, lo, hi)
         else:
@@ -543,3 +543,12 @@ def robustness(
         raise SpecError("`dt` is required: the sample time of the trajectory in seconds "
                         "(robustness(formula, trajectory, regions, dt))")
     return Monitor(formula, regions, dt, output_names, semantics).evaluate(trajectory, allow_partial=allow_partial)
+
+
+def _steps(f, dt: float) -> tuple[int, int | None]:
+    """``f``'s interval in steps; an error names ``f`` (printed only then: printing every node of a large
+    formula cost more than compiling it)."""
+    try:
+        return interval_steps(f.interval, dt)
+    except SpecError:
+        return interval_steps(f.interval, dt, f"'{f}'")

@@ -192,6 +192,9 @@ __all__ = ["solve_bnb", "NODE_SELECTIONS", "RELAXATIONS"]
 
 #: With a time limit, the share of it a team's independence detection gets before one search over the stack.
 TEAM_SHARE = 0.5
+#: A team with more regions than this gets the whole time limit for its groups: one search over the stack
+#: would spend it building the row bank of every pair (300 robots: 45,000 pairs, a minute and 1.6 GB).
+STACK_FALLBACK_REGIONS = 2000
 
 
 def solve_bnb(
@@ -289,7 +292,7 @@ def solve_bnb(
                              reachability=reachability, implied_bounds=implied_bounds, learning=learning,
                              warm_start=hint, decompose=False, relaxation=relaxation)
 
-        if options.time_limit is None:
+        if options.time_limit is None or len(problem.regions) > STACK_FALLBACK_REGIONS:
             return solve_team(problem, options, group, warm_start)
         # with a time limit: independence detection gets half of it; unproven by then, one search over the
         # stack (anytime: it returns the best verified plan it has) takes the rest, warm-started from it

@@ -41,6 +41,7 @@ from dataclasses import replace
 import numpy as np
 
 from ...geometry import Polytope
+from ...geometry.lifted import LiftedPolytope
 from ...logic.instances import window
 from ...logic import Monitor, nnf
 from ...logic.transform import interval_steps
@@ -96,6 +97,19 @@ class _Owners:
         self.in_index = {n: j for j, n in enumerate(problem.input_names)}
         self.problem = problem
         self._regions: dict[str, frozenset] = {}
+        self._of: dict[int, tuple] = {}
+        self._by_agent: dict[int, list] | None = None
+
+    def inside(self, conjuncts, members) -> list:
+        """The conjuncts that read only agents of ``members``, in their order (indexed by their first agent)."""
+        if self._by_agent is None:
+            self._by_agent = {}
+            for pos, c in enumerate(conjuncts):
+                who = self.of(c)
+                self._by_agent.setdefault(min(who) if who else -1, []).append((pos, c))
+        keep = set(members)
+        found = [(pos, c) for a in [-1, *sorted(keep)] for pos, c in self._by_agent.get(a, ()) if self.of(c) <= keep]
+        return [c for _, c in sorted(found, key=lambda t: t[0])]
 
     def region(self, name: str) -> frozenset:
         if name not in self._regions:
@@ -105,6 +119,20 @@ class _Owners:
         return self._regions[name]
 
     def of(self, f) -> frozenset:
+        """The agents ``f`` reads (cached by node identity: the conjuncts are asked once per group)."""
+        key = id(f)
+        hit = self._of.get(key)
+        if hit is not None and hit[0] is f:
+            return hit[1]
+        found = self._read(f)
+        self._of[key] = (f, found)
+        return found
+
+    def _read(self, f) -> frozenset:
+        if isinstance(f, Always) and isinstance(f.operand, Not) and isinstance(f.operand.operand, Region):
+            poly = self.problem.regions.get(f.operand.operand.name)
+            if isinstance(poly, LiftedPolytope) and not (self.problem.region_history or {}).get(poly.name):
+                return frozenset(self.out_agent[poly.columns].tolist())
         out: set[int] = set()
         stack = [f]
         while stack:
@@ -118,6 +146,17 @@ class _Owners:
             else:
                 stack.extend(g.children())
         return frozenset(out)
+
+
+def _pair_faces(polys) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The faces of the separation regions on the columns each reads: ``A`` (L, F, q), ``b`` (L, F) and the
+    columns (L, q), for :class:`LiftedPolytope` s without a dense matrix (else every column)."""
+    if all(isinstance(p, LiftedPolytope) for p in polys):
+        return (np.stack([np.asarray(p.base.A) for p in polys]), np.stack([np.asarray(p.b) for p in polys]),
+                np.stack([p.columns for p in polys]))
+    dim = polys[0].dim
+    return (np.stack([np.asarray(p.A) for p in polys]), np.stack([np.asarray(p.b) for p in polys]),
+            np.tile(np.arange(dim), (len(polys), 1)))
 
 
 def _index(parts, field_name: str) -> np.ndarray:
@@ -142,8 +181,7 @@ def group_problem(problem: Problem, members: tuple[int, ...], conjuncts, owners:
                           output_names=tuple(np.asarray(sysm.output_names, dtype=object)[ys].tolist()),
                           Ac=None if sysm.Ac is None else cut(sysm.Ac, xs, xs),
                           Bc=None if sysm.Bc is None else cut(sysm.Bc, xs, us))
-    keep = set(members)
-    chosen = [c for c in conjuncts if owners.of(c) <= keep]
+    chosen = owners.inside(conjuncts, members)
     mapping = {f"u{j}": f"u{k}" for k, j in enumerate(us.tolist()) if j != k}
     formula = conjunction(chosen)
     if mapping:  # a group's inputs are numbered from u0
@@ -153,6 +191,8 @@ def group_problem(problem: Problem, members: tuple[int, ...], conjuncts, owners:
     names = formula_regions(formula)
 
     def sliced(p: Polytope) -> Polytope:
+        if isinstance(p, LiftedPolytope):
+            return p.restricted(ys.tolist())
         return Polytope(np.asarray(p.A)[:, ys], p.b, p.name)
 
     regions = {k: sliced(problem.regions[k]) for k in names}
@@ -235,14 +275,14 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
     if lazy and not problem.continuous_time:
         # sampled robustness of G[a,b] !sep at 0, all pairs at once: min over the window of max_f (a_f . y - b_f)
         polys = [problem.regions[c.operand.operand.name] for c in lazy]
-        faces = (np.stack([np.asarray(p.A) for p in polys]), np.stack([np.asarray(p.b) for p in polys]))
+        faces = _pair_faces(polys)
         windows = [window(0, *interval_steps(c.interval, problem.dt), problem.horizon_steps) for c in lazy]
 
     def sampled(which, Y):
         if not which:
             return []
-        A, b = faces[0][which], faces[1][which]                  # (L, F, p), (L, F)
-        signal = (np.einsum("lfp,kp->klf", A, Y) - b[None]).max(axis=2)  # (N+1, L)
+        A, b, cols = faces[0][which], faces[1][which], faces[2][which]   # (L, F, q), (L, F), (L, q)
+        signal = (np.einsum("lfq,klq->klf", A, Y[:, cols]) - b[None]).max(axis=2)  # (N+1, L)
         return [float(signal[windows[i], j].min()) if len(windows[i]) else math.inf for j, i in enumerate(which)]
 
     solved: dict[tuple[int, ...], SynthesisResult] = {}   # group -> its result
