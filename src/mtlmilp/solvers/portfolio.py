@@ -143,6 +143,11 @@ def idle_cores() -> float:
     return available_cores() - load
 
 
+#: A team with more separated pairs than this runs ``bnb`` alone: ``full`` would spend the time limit (and
+#: the GIL ``bnb`` needs) building a MILP with ``2p (N+1)`` binaries per pair (300 robots: 1.1 million).
+MAX_FULL_PAIRS = 2000
+
+
 def portfolio_refusal(problem: Problem, solver: str, encoding: str | None, options: SolverOptions,
                       method_options: dict, busy_ok: bool = False) -> str | None:
     """Why ``auto`` runs sequentially for this request, or ``None`` when it runs the portfolio.
@@ -162,6 +167,11 @@ def portfolio_refusal(problem: Problem, solver: str, encoding: str | None, optio
         why = registry.method_info(name).accepts(problem, solver, encoding)
         if why is not None:
             return why
+    team = problem.team
+    if team is not None and team.separation is not None:
+        pairs = len(team.agents) * (len(team.agents) - 1) // 2
+        if pairs > MAX_FULL_PAIRS:  # full's MILP would hold 2p binaries per pair and step, built in Python
+            return f"a team of {len(team.agents)} agents ({pairs} pairs: full's MILP would be built for each)"
     try:  # outputs ranging far beyond the problem's length: full's big-M rows are refused
         check_conditioning(problem, "full")
     except SpecError as exc:
