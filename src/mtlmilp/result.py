@@ -427,7 +427,7 @@ def verified_result(
         message = (f"the solver's trajectory has robustness {rob.value:.6g} < rho_d = {problem.rho_d:g} "
                    f"(critical: {rob.critical.atom if rob.critical else '?'} at step "
                    f"{rob.critical.step if rob.critical else '?'})")
-    elif problem.continuous_time and dense.value < problem.rho_d - problem.robustness_tolerance:
+    elif problem.continuous_time and dense is not None and dense.value < problem.rho_d - problem.robustness_tolerance:
         status = Status.ERROR
         dip = dense.dip
         where = f"{dip.atom} between t={dip.t_start:g} s and {dip.t_end:g} s" if dip else "?"

@@ -54,8 +54,9 @@ class LiftedPolytope(Polytope):
 
     base: Polytope
     columns: np.ndarray
+    _dim: int
 
-    @property  # type: ignore[override]
+    @property
     def A(self) -> np.ndarray:  # noqa: N802 - the name of the matrix everywhere
         """The dense ``(faces, dim)`` matrix, built on every access (read-only; never kept)."""
         out = np.zeros((self.base.n_faces, self._dim))
@@ -63,7 +64,7 @@ class LiftedPolytope(Polytope):
         out.setflags(write=False)
         return out
 
-    @property  # type: ignore[override]
+    @property
     def b(self) -> np.ndarray:
         return self.base.b
 
@@ -76,7 +77,7 @@ class LiftedPolytope(Polytope):
         return self.base.n_faces
 
     def _lifted(self, base: Polytope, name: str) -> "LiftedPolytope":
-        return LiftedPolytope(base, self.columns, self._dim, name)
+        return LiftedPolytope(base, self.columns.tolist(), self._dim, name)
 
     def bloat(self, r: float) -> "LiftedPolytope":
         return self._lifted(self.base.bloat(r), self.name)

@@ -236,7 +236,7 @@ def _cache_hash(cls) -> None:
             object.__setattr__(self, "_hash", cached)
         return cached
 
-    cls.__hash__ = __hash__  # type: ignore[method-assign]
+    cls.__hash__ = __hash__
 
 
 def _state_without_hash(self) -> dict:
@@ -245,6 +245,7 @@ def _state_without_hash(self) -> dict:
     return state
 
 
-for _composite in (Not, And, Or, Implies, Always, Eventually, Until, Release):
+_COMPOSITES: tuple[type, ...] = (Not, And, Or, Implies, Always, Eventually, Until, Release)
+for _composite in _COMPOSITES:
     _cache_hash(_composite)
-    _composite.__getstate__ = _state_without_hash  # type: ignore[attr-defined]
+    setattr(_composite, "__getstate__", _state_without_hash)

@@ -185,10 +185,14 @@ from ...result import Counts, SynthesisResult, Timings, WarmStart, verified_resu
 from .heuristic import latest_step_dive
 from .relax import RELAXATIONS
 from .search import NODE_SELECTIONS, Search
+from .cbs import cbs_applies, solve_cbs
 from .teams import decomposes, solve_team
 from .warmstart import describe_state, external_incumbent, hint_node
 
-__all__ = ["solve_bnb", "NODE_SELECTIONS", "RELAXATIONS"]
+__all__ = ["solve_bnb", "NODE_SELECTIONS", "RELAXATIONS", "TEAM_SEARCHES"]
+
+#: How a team is searched: ``cbs`` (:mod:`.cbs`, where it applies), ``detection`` (:mod:`.teams`), ``auto``.
+TEAM_SEARCHES = ("auto", "cbs", "detection")
 
 #: With a time limit, the share of it a team's independence detection gets before one search over the stack.
 TEAM_SHARE = 0.5
@@ -212,6 +216,7 @@ def solve_bnb(
     warm_start: WarmStart | None = None,
     decompose: bool = True,
     relaxation: str = "auto",
+    team_search: str = "auto",
 ) -> SynthesisResult:
     """Critical-point branch-and-bound over LPs (see the module docstring for the search).
 
@@ -265,6 +270,11 @@ def solve_bnb(
         constrain their own step (``G (p1 | ... | pm)``); ``hull``: also ``F``, ``U`` and ``|``
         across steps; ``hull-all``: also ``!p``; ``off``: none.  ``auto`` (default): ``step`` for
         ``max_robustness`` (there it bounds the robustness column), ``off`` otherwise.
+    team_search : {"auto", "detection", "cbs"}
+        How a team (``decompose``) is searched: ``detection`` (:mod:`.teams`: groups merged where their
+        plans violate a separation between them, then one search over the stack), ``cbs`` (:mod:`.cbs`:
+        conflict-based search over keep-outs, bnb per group; sample mode); ``auto`` (default):
+        ``detection``, measured ahead of ``cbs`` on the multi-agent families (docs/benchmarks).
     decompose : bool
         A team (:attr:`Problem.team`, cost a sum over the agents): solve groups of agents
         separately and merge two groups only when the plans of both violate a separation
@@ -286,11 +296,19 @@ def solve_bnb(
         raise SolverOptionsError(f"`relaxation` must be one of {', '.join(RELAXATIONS)}, got {relaxation!r}")
     if node_selection not in NODE_SELECTIONS:
         raise SolverOptionsError(f"`node_selection` must be one of {', '.join(NODE_SELECTIONS)}, got {node_selection!r}")
+    if team_search not in TEAM_SEARCHES:
+        raise SolverOptionsError(f"`team_search` must be one of {', '.join(TEAM_SEARCHES)}, got {team_search!r}")
     if decompose and decomposes(problem):
         def group(sub, opts, hint):
             return solve_bnb(sub, solver=solver, options=opts, node_selection=node_selection, plunge=plunge,
                              reachability=reachability, implied_bounds=implied_bounds, learning=learning,
                              warm_start=hint, decompose=False, relaxation=relaxation)
+
+        if team_search == "cbs":  # auto is independence detection: measured ahead on every family (cbs.py)
+            why = cbs_applies(problem)
+            if why is not None:
+                raise SolverOptionsError(f"team_search='cbs' does not apply to this team: {why}")
+            return solve_cbs(problem, options, group, warm_start)
 
         if options.time_limit is None or len(problem.regions) > STACK_FALLBACK_REGIONS:
             return solve_team(problem, options, group, warm_start)

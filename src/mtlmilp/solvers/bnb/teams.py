@@ -159,6 +159,12 @@ def _pair_faces(polys) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             np.tile(np.arange(dim), (len(polys), 1)))
 
 
+def _value(v: float | None) -> float:
+    """The cost (or bound) of a group's result with a plan: set by :func:`verified_result`."""
+    assert v is not None
+    return float(v)
+
+
 def _index(parts, field_name: str) -> np.ndarray:
     return np.concatenate([np.arange(*getattr(a, field_name)) for a in parts]).astype(np.int64)
 
@@ -216,6 +222,49 @@ def group_problem(problem: Problem, members: tuple[int, ...], conjuncts, owners:
     )
 
 
+def too_close_at_start(problem: Problem, t_start: float) -> SynthesisResult | None:
+    """``INFEASIBLE`` at once, naming them, when two agents start closer than the separation; else ``None``."""
+    team = problem.team
+    assert team is not None  # decomposes() accepted the problem
+    if team.separation is None or len(team.agents) < 2:
+        return None
+    y0 = np.asarray(problem.system.C, float) @ problem.x0
+    need = required_distance(team.separation, problem.rho_d)
+    close = closest_pair(np.stack([y0[a.output_slice] for a in team.agents]), need)
+    if close is None:
+        return None
+    i, j, dist = close
+    t = time.perf_counter() - t_start
+    return verified_result(
+        problem, Status.INFEASIBLE, None, None, method="bnb", solver="highs", encoding=None,
+        timings=Timings(encode_s=0.0, solve_s=t, total_s=t), counts=Counts(binaries=0, rows=0, columns=0),
+        message=f"agents {team.agents[i].name} and {team.agents[j].name} start {dist:.6g} apart (infinity "
+                f"norm), closer than the separation {need:g}")
+
+
+def coupled_groups(n: int, conjuncts, owners: _Owners) -> list[tuple[int, ...]]:
+    """The agents named together by a conjunct other than a separation, as groups (union-find), in order."""
+    parent = list(range(n))
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for c in conjuncts:
+        if not _is_separation(c):
+            who = sorted(owners.of(c))
+            for j in who[1:]:
+                ra, rb = find(who[0]), find(j)
+                if ra != rb:
+                    parent[max(ra, rb)] = min(ra, rb)
+    out: dict[int, list[int]] = {}
+    for i in range(n):
+        out.setdefault(find(i), []).append(i)
+    return [tuple(v) for v in out.values()]
+
+
 def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start: WarmStart | None = None):
     """Independence detection (module docstring); ``solve_group(problem, options, warm_start)`` is plain bnb."""
     t_start = time.perf_counter()
@@ -223,19 +272,9 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
     team = problem.team
     assert team is not None  # decomposes() accepted the problem
     n = len(team.agents)
-    if team.separation is not None and n > 1:
-        # two agents that start too close: proven at once (the search would exhaust a tree to say it)
-        y0 = np.asarray(problem.system.C, float) @ problem.x0
-        close = closest_pair(np.stack([y0[a.output_slice] for a in team.agents]),
-                             required_distance(team.separation, problem.rho_d))
-        if close is not None:
-            i, j, dist = close
-            t = time.perf_counter() - t_start
-            return verified_result(
-                problem, Status.INFEASIBLE, None, None, method="bnb", solver="highs", encoding=None,
-                timings=Timings(encode_s=0.0, solve_s=t, total_s=t), counts=Counts(binaries=0, rows=0, columns=0),
-                message=f"agents {team.agents[i].name} and {team.agents[j].name} start {dist:.6g} apart (infinity "
-                        f"norm), closer than the separation {required_distance(team.separation, problem.rho_d):g}")
+    early = too_close_at_start(problem, t_start)
+    if early is not None:
+        return early
     owners = _Owners(problem)
     conjuncts = _conjuncts(problem.formula)
     lazy = [c for c in conjuncts if _is_separation(c) and len(owners.of(c)) > 1]
@@ -357,8 +396,7 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
                 worst = (value, i)
         if worst is None:
             break
-        who = lazy_owners[worst[1]]
-        joined = sorted({group_of[a] for a in who})
+        joined = sorted({group_of[a] for a in lazy_owners[worst[1]]})
         for g in joined[1:]:
             union(joined[0][0], g[0])
         stats["merges"] += 1
@@ -386,9 +424,10 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
             best = sum(parts) if best is None else max(best, sum(parts))
         return best
 
-    x = u = bound = None
-    if failed is None:
-        bound = sum(solved[g].bound if solved[g].bound is not None else solved[g].cost for g in current)
+    x = u = None
+    bound: float | None = None
+    if failed is None:  # every group optimal: each has a cost, and its bound when it reported one
+        bound = sum(_value(solved[g].bound if solved[g].bound is not None else solved[g].cost) for g in current)
         x, u = combined()
     else:
         bad = next((solved[g] for g in current if g in solved and solved[g].status is failed), None)
@@ -416,7 +455,7 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
             bound = sum(parts) if parts and all(b is not None for b in parts) else None
     gap = None
     if bound is not None and x is not None:
-        cost = sum(solved[g].cost for g in current)  # the cost is a sum over the agents (decomposes)
+        cost = sum(_value(solved[g].cost) for g in current)  # the cost is a sum over the agents (decomposes)
         bound = min(bound, cost)
         gap = max(0.0, (cost - bound) / max(abs(cost), 1e-9))
     t_end = time.perf_counter()
