@@ -78,11 +78,9 @@ from .errors import ParseError, SpecError, SystemModelError
 from .geometry import Polytope
 from .geometry.lifted import LiftedPolytope
 from .logic import Formula, parse
-from .logic.ast import (
-    TRUE, Always, And, Constant, Eventually, Implies, Interval, LinearPredicate, Not, Or, Region, Release, Until,
-)
+from .logic.ast import TRUE, Always, And, Interval, Not, Region
 from .logic import horizon as formula_horizon
-from .logic.transform import interval_steps
+from .logic.transform import interval_steps, rewrite_names  # rewrite_names lived here; importable from here still
 from .systems import LinearSystem
 from .systems.checks import argument_error, check_x0
 from .systems.kind import is_linear
@@ -287,25 +285,6 @@ def _block_diag(blocks: Sequence[np.ndarray]) -> np.ndarray:
         r += b.shape[0]
         c += b.shape[1]
     return out
-
-
-def rewrite_names(f: Formula, region, term) -> Formula:
-    """``f`` with every region name mapped by ``region(name)`` and every linear-atom name by ``term(name)``."""
-    if isinstance(f, Constant):
-        return f
-    if isinstance(f, Region):
-        return Region(region(f.name))
-    if isinstance(f, LinearPredicate):
-        return LinearPredicate(tuple((term(n), c) for n, c in f.terms), f.bound, f.strict, f.flipped)
-    if isinstance(f, Not):
-        return Not(rewrite_names(f.operand, region, term))
-    if isinstance(f, (And, Or, Implies)):
-        return type(f)(rewrite_names(f.left, region, term), rewrite_names(f.right, region, term))
-    if isinstance(f, (Always, Eventually)):
-        return type(f)(rewrite_names(f.operand, region, term), f.interval)
-    if isinstance(f, (Until, Release)):
-        return type(f)(rewrite_names(f.left, region, term), rewrite_names(f.right, region, term), f.interval)
-    raise TypeError(f"the team rewrite has no case for formula node {type(f).__name__}")
 
 
 def conjunction(parts: Sequence[Formula]) -> Formula:

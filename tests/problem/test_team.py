@@ -319,9 +319,17 @@ def test_a_merged_group_that_cannot_keep_apart_is_not_blamed_on_its_agents_alone
 
 def random_team(seed: int) -> Problem:
     """2-3 robots with random goals (reach within a deadline, or visit and stay), a random obstacle, separation."""
+    agents, regions, separation, rho_d = random_team_parts(seed)
+    return Problem.multi_agent(agents, regions, separation=separation, system=ROBOT_6, horizon=4.0, rho_d=rho_d)
+
+
+ROBOT_6 = double_integrator(2, dt=0.5, position_bounds=(0, 6), velocity_bounds=2.0, input_bounds=1.0)
+
+
+def random_team_parts(seed: int):
+    """The agents, regions, separation and rho_d of :func:`random_team` (the same draws)."""
     rng = np.random.default_rng(seed)
     n = int(rng.integers(2, 4))
-    robot = double_integrator(2, dt=0.5, position_bounds=(0, 6), velocity_bounds=2.0, input_bounds=1.0)
     lo = rng.uniform(1.5, 3.5, 2)
     regions = {"rock": Polytope.box(lo, lo + rng.uniform(0.5, 1.5, 2))}
     agents = []
@@ -333,14 +341,22 @@ def random_team(seed: int) -> Problem:
             start = rng.uniform(0.5, 5.5, 2)
         goal = f"F[0,3] g{i}" if rng.random() < 0.5 else f"F[0,2.5] G[0,1] g{i}"
         agents.append(Agent(f"r{i}", [*start, 0, 0], formula=f"{goal} & G !rock"))
-    return Problem.multi_agent(agents, regions, separation=float(rng.uniform(0.5, 1.5)), system=robot, horizon=4.0,
-                               rho_d=float(rng.choice([0.0, 0.1])))
+    separation = float(rng.uniform(0.5, 1.5))
+    return agents, regions, separation, float(rng.choice([0.0, 0.1]))
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", range(12))
 def test_random_teams_bnb_groups_stack_and_full_agree(seed):
-    problem = random_team(seed)
+    try:
+        problem = random_team(seed)
+    except SpecError as exc:  # two starts too close: refused at once (issue 23); numpy says they are
+        agents, _, separation, rho_d = random_team_parts(seed)
+        starts = np.array([a.x0[:2] for a in agents])
+        least = min(float(np.abs(starts[i] - starts[j]).max()) for i in range(len(starts))
+                    for j in range(i + 1, len(starts)))
+        assert "apart at the start" in str(exc) and least < separation + np.sqrt(2) * rho_d
+        return
     full = solve(problem, "full")
     for r in (solve(problem, "bnb"), solve(problem, "bnb", decompose=False)):
         assert r.status is full.status, (seed, r.status, full.status, r.message)

@@ -213,3 +213,22 @@ def check_regions(formula: Formula, known: Mapping[str, object] | Iterable[str])
         if name not in names:
             choices = ", ".join(sorted(names)) or "none"
             raise UnknownRegionError(f"unknown region '{name}' in the formula (defined: {choices})")
+
+
+def rewrite_names(f: Formula, region, term) -> Formula:
+    """``f`` with every region name mapped by ``region(name)`` and every linear-atom name by ``term(name)``."""
+    if isinstance(f, Constant):
+        return f
+    if isinstance(f, Region):
+        return Region(region(f.name))
+    if isinstance(f, LinearPredicate):
+        return LinearPredicate(tuple((term(n), c) for n, c in f.terms), f.bound, f.strict, f.flipped)
+    if isinstance(f, Not):
+        return Not(rewrite_names(f.operand, region, term))
+    if isinstance(f, (And, Or, Implies)):
+        return type(f)(rewrite_names(f.left, region, term), rewrite_names(f.right, region, term))
+    if isinstance(f, (Always, Eventually)):
+        return type(f)(rewrite_names(f.operand, region, term), f.interval)
+    if isinstance(f, (Until, Release)):
+        return type(f)(rewrite_names(f.left, region, term), rewrite_names(f.right, region, term), f.interval)
+    raise TypeError(f"the name rewrite has no case for formula node {type(f).__name__}")

@@ -519,7 +519,7 @@ def _priority_plan(groups, root_results, low: _LowLevel, conflicts_of, combined,
             x, _ = combined(trial)
             Y = problem.outputs(x)
             extra = set()
-            for _, i, j, k in bad:
+            for _, i, j, k in bad:  # (keep-outs at every step of a met agent were measured slower: 13 -> 18 s)
                 mine, other = (i, j) if group_of[i] == g else (j, i)
                 extra.add(KeepOut(mine, k, tuple(float(v) for v in Y[k, team.agents[other].output_slice]), need))
             keep = keep | extra
