@@ -64,8 +64,9 @@ MULTIAGENT_QUICK = {"agents": (2, 4, 8, 16), "Ns": (40,)}
 MULTIAGENT_TIME_LIMIT = 60.0
 MULTIAGENT_QUICK_TIME_LIMIT = 20.0
 DEFAULT_LABELS = ("bnb", "full", "full-gurobi")
-#: The issue's targets, bnb on HiGHS at N = 40: agents -> seconds.
-TARGETS = {8: 5.0, 16: 30.0}
+#: The issue's targets (issues 16 and 23), bnb on HiGHS at N = 40: agents -> seconds to the proof (32 agents
+#: also a verified plan within 1 s).
+TARGETS = {8: 5.0, 16: 30.0, 32: 120.0}
 
 
 @dataclass(frozen=True)
