@@ -281,8 +281,9 @@ def solve_bnb(
         conjunct between them (independence detection, :mod:`.teams`; exact).  With a
         ``time_limit`` it gets :data:`TEAM_SHARE` of it; unproven by then, one search over the
         stack, warm-started from it, takes the rest (so a verified plan is still returned when
-        one is found).  ``False``: one search over the whole stack, separation lazy as every
-        unsafe region.
+        one is found); a team of more than :data:`STACK_FALLBACK_REGIONS` regions (its pairs) keeps
+        the whole limit for its groups.  ``False``: one search over the whole stack, separation lazy
+        as every unsafe region.
 
     Returns
     -------
