@@ -41,6 +41,7 @@ from dataclasses import replace
 import numpy as np
 
 from ...geometry import Polytope
+from ...geometry.lifted import LiftedPolytope
 from ...logic.instances import window
 from ...logic import Monitor, nnf
 from ...logic.transform import interval_steps
@@ -48,7 +49,9 @@ from ...logic.ast import Always, And, LinearPredicate, Not, Region
 from ...problem import Problem
 from ...status import Status
 from ...systems import LinearSystem
-from ...team import SEPARATION_PREFIX, AgentLayout, Team, conjunction, rewrite_names
+from ...team import (
+    SEPARATION_PREFIX, AgentLayout, Team, closest_pair, conjunction, required_distance, rewrite_names,
+)
 from ..backends import SolverOptions
 from ...result import Counts, SynthesisResult, Timings, WarmStart, verified_result
 
@@ -94,6 +97,19 @@ class _Owners:
         self.in_index = {n: j for j, n in enumerate(problem.input_names)}
         self.problem = problem
         self._regions: dict[str, frozenset] = {}
+        self._of: dict[int, tuple] = {}
+        self._by_agent: dict[int, list] | None = None
+
+    def inside(self, conjuncts, members) -> list:
+        """The conjuncts that read only agents of ``members``, in their order (indexed by their first agent)."""
+        if self._by_agent is None:
+            self._by_agent = {}
+            for pos, c in enumerate(conjuncts):
+                who = self.of(c)
+                self._by_agent.setdefault(min(who) if who else -1, []).append((pos, c))
+        keep = set(members)
+        found = [(pos, c) for a in [-1, *sorted(keep)] for pos, c in self._by_agent.get(a, ()) if self.of(c) <= keep]
+        return [c for _, c in sorted(found, key=lambda t: t[0])]
 
     def region(self, name: str) -> frozenset:
         if name not in self._regions:
@@ -103,6 +119,20 @@ class _Owners:
         return self._regions[name]
 
     def of(self, f) -> frozenset:
+        """The agents ``f`` reads (cached by node identity: the conjuncts are asked once per group)."""
+        key = id(f)
+        hit = self._of.get(key)
+        if hit is not None and hit[0] is f:
+            return hit[1]
+        found = self._read(f)
+        self._of[key] = (f, found)
+        return found
+
+    def _read(self, f) -> frozenset:
+        if isinstance(f, Always) and isinstance(f.operand, Not) and isinstance(f.operand.operand, Region):
+            poly = self.problem.regions.get(f.operand.operand.name)
+            if isinstance(poly, LiftedPolytope) and not (self.problem.region_history or {}).get(poly.name):
+                return frozenset(self.out_agent[poly.columns].tolist())
         out: set[int] = set()
         stack = [f]
         while stack:
@@ -116,6 +146,23 @@ class _Owners:
             else:
                 stack.extend(g.children())
         return frozenset(out)
+
+
+def _pair_faces(polys) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The faces of the separation regions on the columns each reads: ``A`` (L, F, q), ``b`` (L, F) and the
+    columns (L, q), for :class:`LiftedPolytope` s without a dense matrix (else every column)."""
+    if all(isinstance(p, LiftedPolytope) for p in polys):
+        return (np.stack([np.asarray(p.base.A) for p in polys]), np.stack([np.asarray(p.b) for p in polys]),
+                np.stack([p.columns for p in polys]))
+    dim = polys[0].dim
+    return (np.stack([np.asarray(p.A) for p in polys]), np.stack([np.asarray(p.b) for p in polys]),
+            np.tile(np.arange(dim), (len(polys), 1)))
+
+
+def _value(v: float | None) -> float:
+    """The cost (or bound) of a group's result with a plan: set by :func:`verified_result`."""
+    assert v is not None
+    return float(v)
 
 
 def _index(parts, field_name: str) -> np.ndarray:
@@ -140,8 +187,7 @@ def group_problem(problem: Problem, members: tuple[int, ...], conjuncts, owners:
                           output_names=tuple(np.asarray(sysm.output_names, dtype=object)[ys].tolist()),
                           Ac=None if sysm.Ac is None else cut(sysm.Ac, xs, xs),
                           Bc=None if sysm.Bc is None else cut(sysm.Bc, xs, us))
-    keep = set(members)
-    chosen = [c for c in conjuncts if owners.of(c) <= keep]
+    chosen = owners.inside(conjuncts, members)
     mapping = {f"u{j}": f"u{k}" for k, j in enumerate(us.tolist()) if j != k}
     formula = conjunction(chosen)
     if mapping:  # a group's inputs are numbered from u0
@@ -151,6 +197,8 @@ def group_problem(problem: Problem, members: tuple[int, ...], conjuncts, owners:
     names = formula_regions(formula)
 
     def sliced(p: Polytope) -> Polytope:
+        if isinstance(p, LiftedPolytope):
+            return p.restricted(ys.tolist())
         return Polytope(np.asarray(p.A)[:, ys], p.b, p.name)
 
     regions = {k: sliced(problem.regions[k]) for k in names}
@@ -174,6 +222,49 @@ def group_problem(problem: Problem, members: tuple[int, ...], conjuncts, owners:
     )
 
 
+def too_close_at_start(problem: Problem, t_start: float) -> SynthesisResult | None:
+    """``INFEASIBLE`` at once, naming them, when two agents start closer than the separation; else ``None``."""
+    team = problem.team
+    assert team is not None  # decomposes() accepted the problem
+    if team.separation is None or len(team.agents) < 2:
+        return None
+    y0 = np.asarray(problem.system.C, float) @ problem.x0
+    need = required_distance(team.separation, problem.rho_d)
+    close = closest_pair(np.stack([y0[a.output_slice] for a in team.agents]), need)
+    if close is None:
+        return None
+    i, j, dist = close
+    t = time.perf_counter() - t_start
+    return verified_result(
+        problem, Status.INFEASIBLE, None, None, method="bnb", solver="highs", encoding=None,
+        timings=Timings(encode_s=0.0, solve_s=t, total_s=t), counts=Counts(binaries=0, rows=0, columns=0),
+        message=f"agents {team.agents[i].name} and {team.agents[j].name} start {dist:.6g} apart (infinity "
+                f"norm), closer than the separation {need:g}")
+
+
+def coupled_groups(n: int, conjuncts, owners: _Owners) -> list[tuple[int, ...]]:
+    """The agents named together by a conjunct other than a separation, as groups (union-find), in order."""
+    parent = list(range(n))
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for c in conjuncts:
+        if not _is_separation(c):
+            who = sorted(owners.of(c))
+            for j in who[1:]:
+                ra, rb = find(who[0]), find(j)
+                if ra != rb:
+                    parent[max(ra, rb)] = min(ra, rb)
+    out: dict[int, list[int]] = {}
+    for i in range(n):
+        out.setdefault(find(i), []).append(i)
+    return [tuple(v) for v in out.values()]
+
+
 def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start: WarmStart | None = None):
     """Independence detection (module docstring); ``solve_group(problem, options, warm_start)`` is plain bnb."""
     t_start = time.perf_counter()
@@ -181,6 +272,9 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
     team = problem.team
     assert team is not None  # decomposes() accepted the problem
     n = len(team.agents)
+    early = too_close_at_start(problem, t_start)
+    if early is not None:
+        return early
     owners = _Owners(problem)
     conjuncts = _conjuncts(problem.formula)
     lazy = [c for c in conjuncts if _is_separation(c) and len(owners.of(c)) > 1]
@@ -220,14 +314,14 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
     if lazy and not problem.continuous_time:
         # sampled robustness of G[a,b] !sep at 0, all pairs at once: min over the window of max_f (a_f . y - b_f)
         polys = [problem.regions[c.operand.operand.name] for c in lazy]
-        faces = (np.stack([np.asarray(p.A) for p in polys]), np.stack([np.asarray(p.b) for p in polys]))
+        faces = _pair_faces(polys)
         windows = [window(0, *interval_steps(c.interval, problem.dt), problem.horizon_steps) for c in lazy]
 
     def sampled(which, Y):
         if not which:
             return []
-        A, b = faces[0][which], faces[1][which]                  # (L, F, p), (L, F)
-        signal = (np.einsum("lfp,kp->klf", A, Y) - b[None]).max(axis=2)  # (N+1, L)
+        A, b, cols = faces[0][which], faces[1][which], faces[2][which]   # (L, F, q), (L, F), (L, q)
+        signal = (np.einsum("lfq,klq->klf", A, Y[:, cols]) - b[None]).max(axis=2)  # (N+1, L)
         return [float(signal[windows[i], j].min()) if len(windows[i]) else math.inf for j, i in enumerate(which)]
 
     solved: dict[tuple[int, ...], SynthesisResult] = {}   # group -> its result
@@ -302,8 +396,7 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
                 worst = (value, i)
         if worst is None:
             break
-        who = lazy_owners[worst[1]]
-        joined = sorted({group_of[a] for a in who})
+        joined = sorted({group_of[a] for a in lazy_owners[worst[1]]})
         for g in joined[1:]:
             union(joined[0][0], g[0])
         stats["merges"] += 1
@@ -331,9 +424,10 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
             best = sum(parts) if best is None else max(best, sum(parts))
         return best
 
-    x = u = bound = None
-    if failed is None:
-        bound = sum(solved[g].bound if solved[g].bound is not None else solved[g].cost for g in current)
+    x = u = None
+    bound: float | None = None
+    if failed is None:  # every group optimal: each has a cost, and its bound when it reported one
+        bound = sum(_value(solved[g].bound if solved[g].bound is not None else solved[g].cost) for g in current)
         x, u = combined()
     else:
         bad = next((solved[g] for g in current if g in solved and solved[g].status is failed), None)
@@ -361,7 +455,7 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
             bound = sum(parts) if parts and all(b is not None for b in parts) else None
     gap = None
     if bound is not None and x is not None:
-        cost = sum(solved[g].cost for g in current)  # the cost is a sum over the agents (decomposes)
+        cost = sum(_value(solved[g].cost) for g in current)  # the cost is a sum over the agents (decomposes)
         bound = min(bound, cost)
         gap = max(0.0, (cost - bound) / max(abs(cost), 1e-9))
     t_end = time.perf_counter()
