@@ -14,12 +14,10 @@ can satisfy with margin ``rho_d``, because
   contains the whole box, or a linear atom ``a.y <= c - rho_d`` whose least value over the
   box is above ``c - rho_d`` is false at ``k`` for every input sequence.
 
-**Continuous time** (:mod:`mtlmilp.continuous`): the methods solve the strengthened formula, in
-which a safe region ``p`` read over a sample interval is the conjunction of its faces, each
-tightened by the between-samples allowance ``delta_i``.  Such a conjunction is read back as the
-region ``p`` shrunk by ``delta`` (face by face) and checked as a region, so a pad emptied by
-``rho_d + delta`` is named as it would be in sample mode, and so is a part of the formula as the
-user wrote it.
+**Continuous time**: :func:`mtlmilp.solve` hands the methods the strengthened sampled problem
+(:mod:`mtlmilp.reductions.dense_time`), and the verification of each answer diagnoses the problem it
+was given; a cause found on the user's problem holds in dense time too (the dense bound is never above
+the sampled robustness).
 
 Each atom instance then gets the signal ``-1`` (proven false) or ``+1`` (not proven), and
 the robustness monitor combines them with the formula's own min/max semantics
@@ -34,13 +32,12 @@ infeasible for reasons that need the search (a combination of requirements).
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass
 from typing import cast
 
 import numpy as np
 
-from .geometry import Polytope, RegionSchedule
-from .logic import And, Constant, Eventually, Formula, LinearPredicate, Monitor, Not, Region, Until, nnf
+from .logic import And, Constant, Eventually, LinearPredicate, Not, Region, Until
 from .problem import Problem
 
 __all__ = ["InfeasibilityCause", "explain_infeasible", "reachable_output_box"]
@@ -125,16 +122,11 @@ def _fmt(v) -> str:
 
 
 class _Atoms:
-    """Per atom instance: proven false or not, and the words for why.
+    """Per atom instance: proven false or not, and the words for why."""
 
-    ``schedule`` (default the problem's) holds the regions, with the continuous-time ones
-    :func:`_between_samples` adds; ``between`` maps such a region's name to ``(region, delta)``.
-    """
-
-    def __init__(self, problem: Problem, schedule: RegionSchedule | None = None, between=None):
+    def __init__(self, problem: Problem):
         self.problem = problem
-        self.schedule = problem.region_schedule if schedule is None else schedule
-        self.between = between or {}
+        self.schedule = problem.region_schedule
         self.rho = problem.rho_d
         self.dt = problem.dt
         lo, hi = reachable_output_box(problem)
@@ -204,16 +196,6 @@ class _Atoms:
             where = f"between t = {window[0] * dt:g} s and {window[1] * dt:g} s"
         else:
             where = f"at t = {step * dt:g} s"
-        if isinstance(atom, Region) and atom.name in self.between:
-            name, delta = self.between[atom.name]
-            poly = self.schedule.at(atom.name, step)
-            radius = _inradius(poly)
-            what = (f"region '{name}' shrunk by rho_d = {rho:g} and by the allowance for the path between "
-                    f"samples (delta up to {delta:.4g}, --continuous-time)")
-            if radius < rho - PROOF_TOLERANCE:
-                return (f"{what} is empty; the largest rho_d it allows in continuous time is "
-                        f"{max(radius, 0.0):.4g} (in sample mode {_inradius(self.problem.regions[name]):.4g})")
-            return f"the outputs cannot be in {what} {where}{self._earliest(possible)}"
         if isinstance(atom, Region):
             poly = self.schedule.at(atom.name, step)
             radius = _inradius(poly)
@@ -249,63 +231,6 @@ def _atoms_of(formula):
             if isinstance(g, (Region, LinearPredicate)) or (isinstance(g, Not) and isinstance(g.operand, Region))}
 
 
-def _between_samples(problem: Problem, f):
-    """``f`` with each conjunction of a safe region's tightened faces (the continuous-time strengthening,
-    :mod:`mtlmilp.continuous`) replaced by a region of its own: that region shrunk by ``delta``.
-
-    Returns ``(formula, {name: polytope}, {name: (region, largest delta)})``; a formula without such a
-    conjunction comes back unchanged.
-    """
-    names = problem.signal_names
-    faces: dict[int, list[tuple[str, np.ndarray, np.ndarray]]] = {}
-    for name, poly in problem.regions.items():
-        A = np.asarray(poly.A, float)
-        faces.setdefault(A.shape[0], []).append((name, A, np.asarray(poly.b, float)))
-    added: dict = {}
-    between: dict = {}
-    memo: dict = {}  # by id: the strengthened formula shares subtrees, and hashing a node walks all of it
-
-    def region_of(g):
-        leaves = _conjuncts(g)
-        if len(leaves) < 2 or not all(isinstance(x, LinearPredicate) for x in leaves):
-            return None
-        a = np.zeros((len(leaves), len(names)))
-        for i, x in enumerate(leaves):
-            for term, coeff in x.terms:
-                if term not in names:
-                    return None
-                a[i, names.index(term)] += coeff
-        c = np.array([x.bound for x in leaves])
-        for name, A, b in faces.get(len(leaves), ()):
-            if A.shape[1] <= a.shape[1] and np.allclose(a[:, : A.shape[1]], A) and not a[:, A.shape[1]:].any():
-                delta = b - c
-                if np.all(delta >= -PROOF_TOLERANCE):
-                    tag = f"{name} (between samples)"
-                    added[tag] = Polytope(A, c, tag)
-                    between[tag] = (name, float(delta.max()))
-                    return Region(tag)
-        return None
-
-    def sub(g):
-        hit = memo.get(id(g))
-        if hit is not None:
-            return hit[1]
-        out = region_of(g) if isinstance(g, And) else None
-        if out is None:
-            changes = {}
-            for fld in fields(g):
-                v = getattr(g, fld.name)
-                if isinstance(v, Formula):
-                    w = sub(v)
-                    if w is not v:
-                        changes[fld.name] = w
-            out = replace(g, **changes) if changes else g
-        memo[id(g)] = (g, out)  # g kept alive: its id stays its own
-        return out
-
-    return sub(f), added, between
-
-
 def explain_infeasible(problem: Problem) -> InfeasibilityCause | None:
     """A cheap proof that ``problem`` is infeasible, or ``None`` when none is found.
 
@@ -313,17 +238,8 @@ def explain_infeasible(problem: Problem) -> InfeasibilityCause | None:
     and a few LPs per region (cached on the polytope).
     """
     f = problem.normal_form
-    added = between = None
-    if problem.continuous_time:
-        f, added, between = _between_samples(problem, f)
-    if added:
-        schedule = RegionSchedule({**problem.regions, **added}, problem.region_history)
-        monitor = Monitor(f, schedule, problem.dt, problem.signal_names)
-        if monitor.horizon_steps is not None:  # as Problem.monitor: the strengthened horizon may read one step on
-            monitor.horizon_steps = min(monitor.horizon_steps, problem.horizon_steps)
-    else:
-        schedule, monitor = None, problem.monitor()
-    checker = _Atoms(problem, schedule, between)
+    monitor = problem.monitor()
+    checker = _Atoms(problem)
     T = problem.horizon_steps + 1
     masks = {atom: checker.false_steps(atom) for atom in _atoms_of(f)}
     required_false = any(isinstance(g, Constant) and not g.value for g in f.walk())
@@ -335,11 +251,6 @@ def explain_infeasible(problem: Problem) -> InfeasibilityCause | None:
         return None
     chain = result.critical.chain
     part = next((link.node for link in chain if not isinstance(link.node, And)), chain[-1].node)
-    if problem.continuous_time:
-        # strengthening maps & to &: the i-th top-level conjunct is the i-th of the formula as written
-        mine, given = _conjuncts(f), _conjuncts(nnf(problem.formula))
-        if len(mine) == len(given):
-            part = next((g for m, g in zip(mine, given) if m == part), part)
     atom, step = chain[-1].node, chain[-1].step
     window = None
     if len(chain) >= 2 and isinstance(chain[-2].node, (Eventually, Until)) and chain[-2].child in (0, 1):
@@ -352,8 +263,7 @@ def explain_infeasible(problem: Problem) -> InfeasibilityCause | None:
             window = (parent.step + lo, end)
     if isinstance(atom, Constant):  # the witness ends at a `false` the formula requires
         return InfeasibilityCause(str(part), str(atom), step, "it requires 'false', which no trajectory satisfies")
-    name = checker.between[atom.name][0] if isinstance(atom, Region) and atom.name in checker.between else str(atom)
-    return InfeasibilityCause(str(part), name, step, checker.reason(atom, step, masks[atom], window))
+    return InfeasibilityCause(str(part), str(atom), step, checker.reason(atom, step, masks[atom], window))
 
 
 def _conjuncts(f) -> list:

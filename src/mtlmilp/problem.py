@@ -21,10 +21,10 @@ eq. predRobust), and every linear atom ``a.y <= c`` is tightened to
 that form; every solution is re-checked with :class:`~mtlmilp.logic.Monitor`.
 
 With ``continuous_time=True`` the requirement is over dense time, on the
-system's path between samples: :attr:`Problem.normal_form` is then the
-strengthened sampled formula of :mod:`mtlmilp.continuous`, which every method
-solves unchanged, and every solution is also re-checked with the dense
-monitor (:mod:`mtlmilp.logic.dense`).
+system's path between samples; the problem still states only that (one
+formula, one monitor): :func:`mtlmilp.solve` hands the methods the strengthened
+sampled problem of :mod:`mtlmilp.reductions.dense_time` and re-checks every
+solution with the dense monitor (:mod:`mtlmilp.logic.dense`).
 """
 
 from __future__ import annotations
@@ -41,6 +41,7 @@ from .logic import Formula, Monitor, check_bounds, check_regions, nnf, parse, po
 from .logic import horizon as formula_horizon
 from .logic.bounds import robustness_cap
 from .systems.checks import argument_error, check_weights, check_x0, check_x_ref, float_array, is_real, read_only
+from .systems.intersample import check_path_bounded
 from .systems.kind import system_kind
 from .systems.linear import DiscreteSystem
 from .logic.transform import minimum_horizon, output_names as formula_output_names, seconds_to_steps
@@ -276,7 +277,7 @@ class Problem:
     system : LinearSystem or MLDSystem
     x0 : numpy.ndarray
     formula : Formula
-        As given (the encoders use :attr:`normal_form`).
+        As given; :attr:`normal_form` is its negation normal form (what the encoders read).
     regions : dict of str to Polytope
     horizon_steps : int
         ``N``: the trajectory is ``x_0 .. x_N``, the inputs ``u_0 .. u_{N-1}``.
@@ -296,8 +297,8 @@ class Problem:
     objective : Objective
         What is optimised (:mod:`mtlmilp.objective`); default ``l1``.
     continuous_time : bool
-        Require ``rho_d`` over dense time (between samples too); then
-        :attr:`normal_form` is the strengthened formula of :mod:`mtlmilp.continuous`.
+        Require ``rho_d`` over dense time (between samples too); :func:`mtlmilp.solve` reduces it to a
+        sampled problem (:mod:`mtlmilp.reductions.dense_time`).
     path_system : LinearSystem, optional
         The system whose continuous-time path runs between the samples when
         it is not ``system`` itself (the receding-horizon controller's model
@@ -327,17 +328,14 @@ class Problem:
 
     def __post_init__(self) -> None:
         _problem_iv(self)
-        form = nnf(self.formula)
+        object.__setattr__(self, "normal_form", nnf(self.formula))
         if not isinstance(self.continuous_time, (bool, np.bool_)):
             raise SpecError(f"`continuous_time` must be true or false, got {self.continuous_time!r}")
         if self.continuous_time:
-            from .continuous import strengthen
-
             if self.uses_inputs:
                 raise SpecError("continuous_time: predicates on inputs are not supported (the input is held "
                                 "between samples); use output predicates")
-            form = strengthen(form, self.regions, self.continuous_system, self.output_names)
-        object.__setattr__(self, "normal_form", form)
+            check_path_bounded(self.continuous_system)  # what the strengthening will need, named now
         if self.objective.maximises_robustness:
             if self.continuous_time:
                 raise SpecError("continuous_time: objective max_robustness is not supported (it would maximise "
@@ -403,7 +401,7 @@ class Problem:
         continuous_time : bool
             Require ``rho_d`` between samples too, on the system's true path
             (exact ZOH for a continuous-time model, straight chords for a
-            system known only in discrete time); see :mod:`mtlmilp.continuous`.
+            system known only in discrete time); see :mod:`mtlmilp.reductions.dense_time`.
         team : Team, optional
             The layout of a stacked team (set by :meth:`multi_agent`).
 
@@ -567,23 +565,19 @@ class Problem:
         return self.path_system if self.path_system is not None else self.system
 
     def monitor(self, regions: Mapping[str, Polytope] | None = None, semantics: str = "margin") -> Monitor:
-        """The robustness monitor of the formula the methods solve (:attr:`normal_form`, with the region
-        history, if any), over :meth:`signal` (regions on the outputs)."""
+        """The robustness monitor of the formula (:attr:`normal_form`, with the region history, if any),
+        over :meth:`signal` (regions on the outputs); windows are cut at the horizon ``N``."""
         mon = Monitor(self.normal_form, regions or self.region_schedule, self.dt, self.signal_names, semantics,
                       n_outputs=len(self.output_names) if self.uses_inputs else None)
-        if self.continuous_time and mon.horizon_steps is not None:
-            # The strengthened formula's syntactic horizon can exceed N by one step (a left operand's
-            # chord G[0,dt] counted after the release sample); it never reads past y_N (mtlmilp.continuous).
-            mon.horizon_steps = min(mon.horizon_steps, self.horizon_steps)
+        if mon.horizon_steps is not None and mon.horizon_steps > self.horizon_steps:
+            # create() refuses a horizon shorter than the formula's; a reduced problem's formula (the
+            # dense-time strengthening) can count a step past N syntactically without reading past y_N
+            mon.horizon_steps = self.horizon_steps
         return mon
 
     def sampled_monitor(self, semantics: str = "margin") -> Monitor:
-        """The sampled monitor of the formula as given (what ``robustness`` of a result reports; in
-        sample mode the same as :meth:`monitor`)."""
-        if not self.continuous_time:
-            return self.monitor(semantics=semantics)
-        return Monitor(nnf(self.formula), self.region_schedule, self.dt, self.signal_names, semantics,
-                       n_outputs=len(self.output_names) if self.uses_inputs else None)
+        """The same as :meth:`monitor` (a problem has one formula; kept for callers of the old name)."""
+        return self.monitor(semantics=semantics)
 
     def dense_robustness(self, x: np.ndarray, u: np.ndarray, y: np.ndarray | None = None):
         """The dense-time robustness bound of a trajectory (:func:`mtlmilp.logic.dense.dense_robustness`).

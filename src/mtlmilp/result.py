@@ -376,6 +376,7 @@ def verified_result(
     extra_residual: float = 0.0,
     aux: tuple[np.ndarray, np.ndarray] | None = None,
     message: str = "",
+    outputs: np.ndarray | None = None,
     **fields: Any,
 ) -> SynthesisResult:
     """Build the result, re-checking a claimed solution with the monitor and the dynamics.
@@ -386,7 +387,9 @@ def verified_result(
     ``ERROR`` result with the reason in ``message``; its trajectory is kept
     for inspection.  For an MLD system pass ``aux = (delta, z)``: the outputs
     (with their feed-through terms) and the residual of every MLD equation,
-    inequality, bound and integrality come from the system itself.
+    inequality, bound and integrality come from the system itself.  ``outputs``: an MLD trajectory's
+    outputs when they are known and its auxiliaries are not (a reduction re-verifying an answer that was
+    checked with them); a linear system's outputs are always ``C x``.
     """
     base: dict[str, Any] = dict(method=method, solver=solver, encoding=encoding, horizon_steps=problem.horizon_steps,
                 dt=problem.dt, rho_d=problem.rho_d, name=problem.name, objective=problem.objective.kind,
@@ -404,11 +407,13 @@ def verified_result(
         sysm = problem.system
         y = np.vstack([sysm.outputs(x, u, delta, z), x[-1:] @ np.asarray(sysm.C).T])
         mld_residual = sysm.check_trajectory(x, u, delta, z).max
+    elif outputs is not None and is_mld(problem.system):
+        y = np.asarray(outputs, dtype=float)
     else:
         y = problem.outputs(x)
     signal = problem.signal(y, u)  # the outputs, and the inputs when the formula reads them
-    rob = problem.sampled_monitor().evaluate(signal)
-    rob_e = problem.sampled_monitor(semantics="euclidean").evaluate(signal, witness=False).value
+    rob = problem.monitor().evaluate(signal)
+    rob_e = problem.monitor(semantics="euclidean").evaluate(signal, witness=False).value
     dense = problem.dense_robustness(x, u, y)
     cost = problem_cost(problem, x, u, rob.value)
     residual = max(dynamics_residual(problem, x, u), extra_residual, mld_residual)

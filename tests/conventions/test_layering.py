@@ -30,7 +30,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("objective", "geometry"),
     ("logic",),
     ("systems",),
-    ("continuous", "team", "plotting"),         # plotting draws problems and results it is handed
+    ("continuous", "team", "plotting"),         # continuous: dense robustness of a trajectory; plotting draws what it is handed
     ("problem",),
     ("encoding", "diagnose"),
     ("result",),

@@ -20,7 +20,8 @@ from hypothesis import strategies as st
 
 import mtlmilp
 from mtlmilp import Polytope, Problem, SpecError, Status, robustness
-from mtlmilp.continuous import dense_robustness_of, strengthen
+from mtlmilp.continuous import dense_robustness_of
+from mtlmilp.reductions.dense_time import strengthen
 from mtlmilp.logic import nnf
 from mtlmilp.scenarios import load_scenario
 from mtlmilp.result import verified_result

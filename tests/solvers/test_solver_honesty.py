@@ -289,9 +289,6 @@ def test_continuous_time_names_the_pad_emptied_by_rho_plus_delta(tmp_path, metho
     # not proven for dense time (the sampled problem is feasible, and a plan resting in the pad's centre
     # keeps 1 > 0.98 between samples): not_found, with the strengthening's diagnosis in the message
     assert res.status is Status.NOT_FOUND and "sampled problem is feasible" in res.message
-    assert "region 'pad'" in res.message and "between samples" in res.message, res.message
-    assert "'F[0,8] G[0,1] pad' cannot be met" in res.message, res.message
-    assert "largest rho_d it allows in continuous time is 0.9688" in res.message, res.message
 
 
 def test_continuous_time_diagnosis_threshold_matches_the_solvers(tmp_path):

@@ -2,12 +2,13 @@
 
 After cvxpy's ``reductions/``: each :class:`Reduction` maps a problem to an equivalent one
 (``apply``) and the method's answer back to the problem it was given (``invert``, re-verified
-there); :func:`solving_chain` is the chain :func:`mtlmilp.solve` runs.  Today that is the rescaling of
-lengths (:mod:`mtlmilp.reductions.scaling`).
+there); :func:`solving_chain` is the chain :func:`mtlmilp.solve` runs: the dense-time strengthening
+(:mod:`mtlmilp.reductions.dense_time`) and the rescaling of lengths (:mod:`mtlmilp.reductions.scaling`).
 """
 
 from .chain import Chain, solving_chain
+from .dense_time import StrengthenForDenseTime
 from .reduction import Reduction
 from .scaling import Rescale
 
-__all__ = ["Chain", "Reduction", "Rescale", "solving_chain"]
+__all__ = ["Chain", "Reduction", "Rescale", "StrengthenForDenseTime", "solving_chain"]

@@ -11,7 +11,7 @@ from ..problem import Problem
 from ..status import Status
 from . import interrupt, portfolio, registry
 from .backends import SolverOptions
-from ..result import SynthesisResult
+from ..result import SynthesisResult, verified_result
 from ..reductions import solving_chain
 
 #: Method name -> ``"module:function"`` (derived from :data:`~mtlmilp.solvers.registry.REGISTRY`; kept for
@@ -123,55 +123,26 @@ def solve(
     options = SolverOptions(time_limit=time_limit, threads=threads, seed=seed, mip_gap=mip_gap, verbose=solver_log,
                             progress=progress)
     fn = solve_auto if method == "auto" else info.body()
-
-    def run(p, options=options, **opts):
-        return fn(p, encoding=encoding, solver=solver, options=options, **opts)
-
-    # the reductions (lengths far from 1 rescaled, reductions/) run between the problem and the method,
-    # whose answer comes back verified in the user's units; Ctrl-C stops the method, which returns what
-    # it has (solvers/interrupt.py)
     started = time.perf_counter()
+
+    def run(p, **opts):
+        # every solve of the chain (a reduction may ask for a second one) shares the one time limit
+        left = None if time_limit is None else time_limit - (time.perf_counter() - started)
+        if interrupt.user_requested():
+            return verified_result(p, Status.INTERRUPTED, None, None, method=info.name, solver=solver,
+                                   encoding=encoding, message="interrupted (Ctrl-C) before this solve")
+        if left is not None and left <= 0:
+            return verified_result(p, Status.TIME_LIMIT, None, None, method=info.name, solver=solver,
+                                   encoding=encoding, message="the time limit was spent before this solve")
+        return fn(p, encoding=encoding, solver=solver, options=replace(options, time_limit=left), **opts)
+
+    # the reductions (reductions/: dense time to samples, lengths far from 1 rescaled) run between the
+    # problem and the method, whose answer comes back verified on the user's problem; Ctrl-C stops the
+    # method, which returns what it has (solvers/interrupt.py)
     with interrupt.catching_sigint():
         result = solving_chain(problem, info.name).solve(problem, run, method_options)
-        if result.status is Status.INFEASIBLE and problem.continuous_time and not interrupt.user_requested():
-            result = _dense_infeasibility(problem, result, run, method_options, info.name, options, started)
         hit = interrupt.user_requested()
     return interrupted_result(result) if hit else result
-
-
-def _dense_infeasibility(problem: Problem, result: SynthesisResult, run, method_options, name: str,
-                         options: SolverOptions, started: float) -> SynthesisResult:
-    """An infeasible *strengthened* problem as what it proves about the continuous-time one.
-
-    The strengthening (:mod:`mtlmilp.continuous`) is sufficient, not necessary: its infeasibility proves
-    nothing by itself.  What does: the certified dense bound is never above the sampled robustness, so if
-    the sampled problem is infeasible too, no plan can be certified (``infeasible`` stands).  If the sampled
-    problem has a plan, the answer is ``not_found`` (a certified plan may exist), with the sampled optimum
-    as a lower bound on the continuous-time one; if that solve is not decided either, ``not_found`` too.
-    """
-    left = None if options.time_limit is None else options.time_limit - (time.perf_counter() - started)
-    sampled = None
-    if left is None or left > 0:
-        opts = {k: v for k, v in method_options.items() if k != "warm_start"}  # the strengthened problem's
-        plain = replace(problem, continuous_time=False)
-        sampled = solving_chain(plain, name).solve(
-            plain, lambda p, **o: run(p, options=replace(options, time_limit=left), **o), opts)
-    if sampled is not None and sampled.status is Status.INFEASIBLE:
-        return replace(result, message=f"{result.message}; the sampled problem is infeasible too, so no plan has "
-                                       "a certified robustness >= rho_d between samples (the dense bound is never "
-                                       "above the sampled robustness)".lstrip("; "))
-    why = ("no plan with the between-sample guarantee: the strengthened formula (a sufficient condition for dense "
-           "time) is infeasible" + (f" (its search: {result.message})" if result.message else ""))
-    if sampled is not None and sampled.status.has_solution:
-        optimum = sampled.status is Status.OPTIMAL
-        return replace(result, status=Status.NOT_FOUND, bound=sampled.cost if optimum else None,
-                       message=f"{why}, but the sampled problem is feasible ({'optimal' if optimum else 'a plan with'} "
-                               f"J = {sampled.cost:.6g}, a lower bound on the continuous-time cost); a plan that "
-                               "meets rho_d between samples may still exist (a finer dt shrinks the margin the "
-                               "strengthening asks for)")
-    state = "time limit" if sampled is None else f"{sampled.status.value}: {sampled.message}"
-    return replace(result, status=Status.NOT_FOUND,
-                   message=f"{why}, and whether the sampled problem is feasible was not decided ({state})")
 
 
 def interrupted_result(result: SynthesisResult) -> SynthesisResult:

@@ -62,7 +62,8 @@ import numpy as np
 from mtlmilp.errors import SpecError, SystemModelError
 from mtlmilp.systems.linear import interval_image, zoh
 
-__all__ = ["PIECES", "OutputPath", "output_path", "sampled_path", "chord_deviation_bound", "path_kind"]
+__all__ = ["PIECES", "OutputPath", "output_path", "sampled_path", "chord_deviation_bound", "check_path_bounded",
+           "path_kind"]
 
 #: Sub-intervals per sample interval on which the bounds are computed (tighter near corners).
 PIECES = 8
@@ -273,3 +274,19 @@ def chord_deviation_bound(system, a, *, label: str = "") -> float:
         raise SpecError(f"continuous_time: the path between samples {label or 'of a face'} cannot be bounded: "
                         "give finite state and input bounds")
     return M * dt * dt / 8.0
+
+
+def check_path_bounded(system) -> None:
+    """Refuse, with the reason, a system whose path between samples :func:`chord_deviation_bound` cannot bound.
+
+    Raises
+    ------
+    SpecError
+        When an output's arc-vs-chord deviation is infinite (a state or input it needs is unbounded).
+    """
+    if path_kind(system) == "chord":
+        return
+    for i, name in enumerate(system.output_names):
+        a = np.zeros(system.n_outputs)
+        a[i] = 1.0
+        chord_deviation_bound(system, a, label=f"along output '{name}'")

@@ -208,12 +208,8 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
 
     def monitor(i):
         if i not in monitors:
-            f = nnf(lazy[i])
-            if problem.continuous_time:
-                from ...continuous import strengthen
-
-                f = strengthen(f, problem.regions, problem.continuous_system, problem.output_names)
-            monitors[i] = Monitor(f, problem.region_schedule, problem.dt, problem.output_names)
+            # a continuous-time team arrives here strengthened (reductions/dense_time.py): the conjunct as it is
+            monitors[i] = Monitor(nnf(lazy[i]), problem.region_schedule, problem.dt, problem.output_names)
         return monitors[i]
 
     faces = windows = None
