@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 import mtlmilp
 from mtlmilp import Polytope, Problem, SpecError, Status, robustness
 from mtlmilp.continuous import dense_robustness_of
-from mtlmilp.reductions.dense_time import strengthen
+from mtlmilp.reductions.dense_time import strengthened_problem
 from mtlmilp.logic import nnf
 from mtlmilp.scenarios import load_scenario
 from mtlmilp.result import verified_result
@@ -145,29 +145,36 @@ def test_chord_deviation_bound_of_the_double_integrator():
         chord_deviation_bound(free, np.array([1.0, 0.0]))
 
 
-def test_strengthened_formula_is_sound_on_random_plans():
-    """rho(phi^P) at the samples is a lower bound of the dense bound, for every trajectory.
+def strengthened_value(problem, x):
+    """The sampled robustness of the reduced problem's formula (reductions/dense_time.py) on states ``x``."""
+    reduced = strengthened_problem(problem)
+    return reduced.monitor().evaluate(reduced.outputs(x), witness=False).value
 
-    The rewrite's implication ``rho(phi^P) >= r  =>  dense >= r`` holds for every ``r`` (the
-    atoms' one-step facts do not depend on the sign of ``r``), so it is checked as an inequality
-    between the two values, which random trajectories exercise at every level.
+
+def test_strengthened_formula_is_sound_on_random_plans():
+    """``min(rho(phi^P), rho_d)`` at the samples is a lower bound of the dense bound, for every trajectory.
+
+    The rewrite's implication ``rho(phi^P) >= r  =>  dense >= r`` holds for every ``r <= rho_d`` (the
+    control points' half-spaces do not depend on the sign of ``r``; a corner row's threshold is set at
+    ``rho_d``), so it is checked as an inequality between the two values, which random trajectories
+    exercise at every level.
     """
     rng = np.random.default_rng(7)
     texts = ["G !c", "G[0,2] a", "F[1,3] a", "G (F[0,1] b)", "a U[0,2] b", "!c R[0.5,2] a", "F[1,1] a",
              "G[0,2] (a | !c)", "F (G[0,1] a)", "b U[1,2] (a & !c)", "G (x <= 2)", "G[0,1.5] F[0.5,1] !a",
              "G (b R[1,2] !c)", "G (a U[0.5,1] b)", "F[0,2] (G[0.5,0.5] !a)"]
-    forms = [nnf(mtlmilp.parse(t)) for t in texts]
     sysm = double_integrator(2, 0.5, input_bounds=1.0)
-    strong = [strengthen(f, REGIONS, sysm, ("x", "y")) for f in forms]
     finite = 0
-    for _ in range(12):
+    for trial in range(12):
         _, x, u = random_di_trajectory(rng, 10)
         x[:, :2] = x[:, :2] * 0.6 + 0.8  # keep the path near the regions, so that values are finite and varied
         x = sysm.simulate(x[0], u)
-        for text, form, st_form in zip(texts, forms, strong):
-            rho_s = robustness(st_form, x[:, :2], REGIONS, dt=0.5, allow_partial=True).value
-            dense = dense_robustness_of(form, REGIONS, sysm, x, u).value
-            assert dense >= rho_s - 1e-9, (text, rho_s, dense)
+        rho_d = float(rng.choice([0.0, 0.05, 0.3]))
+        for text in texts:
+            problem = Problem.create(sysm, x[0], text, REGIONS, rho_d=rho_d, horizon=5.0, continuous_time=True)
+            rho_s = strengthened_value(problem, x)
+            dense = dense_robustness_of(nnf(problem.formula), REGIONS, sysm, x, u).value
+            assert dense >= min(rho_s, rho_d) - 1e-9, (text, rho_d, rho_s, dense)
             finite += math.isfinite(rho_s)
     assert finite > 100
 
@@ -238,11 +245,16 @@ def test_a_plan_that_fails_between_samples_is_an_error():
     assert "continuous-time robustness" in checked.message and "obstacle" in checked.message
 
 
-def test_continuous_time_needs_bounded_inputs():
-    sysm = double_integrator(2, 0.5)  # no input bounds: the arc can stray arbitrarily far
+def test_continuous_time_needs_bounded_inputs_where_only_the_margin_bounds_the_arc():
+    # a damped oscillator's path is no polynomial: the arc-vs-chord margin needs input bounds
+    osc = LinearSystem.from_continuous(np.array([[0.0, 1.0], [-4.0, -0.4]]), np.array([[0.0], [1.0]]),
+                                       np.array([[1.0, 0.0]]), 0.5)
     with pytest.raises(SpecError, match="continuous_time"):
-        Problem.create(sysm, [0, 0, 0, 0], "G !o", {"o": Polytope.box([1, 1], [2, 2])}, horizon=2.0,
-                       continuous_time=True)
+        Problem.create(osc, [0, 0], "G !o", {"o": Polytope.box([1], [2])}, horizon=2.0, continuous_time=True)
+    # the double integrator's arcs are bounded by their control points, whatever the inputs (issue 24)
+    sysm = double_integrator(2, 0.5)
+    Problem.create(sysm, [0, 0, 0, 0], "G !o", {"o": Polytope.box([1, 1], [2, 2])}, horizon=2.0,
+                   continuous_time=True)
     with pytest.raises(SpecError, match="continuous_time"):
         Problem.create(sysm, [0, 0, 0, 0], "G !o", {"o": Polytope.box([1, 1], [2, 2])}, horizon=2.0,
                        continuous_time="yes")

@@ -6,7 +6,7 @@
   no longer makes HiGHS cycle for ever;
 * ``max_robustness`` with ``full --encoding robustness`` proves a required ``false`` infeasible;
 * a time-limited team solve counts both of its phases in ``timings``;
-* under ``--continuous-time`` a pad emptied by ``rho_d + delta`` is named.
+* under ``--continuous-time`` a pad keeps ``rho_d`` up to its inradius, and beyond it is named.
 
 No assertion here depends on how fast the machine is: a time-limited result is checked for what its
 status claims (bound <= cost, the gap it implies), never for when it came.
@@ -247,7 +247,7 @@ def test_time_limited_team_timings_cover_the_whole_solve(monkeypatch):
         assert res.counts.lps == first.counts.lps + stack.counts.lps
 
 
-# -- 5. continuous time: a pad emptied by rho_d + delta is named --------------------------------------------
+# -- 5. continuous time: a pad up to its inradius, and named beyond it --------------------------------------------
 _PAD = """
 name = "pad"
 dt = 0.5
@@ -281,21 +281,21 @@ def _pad(tmp_path, rho: float):
 
 
 @pytest.mark.parametrize("method", ["bnb", "full"])
-def test_continuous_time_names_the_pad_emptied_by_rho_plus_delta(tmp_path, method):
-    """The pad's inradius is 1; the double integrator's allowance between samples is
-    dt^2/8 * |u|max = 0.03125, so rho_d = 0.98 holds in sample mode and empties the pad in continuous
-    time.  Before: 'cannot be met on its own' for the strengthened face conjunction, nothing named."""
+def test_continuous_time_keeps_a_pad_up_to_its_inradius(tmp_path, method):
+    """The pad's inradius is 1.  The old global margin (dt^2/8 * |u|max = 0.03125 on every face) emptied it
+    at rho_d = 0.98; the arcs' control points do not (a plan resting in the pad has its control points
+    there too): optimal, and the plan is certified between samples by an independent fine grid."""
     res = solve(_pad(tmp_path, 0.98), method)
-    # not proven for dense time (the sampled problem is feasible, and a plan resting in the pad's centre
-    # keeps 1 > 0.98 between samples): not_found, with the strengthening's diagnosis in the message
-    assert res.status is Status.NOT_FOUND and "sampled problem is feasible" in res.message
+    assert res.status is Status.OPTIMAL and res.robustness_continuous >= 0.98 - 1e-6, res.message
+    pad = _pad(tmp_path, 0.98).regions["pad"]
+    s = np.linspace(0.0, 0.5, 101)[None, :, None]
+    path = (res.x[:-1, None, :2] + res.x[:-1, None, 2:] * s + 0.5 * res.u[:, None, :] * s * s).reshape(-1, 2)
+    inside = np.asarray(pad.margin(path))
+    assert inside.max() >= 0.98 - 1e-6  # the path reaches the pad's core ...
 
 
-def test_continuous_time_diagnosis_threshold_matches_the_solvers(tmp_path):
-    """Independent check of the number the message gives: just below it the problem is solved (and the
-    plan verified between samples), and sample mode at rho_d + delta names the same emptiness."""
-    ok = solve(_pad(tmp_path, 0.96), "bnb")
-    assert ok.status is Status.OPTIMAL and ok.robustness_continuous >= 0.96 - 1e-6
-    sampled = dataclasses.replace(_pad(tmp_path, 0.98 + 0.03125), continuous_time=False)
-    res = solve(sampled, "bnb")
-    assert res.status is Status.INFEASIBLE and "region 'pad' is empty once shrunk" in res.message
+def test_continuous_time_names_the_pad_emptied_by_rho_beyond_its_inradius(tmp_path):
+    """Above the inradius nothing can keep the margin, at the samples either: infeasible, and named."""
+    res = solve(_pad(tmp_path, 1.02), "bnb")
+    assert res.status is Status.INFEASIBLE and "sampled problem is infeasible too" in res.message, res.message
+    assert "region 'pad' is empty once shrunk" in res.message, res.message

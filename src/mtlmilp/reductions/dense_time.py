@@ -77,7 +77,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -90,16 +90,11 @@ from ..logic.transform import interval_steps
 from ..problem import Problem
 from ..result import SynthesisResult, verified_result
 from ..status import Status
-from ..systems.intersample import chord_deviation_bound
+from ..systems import LinearSystem
+from ..systems.intersample import bezier_points, chord_deviation_bound
 from .reduction import Reduction
 
 __all__ = ["StrengthenForDenseTime", "strengthen", "strengthened_problem"]
-
-
-def _predicate(names: Sequence[str], a: np.ndarray, c: float) -> LinearPredicate:
-    """``a.y <= c`` as a linear atom over the named outputs (zero coefficients left out)."""
-    terms = tuple((names[i], float(a[i])) for i in range(len(a)) if a[i] != 0.0)
-    return LinearPredicate(terms, float(c))
 
 
 def _disjunction(parts: Sequence[Formula]) -> Formula:
@@ -117,19 +112,149 @@ def _conjunction(parts: Sequence[Formula]) -> Formula:
     return out
 
 
-class _Strengthen:
-    def __init__(self, regions: Mapping[str, Polytope], system, names: Sequence[str], dt: float):
-        self.regions = regions
-        self.system = system
-        self.names = tuple(names)
-        self.dt = dt
-        self._delta = chord_deviation_bound
-        self.step = Interval(0.0, dt)
-        self.next = Eventually(TRUE, Interval(dt, dt))
-        self._memo: dict[tuple[Formula, str], Formula] = {}
+def _half_space(d: np.ndarray, c: float, rho: float) -> Polytope:
+    """The region ``{y : d.y >= c}`` whose margin is ``>= rho`` exactly when ``d.y - c >= rho``.
+
+    A face row has ``|d| = 1``; a pair row of :func:`~mtlmilp.logic.dense.separating_rows` is
+    shorter, and a polytope's rows are unit: the bound is moved by ``rho (1 - |d|)`` so that the
+    threshold ``rho`` (the problem's ``rho_d``) is the row's own.
+    """
+    norm = float(np.linalg.norm(d))
+    return Polytope(-np.asarray(d, float)[None, :], [-(c + rho * (1.0 - norm))])
+
+
+class _Arcs:
+    """The reduced problem's output space and its regions: the user's outputs, the interior Bézier
+    control points of each step's arc (:func:`~mtlmilp.systems.intersample.bezier_points`) as more
+    outputs, and the regions derived for the strengthened atoms, each with its own schedule.
+
+    A team keeps each agent's columns together (its outputs, then its control points), so that the
+    layout still tiles the outputs.
+    """
+
+    def __init__(self, problem: Problem):
+        sysm, path = problem.system, problem.continuous_system
+        self.problem = problem
+        self.path = path
+        self.N = problem.horizon_steps
+        self.rho = problem.rho_d
+        self.schedule = problem.region_schedule
+        self.taken = set(problem.regions)
+        self._derived: dict[str, Polytope] = {}
+        self._derived_history: dict[str, tuple] = {}
+        self._memo: dict[tuple[str, str], Region] = {}
+        points = bezier_points(path)
+        if points and np.asarray(path.C).shape[1] != sysm.n_states:
+            points = None  # control points of another state space: the margin it is
+        #: True: the arc is bounded by its chord and the margin delta(a) (no polynomial form in the state)
+        self.margin = points is None
+        self.points: tuple[np.ndarray, ...] = points or ()
+        p, q = sysm.n_outputs, len(self.points)
+        names = problem.output_names
+        team = problem.team
+        groups = [(0, p)] if team is None else [a.outputs for a in team.agents]
+        self.col_y = np.arange(p)
+        self.col_arc = np.zeros((q, p), dtype=np.int64)
+        self.system = sysm
+        self.team = team
+        self.size = p
+        self.names = names
+        if not q:
+            return
+        assert isinstance(sysm, LinearSystem)  # control points need a continuous-time model: a linear system
+        C = np.asarray(sysm.C, float)
+        rows, out_names, layouts = [], [], []
+        col = 0
+        for gi, (lo, hi) in enumerate(groups):
+            start = col
+            for j in range(lo, hi):
+                self.col_y[j] = col
+                rows.append(C[j])
+                out_names.append(names[j])
+                col += 1
+            for i, X in enumerate(self.points):
+                for j in range(lo, hi):
+                    self.col_arc[i, j] = col
+                    rows.append(X[j])
+                    out_names.append(f"{names[j]}.arc{i + 1}")
+                    col += 1
+            if team is not None:
+                a = team.agents[gi]
+                own = a.output_names + tuple(f"{nm}.arc{i + 1}" for i in range(q) for nm in a.output_names)
+                layouts.append(replace(a, outputs=(start, col), output_names=own))
+        self.size = col
+        self.names = tuple(out_names)
+        self.system = LinearSystem(sysm.A, sysm.B, np.array(rows), sysm.dt, sysm.state_lower, sysm.state_upper,
+                                   sysm.input_lower, sysm.input_upper, output_names=self.names,
+                                   Ac=getattr(sysm, "Ac", None), Bc=getattr(sysm, "Bc", None))
+        if team is not None:
+            self.team = replace(team, agents=tuple(layouts))
+
+    # --- regions in the reduced output space ------------------------------------------------------
+    def lift(self, poly: Polytope, where: int = 0) -> Polytope:
+        """``poly`` (over the user's outputs) read at the outputs (``where = 0``) or at control point ``where``."""
+        if self.size == len(self.col_y):
+            return poly
+        A = np.zeros((poly.n_faces, self.size))
+        A[:, self.col_y if where == 0 else self.col_arc[where - 1]] = np.asarray(poly.A)
+        return Polytope(A, poly.b, poly.name)
+
+    def regions(self) -> tuple[dict[str, Polytope], dict | None]:
+        """Every region of the user's problem lifted, and the derived ones (current, history)."""
+        current = {k: self.lift(v).renamed(k) for k, v in self.problem.regions.items()}
+        history = {k: tuple((s, self.lift(P).renamed(k)) for s, P in v)
+                   for k, v in (self.problem.region_history or {}).items()}
+        current.update(self._derived)
+        history.update(self._derived_history)
+        return current, (history or None)
+
+    def derive(self, base: str, suffix: str, make, where: int = 0, shift: bool = False) -> Region:
+        """A region ``base.suffix``: ``make(P)`` read at ``where`` for region ``base``'s polytope ``P`` at each
+        step (with ``shift``: at the step before, so that sample ``k+1`` is judged against step ``k``'s)."""
+        key = (base, suffix)
+        if key in self._memo:
+            return self._memo[key]
+        name = f"{base}.{suffix}"
+        while name in self.taken:
+            name += "_"
+        self.taken.add(name)
+        made: dict[int, Polytope] = {}
+
+        def region(P: Polytope) -> Polytope:
+            if id(P) not in made:
+                made[id(P)] = self.lift(make(P), where).renamed(name)
+            return made[id(P)]
+
+        segments = self.schedule.segments(base, self.N + 1)
+        if shift:
+            segments = [(0 if i == 0 else start + 1, min(stop + 1, self.N + 1), P)
+                        for i, (start, stop, P) in enumerate(segments)]
+            segments = [seg for seg in segments if seg[0] < seg[1]]
+        self._derived[name] = region(segments[-1][2])
+        if len(segments) > 1:
+            self._derived_history[name] = tuple((stop, region(P)) for _start, stop, P in segments[:-1])
+        self._memo[key] = Region(name)
+        return self._memo[key]
+
+    def changing(self, name: str) -> bool:
+        return name in self.schedule.changing
+
+    def polytopes(self, name: str) -> list[Polytope]:
+        return [P for _s, _e, P in self.schedule.segments(name, self.N + 1)]
 
     def delta(self, a: np.ndarray, label: str) -> float:
-        return self._delta(self.system, a, label=label)
+        """The arc-vs-chord margin along ``a`` (0 where control points bound the arc)."""
+        return chord_deviation_bound(self.path, a, label=label) if self.margin else 0.0
+
+
+class _Strengthen:
+    def __init__(self, arcs: _Arcs, dt: float):
+        self.arcs = arcs
+        self.dt = dt
+        self.step = Interval(0.0, dt)
+        self.after = Interval(dt, dt)  # the next sample (vacuous at the last one)
+        self.next = Eventually(TRUE, Interval(dt, dt))
+        self._memo: dict[tuple[Formula, str], Formula] = {}
 
     def interval(self, lo: int, hi: int | None) -> Interval:
         return Interval(lo * self.dt, math.inf if hi is None else hi * self.dt)
@@ -146,33 +271,83 @@ class _Strengthen:
             self._memo[key] = self._rewrite(f, kind)
         return self._memo[key]
 
+    # --- atoms over one sample interval [k, k+1] --------------------------------------------------
+    def _over_arc(self, at_y: Region, at_points: list[Formula], prev: Region | None, sample: Formula | None):
+        """``at_y`` at both samples and ``at_points`` at step ``k``; with a history, the end sample against
+        step ``k``'s polytope (``prev``) and against its own (``sample``)."""
+        if prev is None:
+            parts: list[Formula] = [Always(at_y, self.step)]
+        else:
+            parts = [at_y, Always(prev if sample is None else And(prev, sample), self.after)]
+        return _conjunction(parts + at_points)
+
+    def safe_interval(self, name: str) -> Formula:
+        """``y(t)`` in region ``name`` (shrunk by ``rho``) on the whole arc of step ``k``."""
+        arcs = self.arcs
+        label = f"for region '{name}'"
+        if arcs.margin:
+            def make(P: Polytope) -> Polytope:
+                deltas = [arcs.delta(a, label) for a in np.asarray(P.A)]
+                return Polytope(P.A, np.asarray(P.b) - np.array(deltas))
+
+            at_y = arcs.derive(name, "chord", make)
+        else:
+            def make(P: Polytope) -> Polytope:
+                return P
+
+            at_y = Region(name)
+        points: list[Formula] = [arcs.derive(name, f"arc{i}", make, where=i) for i in range(1, len(arcs.points) + 1)]
+        if not arcs.changing(name):
+            return self._over_arc(at_y, points, None, None)
+        prev = arcs.derive(name, "chord.prev" if arcs.margin else "prev", make, shift=True)
+        return self._over_arc(at_y, points, prev, Region(name))
+
+    def unsafe_interval(self, name: str) -> Formula:
+        """The arc of step ``k`` outside region ``name`` (bloated by ``rho``): every control point beyond one
+        common separating half-space (:func:`~mtlmilp.logic.dense.separating_rows`)."""
+        arcs = self.arcs
+        label = f"for region '{name}'"
+        rows = {id(P): separating_rows(P) for P in arcs.polytopes(name)}
+        count = max(len(r) for r in rows.values())
+        alternatives = []
+        for r in range(count):
+            def make(P: Polytope, r: int = r) -> Polytope:
+                own = rows.get(id(P)) or separating_rows(P)
+                d, c = own[r] if r < len(own) else own[0]  # fewer rows at this step: repeat the first
+                return _half_space(d, c + arcs.delta(d, label), arcs.rho)
+
+            at_y = arcs.derive(name, f"row{r}", make)
+            points: list[Formula] = [arcs.derive(name, f"row{r}.arc{i}", make, where=i)
+                                     for i in range(1, len(arcs.points) + 1)]
+            prev = arcs.derive(name, f"row{r}.prev", make, shift=True) if arcs.changing(name) else None
+            alternatives.append(self._over_arc(at_y, points, prev, None))
+        out = _disjunction(alternatives)
+        if arcs.changing(name):  # the end sample outside the region as it is there
+            out = And(out, Always(Not(Region(name)), self.after))
+        return out
+
+    def linear_interval(self, f: LinearPredicate) -> Formula:
+        arcs = self.arcs
+        a = np.zeros(len(arcs.problem.output_names))
+        for name, coeff in f.terms:
+            a[arcs.problem.output_names.index(name)] += coeff
+        tight = replace(f, bound=f.bound - arcs.delta(a, f"for '{f}'"))
+        points: list[Formula] = [replace(f, terms=tuple((f"{name}.arc{i}", c) for name, c in f.terms))
+                                 for i in range(1, len(arcs.points) + 1)]
+        return _conjunction([Always(tight, self.step)] + points)
+
     def _rewrite(self, f: Formula, kind: str) -> Formula:
         P, I = self.P, self.I
         if isinstance(f, Constant):
             return f
-        if isinstance(f, Region):
+        if isinstance(f, (Region, LinearPredicate)):
             if kind == "P":
                 return f
-            poly = self.regions[f.name]
-            faces: list[Formula] = [_predicate(self.names, a, b - self.delta(a, f"for region '{f.name}'"))
-                     for a, b in zip(np.asarray(poly.A), np.asarray(poly.b))]
-            return Always(_conjunction(faces), self.step)
+            return self.safe_interval(f.name) if isinstance(f, Region) else self.linear_interval(f)
         if isinstance(f, Not):
             if not isinstance(f.operand, Region):
                 raise TypeError("strengthen expects negation normal form")
-            if kind == "P":
-                return f
-            name = f.operand.name
-            faces = [Always(_predicate(self.names, -d, -(c + self.delta(d, f"for region '{name}'"))), self.step)
-                     for d, c in separating_rows(self.regions[name])]
-            return _disjunction(faces)
-        if isinstance(f, LinearPredicate):
-            if kind == "P":
-                return f
-            a = np.zeros(len(self.names))
-            for name, coeff in f.terms:
-                a[self.names.index(name)] += coeff
-            return Always(LinearPredicate(f.terms, f.bound - self.delta(a, f"for '{f}'"), f.strict), self.step)
+            return f if kind == "P" else self.unsafe_interval(f.operand.name)
         if isinstance(f, And):
             return And(self._get(f.left, kind), self._get(f.right, kind))
         if isinstance(f, Or):
@@ -212,26 +387,28 @@ class _Strengthen:
         raise TypeError(f"strengthen has no case for formula node {type(f).__name__}")
 
 
-def strengthen(formula: Formula, regions: Mapping[str, Polytope], system, output_names: Sequence[str]) -> Formula:
-    """The sampled formula ``phi^P`` whose robustness ``>= rho`` implies dense robustness ``>= rho``.
+def strengthened_problem(problem: Problem) -> Problem:
+    """The sampled problem :class:`StrengthenForDenseTime` hands the method (see the module docstring).
 
-    ``formula`` must be in negation normal form; see the module docstring for
-    the rules and the proof.  ``system`` gives ``dt`` and the arc-vs-chord
-    bound (its continuous-time model, or chords).
+    ``problem`` with the strengthened formula ``phi^P`` over the reduced output space (the user's
+    outputs, then the arcs' interior control points), the regions it derives (each with the schedule
+    its atom needs), and ``continuous_time`` off: one formula, one monitor.
 
     Raises
     ------
     SpecError
-        When the path between samples cannot be bounded (unbounded states or inputs).
+        When the path between samples cannot be bounded (a margin with unbounded states or inputs).
     """
-    return _Strengthen(regions, system, output_names, float(system.dt)).P(formula)
+    arcs = _Arcs(problem)
+    form = _Strengthen(arcs, problem.dt).P(problem.normal_form)
+    regions, history = arcs.regions()
+    return replace(problem, system=arcs.system, formula=form, regions=regions, region_history=history,
+                   continuous_time=False, path_system=None, team=arcs.team)
 
 
-def strengthened_problem(problem: Problem) -> Problem:
-    """The sampled problem :class:`StrengthenForDenseTime` hands the method: ``problem`` with the
-    strengthened formula ``phi^P`` and ``continuous_time`` off (one formula, one monitor)."""
-    form = strengthen(problem.normal_form, problem.regions, problem.continuous_system, problem.output_names)
-    return replace(problem, formula=form, continuous_time=False, path_system=None)
+def strengthen(problem: Problem) -> Formula:
+    """The strengthened formula ``phi^P`` of a continuous-time problem (:func:`strengthened_problem`'s)."""
+    return strengthened_problem(problem).formula
 
 
 class StrengthenForDenseTime(Reduction):

@@ -277,16 +277,69 @@ def chord_deviation_bound(system, a, *, label: str = "") -> float:
 
 
 def check_path_bounded(system) -> None:
-    """Refuse, with the reason, a system whose path between samples :func:`chord_deviation_bound` cannot bound.
+    """Refuse, with the reason, a system whose path between samples needs the arc-vs-chord margin
+    (no :func:`bezier_points`) and whose margin :func:`chord_deviation_bound` cannot bound.
 
     Raises
     ------
     SpecError
         When an output's arc-vs-chord deviation is infinite (a state or input it needs is unbounded).
     """
-    if path_kind(system) == "chord":
-        return
+    if bezier_points(system) is not None:
+        return  # control points bound the arc whatever the bounds (reductions/dense_time.py)
     for i, name in enumerate(system.output_names):
         a = np.zeros(system.n_outputs)
         a[i] = 1.0
         chord_deviation_bound(system, a, label=f"along output '{name}'")
+
+
+def bezier_points(system) -> tuple[np.ndarray, ...] | None:
+    """The interior Bézier control points of the output arc over one step, as matrices of the state.
+
+    Under zero-order hold with a nilpotent output part (:math:`C A_c^d = 0`: integrator chains, the
+    double integrator) the output over a step is a polynomial in :math:`s = \\tau / dt \\in [0, 1]`,
+
+    .. math::
+
+        y(s) = \\sum_{j=0}^{D} c_j s^j, \\qquad
+        c_j = \\frac{dt^j}{j!} \\left(C A_c^j x_k + C A_c^{j-1} B_c u_k\\right)
+        \\quad (\\text{the } u \\text{ term for } j \\ge 1),
+
+    whose Bernstein (Bézier) control points are :math:`b_i = \\sum_{j \\le i} \\binom{i}{j}
+    \\binom{D}{j}^{-1} c_j`, ``b_0 = y_k`` and ``b_D = y_{k+1}``.  The arc lies in the convex hull
+    of its control points, so a half-space that holds at all of them holds on the whole arc.
+    Returned: the matrices ``X_i`` with :math:`b_i = X_i x_k`, ``i = 1 .. D-1`` (the double
+    integrator: one, :math:`p_k + v_k\\, dt/2`); ``()`` for a path that is its chord (chords, or
+    degree 1); ``None`` when the path is not such a polynomial (a general ZOH system) or an interior
+    point depends on the input (then only the arc-vs-chord margin bounds it,
+    :func:`chord_deviation_bound`).
+    """
+    kind = path_kind(system)
+    if kind == "chord":
+        return ()
+    Ac, Bc, C = np.asarray(system.Ac, float), np.asarray(system.Bc, float), np.asarray(system.C, float)
+    dt = float(system.dt)
+    n = Ac.shape[0]
+    xs, us = [C], [np.zeros((C.shape[0], Bc.shape[1]))]  # per j: the state and input parts of c_j / (dt^j / j!)
+    power = C
+    for j in range(1, n + 2):
+        us.append(power @ Bc)
+        power = power @ Ac
+        xs.append(power)
+        if not np.any(power) and not np.any(us[-1]):
+            break
+    else:
+        return None  # C Ac^j never vanishes: not a polynomial
+    scale = [dt ** j / math.factorial(j) for j in range(len(xs))]
+    cx = [s * X for s, X in zip(scale, xs)]
+    cu = [s * U for s, U in zip(scale, us)]
+    D = max((j for j in range(len(cx)) if np.any(cx[j]) or np.any(cu[j])), default=0)
+    points = []
+    tol = 1e-12 * (1.0 + max(float(np.abs(X).max()) for X in cx[: D + 1]))
+    for i in range(1, D):
+        X = sum(math.comb(i, j) / math.comb(D, j) * cx[j] for j in range(i + 1))
+        U = sum(math.comb(i, j) / math.comb(D, j) * cu[j] for j in range(i + 1))
+        if np.abs(U).max(initial=0.0) > tol:
+            return None  # the control point moves with the input: not a constraint on the state
+        points.append(np.asarray(X, float))
+    return tuple(points)

@@ -74,9 +74,20 @@ def _conjuncts(f):
     return out
 
 
-def _is_separation(f) -> bool:
+def _is_plain_separation(f) -> bool:
     return (isinstance(f, Always) and isinstance(f.operand, Not) and isinstance(f.operand.operand, Region)
             and f.operand.operand.name.startswith(SEPARATION_PREFIX + "."))
+
+
+def _is_separation(f) -> bool:
+    """``G[a,b] !sep.i.j``, or its dense-time strengthening (reductions/dense_time.py), which reads only
+    regions derived from ``sep.i.j`` (their names keep the prefix)."""
+    if _is_plain_separation(f):
+        return True
+    if not isinstance(f, Always):
+        return False
+    atoms = [g for g in f.walk() if isinstance(g, (Region, LinearPredicate))]
+    return bool(atoms) and all(isinstance(g, Region) and g.name.startswith(SEPARATION_PREFIX + ".") for g in atoms)
 
 
 class _Owners:
@@ -213,7 +224,7 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
         return monitors[i]
 
     faces = windows = None
-    if lazy and not problem.continuous_time:
+    if lazy and all(_is_plain_separation(c) for c in lazy):
         # sampled robustness of G[a,b] !sep at 0, all pairs at once: min over the window of max_f (a_f . y - b_f)
         polys = [problem.regions[c.operand.operand.name] for c in lazy]
         faces = (np.stack([np.asarray(p.A) for p in polys]), np.stack([np.asarray(p.b) for p in polys]))
@@ -291,7 +302,7 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
         Y = problem.outputs(x)
         worst = None
         between = [i for i, who in enumerate(lazy_owners) if len({group_of[a] for a in who}) > 1]
-        values = sampled(between, Y) if not problem.continuous_time else \
+        values = sampled(between, Y) if faces is not None else \
             [monitor(i).evaluate(Y, witness=False).value for i in between]
         for i, value in zip(between, values):
             if value < problem.rho_d - 1e-9 and (worst is None or value < worst[0]):
