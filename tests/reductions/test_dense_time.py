@@ -195,3 +195,21 @@ def test_rhc_with_an_obstacle_appearing_over_the_start_keeps_planning():
     r = controller_for_scenario(sc, method="bnb", continuous_time=True, budget=30.0).run()
     assert all(s.status in ("planned", "kept") for s in r.steps), [s.status for s in r.steps]
     assert r.status == "satisfied" and r.robustness_continuous >= 0.2 - 1e-6
+
+
+# --- refinement: faces first, corners when the faces alone are infeasible ---------------------------------
+
+def test_corners_are_tried_when_the_faces_alone_are_infeasible():
+    """stlpy_reach_avoid's plan passes the obstacle's corner within one step: the arcs kept beyond one face
+    are infeasible, the refinement (mean of two faces too) solves it, and the fine grid certifies it."""
+    from dataclasses import replace
+
+    from mtlmilp.scenarios import load_scenario
+
+    p = replace(load_scenario("stlpy_reach_avoid").problem, continuous_time=True)
+    assert solve(strengthened_problem(p), "bnb").status is Status.INFEASIBLE  # faces only
+    assert solve(strengthened_problem(p, corners=True), "bnb").status is Status.OPTIMAL
+    res = solve(p, "bnb")
+    assert res.status is Status.OPTIMAL and "refined after the faces alone were infeasible" in res.message
+    obstacle = p.regions["obstacle"]
+    assert np.min(-np.asarray(obstacle.margin(fine_path(res.x, res.u, p.dt)))) >= p.rho_d - 1e-6

@@ -132,8 +132,10 @@ class _Arcs:
     layout still tiles the outputs.
     """
 
-    def __init__(self, problem: Problem):
+    def __init__(self, problem: Problem, corners: bool = False):
         sysm, path = problem.system, problem.continuous_system
+        self.corners = corners
+        self._unsafe: set[str] = set()  # the regions strengthened as unsafe
         self.problem = problem
         self.path = path
         self.N = problem.horizon_steps
@@ -242,6 +244,18 @@ class _Arcs:
     def polytopes(self, name: str) -> list[Polytope]:
         return [P for _s, _e, P in self.schedule.segments(name, self.N + 1)]
 
+    def rows(self, P: Polytope) -> list[tuple[np.ndarray, float]]:
+        """The half-spaces an arc may keep beyond to avoid ``P``: its faces, and with :attr:`corners` the
+        mean of two faces too (:func:`~mtlmilp.logic.dense.separating_rows`), which lets an arc pass a
+        corner whose two ends lie beyond different faces, at the price of twice the alternatives."""
+        if self.corners:
+            return separating_rows(P)
+        return [(np.asarray(P.A)[i].copy(), float(np.asarray(P.b)[i])) for i in range(P.n_faces)]
+
+    def has_corners(self) -> bool:
+        """Whether :attr:`corners` would add rows to an unsafe region of the formula."""
+        return any(len(separating_rows(P)) > P.n_faces for name in self._unsafe for P in self.polytopes(name))
+
     def delta(self, a: np.ndarray, label: str) -> float:
         """The arc-vs-chord margin along ``a`` (0 where control points bound the arc)."""
         return chord_deviation_bound(self.path, a, label=label) if self.margin else 0.0
@@ -306,13 +320,14 @@ class _Strengthen:
         """The arc of step ``k`` outside region ``name`` (bloated by ``rho``): every control point beyond one
         common separating half-space (:func:`~mtlmilp.logic.dense.separating_rows`)."""
         arcs = self.arcs
+        arcs._unsafe.add(name)
         label = f"for region '{name}'"
-        rows = {id(P): separating_rows(P) for P in arcs.polytopes(name)}
+        rows = {id(P): arcs.rows(P) for P in arcs.polytopes(name)}
         count = max(len(r) for r in rows.values())
         alternatives = []
         for r in range(count):
             def make(P: Polytope, r: int = r) -> Polytope:
-                own = rows.get(id(P)) or separating_rows(P)
+                own = rows.get(id(P)) or arcs.rows(P)
                 d, c = own[r] if r < len(own) else own[0]  # fewer rows at this step: repeat the first
                 return _half_space(d, c + arcs.delta(d, label), arcs.rho)
 
@@ -387,23 +402,31 @@ class _Strengthen:
         raise TypeError(f"strengthen has no case for formula node {type(f).__name__}")
 
 
-def strengthened_problem(problem: Problem) -> Problem:
+def strengthened_problem(problem: Problem, corners: bool = False) -> Problem:
     """The sampled problem :class:`StrengthenForDenseTime` hands the method (see the module docstring).
 
     ``problem`` with the strengthened formula ``phi^P`` over the reduced output space (the user's
     outputs, then the arcs' interior control points), the regions it derives (each with the schedule
-    its atom needs), and ``continuous_time`` off: one formula, one monitor.
+    its atom needs), and ``continuous_time`` off: one formula, one monitor.  ``corners``: an unsafe
+    region's arcs may also keep beyond the mean of two faces (twice the alternatives; what
+    :meth:`StrengthenForDenseTime.decide` refines to when the faces alone are infeasible).
 
     Raises
     ------
     SpecError
         When the path between samples cannot be bounded (a margin with unbounded states or inputs).
     """
-    arcs = _Arcs(problem)
+    return _reduce(problem, corners)[0]
+
+
+def _reduce(problem: Problem, corners: bool) -> tuple[Problem, bool]:
+    """:func:`strengthened_problem`, and whether the corner rows would change it."""
+    arcs = _Arcs(problem, corners)
     form = _Strengthen(arcs, problem.dt).P(problem.normal_form)
     regions, history = arcs.regions()
-    return replace(problem, system=arcs.system, formula=form, regions=regions, region_history=history,
-                   continuous_time=False, path_system=None, team=arcs.team)
+    reduced = replace(problem, system=arcs.system, formula=form, regions=regions, region_history=history,
+                      continuous_time=False, path_system=None, team=arcs.team)
+    return reduced, (not corners and arcs.has_corners())
 
 
 def strengthen(problem: Problem) -> Formula:
@@ -421,14 +444,16 @@ class StrengthenForDenseTime(Reduction):
     def accepts(self, problem: Problem) -> bool:
         return bool(problem.continuous_time)
 
-    def apply(self, problem: Problem, method_options: dict[str, Any]) -> tuple[Problem, dict[str, Any], Problem]:
+    def apply(self, problem: Problem, method_options: dict[str, Any]) -> tuple[Problem, dict[str, Any], tuple]:
         # a warm start's trajectories and commitments are the reduced problem's own (same states, inputs and
         # formula from one receding-horizon step to the next): it passes unchanged
-        return strengthened_problem(problem), method_options, problem
+        reduced, refinable = _reduce(problem, corners=False)
+        return reduced, method_options, (problem, refinable)
 
-    def invert(self, result: SynthesisResult, problem: Problem) -> SynthesisResult:
+    def invert(self, result: SynthesisResult, inverse_data: tuple) -> SynthesisResult:
         """The answer as an answer to the user's problem: a plan re-verified there (its dense bound must
         reach ``rho_d``); no plan: the reduced problem's status, settled by :meth:`decide`."""
+        problem = inverse_data[0]
         if not result.status.has_solution or result.x is None or result.u is None:
             return replace(result, continuous_time=True, rho_d=problem.rho_d, name=problem.name, team=problem.team)
         out = verified_result(problem, result.status, result.x, result.u, method=result.method,
@@ -438,18 +463,27 @@ class StrengthenForDenseTime(Reduction):
                               extra_stats=result.extra_stats)
         return replace(out, bound=result.bound, warm_start=result.warm_start, portfolio=result.portfolio)
 
-    def decide(self, result: SynthesisResult, problem: Problem,
+    def decide(self, result: SynthesisResult, inverse_data: tuple,
                solve: Callable[[Problem, dict[str, Any]], SynthesisResult]) -> SynthesisResult:
         """An infeasible *strengthened* problem as what it proves about the continuous-time one.
 
-        The strengthening is sufficient, not necessary: its infeasibility proves nothing by itself.  What
-        does: the certified dense bound is never above the sampled robustness, so if the sampled problem
+        The strengthening is sufficient, not necessary: its infeasibility proves nothing by itself.  First
+        it is refined where that can help: an unsafe region's arcs, first asked to keep beyond one of its
+        faces, may then keep beyond the mean of two faces too (they pass corners).  Then what proves
+        something: the certified dense bound is never above the sampled robustness, so if the sampled problem
         is infeasible too, no plan can be certified (``infeasible`` stands).  If the sampled problem has a
         plan, the answer is ``not_found`` (a certified plan may exist), with the sampled optimum as a lower
         bound on the continuous-time one; if that solve is not decided either, ``not_found`` too.
         """
+        problem, refinable = inverse_data
         if result.status is not Status.INFEASIBLE:
             return result
+        if refinable:  # refine: the arcs may pass corners (the mean of two faces), then judge again
+            finer = self.invert(solve(strengthened_problem(problem, corners=True), {}), (problem, False))
+            note = "the arcs keep beyond faces or corners (refined after the faces alone were infeasible)"
+            if finer.status is not Status.INFEASIBLE:
+                return replace(finer, message=f"{finer.message}; {note}" if finer.message else note)
+            result = finer
         plain = replace(problem, continuous_time=False)
         sampled = solve(plain, {})  # no warm start: the one given is the strengthened problem's
         if sampled.status is Status.INFEASIBLE:
