@@ -23,31 +23,54 @@ sampled problem, and only when that is infeasible too is the answer
 ``infeasible`` (the dense bound is never above the sampled robustness);
 otherwise ``not_found``, with the sampled optimum as a lower bound.
 
-**The one-step facts.**  Let ``delta(a)`` bound how far the arc strays from
-its chord along a unit direction ``a`` in one step
-(:func:`~mtlmilp.systems.intersample.chord_deviation_bound`; ``dt^2/8 max|a.u|``
-for the double integrator; 0 for chords).  On the interval ``[k, k+1]``:
+**The one-step facts: control points.**  Under zero-order hold an integrator chain's output over
+one step is a polynomial, a Bézier curve whose control points are linear in the state
+(:func:`~mtlmilp.systems.intersample.bezier_points`): for the double integrator
+``y_k``, ``m_k = p_k + v_k dt/2`` and ``y_{k+1}``.  The curve lies in the convex hull of its
+control points, so a half-space ``d.y >= c`` that holds with slack ``>= rho`` at every control
+point holds on the whole arc.  The reduced problem has the interior control points as more
+outputs (``x.arc1``, ...; a team keeps each agent's together), and on the interval ``[k, k+1]``:
 
-* a half-space ``a.y <= c`` holds with slack ``>= rho`` on the whole arc if it
-  holds with slack ``>= rho + delta(a)`` at both samples (the slack is affine
-  on the chord, the arc is within ``delta`` of it);
-* so a convex region holds on the arc if both samples lie in it shrunk by
-  ``rho + delta`` face by face, and an unsafe polytope is avoided on the arc
-  if both samples lie beyond **one common separating half-space**, bloated
-  by ``rho + delta``: a face, or the mean of two faces
-  (:func:`~mtlmilp.logic.dense.separating_rows`: ``(a_i+a_j)/2 . y >= (b_i+b_j)/2``,
-  whose value is at most the region's ``-margin``; tightened by ``rho`` it
-  keeps the sample out of the region bloated by ``rho``).  The pairs let a
-  chord pass a corner, whose two ends lie beyond different faces.
+* a safe region holds on the arc if every control point lies in it shrunk by ``rho``;
+* an unsafe polytope is avoided on the arc if every control point lies beyond **one common
+  half-space** bloated by ``rho``: one of its faces, or, after a refinement, the mean of two faces
+  (:func:`~mtlmilp.logic.dense.separating_rows`: ``(a_i+a_j)/2 . y >= (b_i+b_j)/2``, whose value is
+  at most the region's ``-margin``), which lets an arc pass a corner whose ends lie beyond different
+  faces.  Faces come first: the corners double the alternatives (four_obstacles: 1.4 s instead of
+  12 s of CPU, the same optimum), and :meth:`StrengthenForDenseTime.decide` refines to them only when
+  the faces alone are infeasible;
+* a linear atom ``a.y <= c`` holds on the arc if it holds at every control point.
+
+The margin is paid only where the path curves: a plan that holds ``x = 3.5`` with ``u_x = 0`` has
+every control point on that line, and one that brakes to rest has ``m_k = p_k`` there.
+
+**Other paths: the margin.**  A general ZOH path (not a polynomial), or one whose interior
+control points move with the input (a velocity output), is bounded by its chord: let ``delta(a)``
+bound how far the arc strays from its chord along ``a`` in one step
+(:func:`~mtlmilp.systems.intersample.chord_deviation_bound`, from the state and input bounds); a
+half-space holds with slack ``>= rho`` on the arc if it holds with slack ``>= rho + delta(a)`` at
+both samples (the slack is affine on the chord, the arc within ``delta`` of it).  Straight chords
+(systems known only in discrete time) have ``delta = 0`` and no control points.
+
+**Atoms as regions of each step.**  Every strengthened atom is a region of the reduced problem,
+derived from the user's region with the schedule its atom needs (:class:`_Arcs`): ``R.arcI`` (the
+region read at control point ``I``), ``R.chord`` (shrunk face by face by ``delta``), ``O.rowJ``
+(the ``J``-th separating half-space ``{d.y >= c}``, moved by ``rho_d (1 - |d|)`` so that a unit
+row's margin ``>= rho_d`` is the row's own ``d.y - c >= rho_d``).  With a region history
+(:attr:`Problem.region_history`) each derived region changes where its source does, so a wall that
+stands on steps 0-9 only is judged there only; as the dense monitor does, the arc of step ``k``
+is judged against step ``k``'s polytope (its end sample too: the ``.prev`` regions, shifted by a
+step) and the end sample against its own as well.
 
 **The rewrite.**  For each NNF subformula two sampled formulas: ``f^P``
 (its sampled robustness ``>= rho`` implies the dense bound ``P_f[k] >= rho``
 at the sample) and ``f^I`` (implies ``I_f[k] >= rho`` on ``[k, k+1]``), with
-``NEXT = F[dt,dt] true`` ("a next sample exists")::
+``NEXT = F[dt,dt] true`` ("a next sample exists"), and with a region history
+``G[0,dt] p`` read as ``p & G[dt,dt] (p.prev & p)``::
 
-    p^P = p        p^I = G[0,dt] &_i (a_i.y <= b_i - delta_i)          (a safe region)
-    !p^P = !p      !p^I = |_r G[0,dt] (d_r.y >= c_r + delta(d_r))      (an unsafe region, rows r of separating_rows)
-    (a.y<=c)^I = G[0,dt] (a.y <= c - delta(a))
+    p^P = p        p^I = G[0,dt] p & &_i p.arcI                           (a safe region; p.chord with a margin)
+    !p^P = !p      !p^I = |_J (G[0,dt] p.rowJ & &_i p.rowJ.arcI)            (an unsafe region)
+    (a.y<=c)^I = G[0,dt] (a.y <= c - delta(a)) & &_i (a.y.arcI <= c)
     (f & g)^X = f^X & g^X,  (f | g)^X = f^X | g^X,  constants unchanged
     (G[a,b] f)^P = G[a,b-dt] f^I    (G[a,a] f)^P = G[a,a] f^P      (G[a,b] f)^I = G[a,b] f^I
     (F[a,b] f)^P = F[a,b] f^P       (F[a,b] f)^I = F[a+dt,b] f^P | F[a,a](f^I & NEXT)   (f^I when a = 0)
@@ -62,11 +85,12 @@ the sample intervals ``[j, j+1]``, ``j in [k+a, k+b-1]``; an *exists* uses
 the samples that lie in the window for every ``t`` of the interval, and the
 point ``t + a`` (whose interval is ``k+a``).  The proof is by induction on the
 formula, one case per line; with the atoms' one-step facts it gives
-``rho(phi^P, 0) >= rho_d  =>  robustness_continuous >= rho_d``.  At the end
+``rho(phi^P, 0) >= rho_d  =>  robustness_continuous >= rho_d`` (for any level ``r <= rho_d``:
+``min(rho(phi^P), rho_d)`` is a lower bound of the dense bound).  At the end
 of the trace (windows cut at ``N``, only with unbounded operators) the
 sampled windows keep the terms at step ``N`` that the dense ones drop; such a
-term only adds a constraint (the last sample with the ``delta`` margin), so
-the implication still holds, and ``NEXT`` switches off the shifted witnesses
+term only adds a constraint (the last sample with the ``delta`` margin, or
+its control points), so the implication still holds, and ``NEXT`` switches off the shifted witnesses
 whose interval would start at ``N``.
 
 ``robustness`` of a result is still the sampled robustness of the formula as
