@@ -629,7 +629,7 @@ class RecedingHorizonController:
         sysm = self.model
         x_model = sysm.simulate(x_meas[0], u_app)
         y = final.outputs(x_meas)
-        mon = final.sampled_monitor()  # the formula as given (in continuous-time mode normal_form is strengthened)
+        mon = final.monitor()  # the formula as given
         partial = taken < P.horizon_steps
         witness = None
         try:
