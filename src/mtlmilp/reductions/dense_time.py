@@ -114,6 +114,7 @@ from ..logic.transform import interval_steps
 from ..problem import Problem
 from ..result import SynthesisResult, verified_result
 from ..status import Status
+from ..errors import SolverOptionsError
 from ..systems import LinearSystem
 from ..systems.intersample import bezier_points, chord_deviation_bound
 from .reduction import Reduction
@@ -471,6 +472,9 @@ class StrengthenForDenseTime(Reduction):
     def apply(self, problem: Problem, method_options: dict[str, Any]) -> tuple[Problem, dict[str, Any], tuple]:
         # a warm start's trajectories and commitments are the reduced problem's own (same states, inputs and
         # formula from one receding-horizon step to the next): it passes unchanged
+        if method_options.get("team_search") == "cbs":  # the reduced problem no longer says it is dense time
+            raise SolverOptionsError("team_search='cbs' does not apply to this team: continuous time (a pair's "
+                                     "separation between samples is no box around one agent)")
         reduced, refinable = _reduce(problem, corners=False)
         return reduced, method_options, (problem, refinable)
 
