@@ -146,7 +146,8 @@ class PolicyColumns:
                 s_vals.append(rq)
         S = int(b.add_vars(1, 0.0, total, name="robust_margin")[0])
         self._t_rows.append((np.array([S, *s_cols]), np.array([1.0, *(-v for v in s_vals)]), 0.0, 0.0))
-        return S, 0.0, total
+        # the fixed part (the latest disturbance's, P_{k,k-1} = E) stays: S holds only the policy's terms
+        return S, const, total
 
     def flush(self) -> None:
         """Add the margins' rows (collected while the atoms asked for them)."""

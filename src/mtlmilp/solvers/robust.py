@@ -25,6 +25,7 @@ scenario MILP (a relaxation) is infeasible; ``not_found`` otherwise, with the re
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
 from typing import Any, cast
@@ -175,6 +176,48 @@ def _midpoint_infeasible(problem: Problem, solver: str, deadline: float | None) 
     return _solve_model(model, solver, SolverOptions(time_limit=_left(deadline))).status is Status.INFEASIBLE
 
 
+def _midpoint_optimum(problem: Problem, solver: str, deadline: float | None) -> float | None:
+    """The optimum of the problem at the box's midpoint (``w_k = c``), or ``None`` if it is not proven.
+
+    A policy that meets the formula for every disturbance of the box meets it at ``w = c``, and the cost is
+    the one at ``c``: this optimum is a lower bound on the cost of every policy of the class."""
+    dist = problem.disturbance
+    assert dist is not None
+    midpoint = replace(problem, disturbance=dist.scaled(0.0), policy="open-loop")
+    model, _, _ = build_robust_model(midpoint)
+    res = _solve_model(model, solver, SolverOptions(time_limit=_left(deadline)))
+    return float(res.objective) if res.status is Status.OPTIMAL and res.objective is not None else None
+
+
+def _corner_scenarios(problem: Problem) -> list[np.ndarray]:
+    """The box's constant corners as disturbance sequences (at most 8: the first three components')."""
+    dist = problem.disturbance
+    assert dist is not None
+    lo, hi, q, N = dist.lower, dist.upper, dist.n_components, problem.horizon_steps
+    out = []
+    for corner in range(2 ** min(q, 3)):
+        wc = np.array([hi[i] if (corner >> i) & 1 else lo[i] for i in range(q)])
+        out.append(np.repeat(wc[None, :], N, axis=0))
+    return out
+
+
+def _class_lower_bound(problem: Problem, solver: str, deadline: float | None, cost: float,
+                       tol: float) -> float | None:
+    """A proven lower bound on the cost of every policy of the class: the midpoint optimum, and where that
+    does not meet ``cost``, the optimum of one policy shared by the box's constant corners (a relaxation too:
+    a policy for every disturbance is one for those); ``None`` if neither is proven."""
+    lower = _midpoint_optimum(problem, solver, deadline)
+    if lower is not None and cost <= lower + tol * max(1.0, abs(lower)):
+        return lower
+    smodel, _, _ = build_scenario_model(problem, _corner_scenarios(problem))
+    sres = _solve_model(smodel, solver, SolverOptions(time_limit=_left(deadline)))
+    if sres.status is Status.OPTIMAL and sres.objective is not None:
+        # a MILP's optimum as a bound: its dual bound where the solver gives one
+        scen = float(sres.bound) if sres.bound is not None else float(sres.objective)
+        lower = scen if lower is None else max(lower, scen)
+    return lower
+
+
 def _left(deadline: float | None) -> float | None:
     return None if deadline is None else max(deadline - time.perf_counter(), 1e-3)
 
@@ -229,6 +272,7 @@ def solve_robust(problem: Problem, *, encoding: str | None = None, solver: str =
     cert: AdversaryResult | None = None
     policy: DisturbancePolicy | None = None
     status = res.status
+    midpoint_bound: float | None = None
     what = f"{problem.policy} policies"
     if res.status.has_solution and res.x is not None:
         policy = _policy(problem, np.asarray(res.x), traj, K)
@@ -241,6 +285,18 @@ def solve_robust(problem: Problem, *, encoding: str | None = None, solver: str =
         if cert.certifies(problem.rho_d, tol):
             note = (f"{'optimal' if status is Status.OPTIMAL else 'a plan'} among {what} whose disjunction "
                     "choices are fixed for every disturbance")
+            if status is Status.OPTIMAL:
+                # optimal over the whole class only where a relaxation's bound meets the cost
+                cost = float(res.objective) if res.objective is not None else math.inf
+                lower = _class_lower_bound(problem, solver, deadline, cost, tol)
+                if lower is not None and cost <= lower + tol * max(1.0, abs(lower)):
+                    note = (f"optimal among {what}: the cost equals a lower bound for every policy (the optimum "
+                            "at the box's midpoint, or of the policy shared by the box's constant corners)")
+                else:
+                    status = Status.FEASIBLE
+                    midpoint_bound = lower
+                    note = (f"{note}; not proven cheapest over all {what} (a proven lower bound over the class: "
+                            f"{'none' if lower is None else f'{lower:.6g}'})")
         else:
             counterexamples.append(_counterexample(cert, problem.rho_d, tol))
             note = (f"the robust MILP's policy was not certified (worst robustness {cert.worst_robustness:.6g}, "
@@ -251,12 +307,7 @@ def solve_robust(problem: Problem, *, encoding: str | None = None, solver: str =
                            "the problem at the disturbance box's midpoint (w_k = c at every step, a disturbance of "
                            "the box) is infeasible: no policy can meet it")
         # the fixed choices may lose every plan: start from the constant corners of the box
-        lo, hi = dist.lower, dist.upper
-        q = dist.n_components
-        N = problem.horizon_steps
-        for corner in range(2 ** min(q, 3)):
-            wc = np.array([hi[i] if (corner >> i) & 1 else lo[i] for i in range(q)])
-            counterexamples.append(np.repeat(wc[None, :], N, axis=0))
+        counterexamples.extend(_corner_scenarios(problem))
         note = f"no {problem.policy} policy with disjunction choices fixed for every disturbance"
     else:
         return _finish(problem, Status.NOT_FOUND if res.status is not Status.TIME_LIMIT else res.status, None,
@@ -268,7 +319,8 @@ def solve_robust(problem: Problem, *, encoding: str | None = None, solver: str =
             return _finish(problem, Status.NOT_FOUND, None, cert, solver, started, encoded, counts,
                            counterexamples, rounds, adversary_s,
                            f"{note}; counterexample-guided synthesis stopped at its {why} "
-                           f"({len(counterexamples)} counterexamples) without a certified policy")
+                           f"({len(counterexamples)} counterexamples, limit {max_counterexamples}) without a "
+                           "certified policy")
         smodel, straj, sK = build_scenario_model(problem, counterexamples)
         sres = _solve_model(smodel, solver, replace(options, time_limit=_left(deadline)))
         rounds += 1
@@ -308,9 +360,11 @@ def solve_robust(problem: Problem, *, encoding: str | None = None, solver: str =
         return _finish(problem, Status.NOT_FOUND, None, cert, solver, started, encoded, counts,
                        counterexamples, rounds, adversary_s, note)
     final = Status.OPTIMAL if status is Status.OPTIMAL else Status.FEASIBLE
-    return _finish(problem, final, policy, cert, solver, started, encoded, counts, counterexamples,
-                   rounds, adversary_s, f"{note}; certified: the worst robustness over the box is "
-                                        f"{cert.worst_robustness:.6g} >= rho_d = {problem.rho_d:g}")
+    within = " (within the tolerance)" if cert.worst_robustness < problem.rho_d else ""
+    out = _finish(problem, final, policy, cert, solver, started, encoded, counts, counterexamples,
+                  rounds, adversary_s, f"{note}; certified: the worst robustness over the box is "
+                                       f"{cert.worst_robustness:.6g} >= rho_d = {problem.rho_d:g}{within}")
+    return replace(out, bound=midpoint_bound) if midpoint_bound is not None and not counterexamples else out
 
 
 def _finish(problem: Problem, status: Status, policy: DisturbancePolicy | None, cert: AdversaryResult | None,
