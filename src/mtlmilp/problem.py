@@ -265,8 +265,6 @@ def _check_robust(problem: "Problem") -> None:
                         "disturbance); use output predicates")
     if problem.objective.maximises_robustness:
         raise SpecError("robust synthesis: objective max_robustness is not supported; use l1 or quadratic")
-    if problem.fixed_inputs is not None:
-        raise SpecError("robust synthesis plans from the measured state: fixed past inputs are not supported")
 
 
 def _check_team(team, system) -> None:
@@ -344,6 +342,10 @@ class Problem:
         disturbance in the box (:mod:`mtlmilp.solvers.robust`); needs ``disturbance``.
     policy : {"affine", "open-loop"}
         The policy class of robust synthesis: ``u_k = v_k + sum_{j<k} K_kj w_j``, or ``K = 0``.
+        With ``fixed_inputs`` (``i`` rows, a receding-horizon re-plan) steps ``0 .. i-1`` are history: their
+        inputs are given and their disturbances already acted (the measured past; the controller carries them
+        as fixed disturbance inputs), so only ``w_i .. w_{N-1}`` range over the box and the policy feeds back
+        ``w_j`` for ``j >= i`` only.
     """
 
     system: DiscreteSystem

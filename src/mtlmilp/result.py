@@ -407,7 +407,8 @@ def dynamics_residual(problem: Problem, x: np.ndarray, u: np.ndarray) -> float:
     if is_linear(sysm):
         pred = x[:-1] @ np.asarray(sysm.A).T + u @ np.asarray(sysm.B).T
         if problem.robust and problem.disturbance is not None:  # the trajectory at the box's midpoint
-            pred = pred + problem.disturbance.matrix @ problem.disturbance.midpoint
+            history = 0 if problem.fixed_inputs is None else problem.fixed_inputs.shape[0]  # measured past: no c
+            pred = pred + problem.disturbance.nominal_sequence(len(u), history) @ problem.disturbance.matrix.T
         res = float(np.abs(x[1:] - pred).max()) if len(u) else 0.0
         return max(res, start)
     return start

@@ -22,7 +22,8 @@ MEASURED_COLUMNS = (
     "status", "success", "cost", "robustness", "robustness_continuous", "method_used", "job_s", "world_s", "world_draws",
     "encode_s", "solve_s", "total_s", "binaries", "rows", "columns", "iterations", "nodes", "lps",
     "steps_planned", "steps_kept", "steps_fallback", "steps_infeasible", "steps_error", "over_budget",
-    "step_median_s", "step_p95_s", "step_max_s", "message",
+    "step_median_s", "step_p95_s", "step_max_s", "step_cpu_median_s", "step_cpu_p95_s", "step_cpu_max_s",
+    "steps_robust", "message",
 )
 
 #: Worlds drawn in this process, by (scenario without [solver], world settings, seed, limit): the cases of one
@@ -99,6 +100,27 @@ def _solve(scenario, time_limit: float) -> dict[str, Any]:
     }
 
 
+def _disturbed(scenario, plant, mode: str, seed: int, solver: str, time_limit: float):
+    """``plant`` pushed by the scenario's ``[disturbance]`` (uniform draws of ``seed``, or the worst sequence of
+    the scenario's first robust policy), as ``mtlmilp rhc --disturbance`` does."""
+    from dataclasses import replace
+
+    from ..control.plants import DisturbedPlant
+    from ..errors import SpecError
+    from ..solvers.api import solve
+
+    problem = scenario.problem
+    if problem.disturbance is None:
+        raise SpecError("`disturbance`/`disturbance_seed` need a [disturbance] table in the scenario")
+    sequence = None
+    if mode == "worst":
+        res = solve(replace(problem, robust=True), "full", solver=solver, time_limit=time_limit)
+        if res.robust is None:
+            raise SpecError(f"disturbance = worst: the robust solve found no policy to attack ({res.status.value})")
+        sequence = res.robust.worst_disturbance
+    return DisturbedPlant(plant, problem.disturbance, seed=seed, sequence=sequence)
+
+
 def _rhc(scenario, options: Mapping[str, Any], time_limit: float) -> dict[str, Any]:
     from ..control import controller_for_scenario
     from ..result import problem_cost
@@ -109,6 +131,9 @@ def _rhc(scenario, options: Mapping[str, Any], time_limit: float) -> dict[str, A
         scenario, method=None if d.method == "auto" else d.method, budget=options.get("budget"),
         plant=options.get("plant", "model"), solver=d.solver, encoding=d.encoding,
         initial_budget=time_limit)
+    if "disturbance" in options or "disturbance_seed" in options:
+        controller.plant = _disturbed(scenario, controller.plant, options.get("disturbance", "uniform"),
+                                      int(options.get("disturbance_seed", 0)), d.solver, time_limit)
     r = controller.run()
     wall = time.perf_counter() - t0
     counts: dict[str, int] = {}
@@ -124,6 +149,9 @@ def _rhc(scenario, options: Mapping[str, Any], time_limit: float) -> dict[str, A
         **{f"steps_{k}": counts.get(k, 0) for k in ("planned", "kept", "fallback", "infeasible", "error")},
         "over_budget": int(sum(bool(s.over_budget) for s in r.steps)),
         "step_median_s": lat["median_s"], "step_p95_s": lat["p95_s"], "step_max_s": lat["max_s"],
-        "total_s": lat["total_s"],
+        "step_cpu_median_s": lat.get("cpu_median_s"), "step_cpu_p95_s": lat.get("cpu_p95_s"),
+        "step_cpu_max_s": lat.get("cpu_max_s"), "total_s": lat["total_s"],
+        # steps whose input comes from a certified robust re-plan
+        "steps_robust": int(sum(s.worst_robustness is not None for s in r.steps)),
         "message": "" if not worst else f"step {worst[0].step}: {_value(worst[0].status)} {worst[0].message}".strip(),
     }

@@ -16,6 +16,9 @@ The layout::
     "spec.robustness" = [0.0, 0.5]     # any key path of the scenario format (regions.goal.box, ...)
     horizon = [10.0, 20.0]             # = spec.horizon
     budget = [0.25, 0.5]               # rhc only: compute seconds per step; also `plant`
+    disturbance_seed = [0, 1, 2]       # rhc only: push the plant by the scenario's [disturbance], uniform
+                                       #   draws of this seed (or disturbance = ["worst"]); size: a grid
+                                       #   key "disturbance.upper" / "disturbance.lower" like any other
 
     [random_world]                     # optional: seeded random worlds, see mtlmilp.campaign.worlds
     seeds = 100                        # seeds 0..99, or a list of seeds
@@ -29,7 +32,7 @@ A key is a dotted path into the scenario format (``spec.robustness``,
 names ``method``, ``solver``, ``encoding`` (the ``[solver]`` table),
 ``horizon``, ``robustness``, ``continuous_time`` (the ``[spec]`` table),
 ``x0`` (``system.x0``); for ``job = "rhc"`` also ``budget`` and ``plant``
-(options of the controller, not of the scenario).  Every value is applied
+and ``disturbance``/``disturbance_seed`` (options of the controller and its plant, not of the scenario).  Every value is applied
 to the base scenario and checked by the scenario loader itself when the
 campaign is loaded, so a key the scenario format lacks, or a value it
 rejects, is a one-line :class:`~mtlmilp.errors.CampaignError` naming the
@@ -96,7 +99,11 @@ ALIASES = {
 METHOD_PATHS = {"solver.method": "method", "solver.solver": "solver", "solver.encoding": "encoding"}
 
 #: Options of the receding-horizon controller that a grid may vary (``job = "rhc"`` only).
-RHC_KEYS = ("budget", "plant")
+RHC_KEYS = ("budget", "plant", "disturbance", "disturbance_seed")
+
+#: What pushes the plant (a scenario with ``[disturbance]``): ``uniform`` draws in the box, seeded by
+#: ``disturbance_seed``; ``worst`` replays the worst disturbance of the scenario's first robust policy.
+DISTURBANCE_MODES = ("uniform", "worst")
 
 #: Above this many scenario grid cells, loading checks each value alone instead of every combination.
 FULL_CHECK_CELLS = 256
@@ -544,6 +551,15 @@ class _Parser:
         if key == "budget":
             for v in values:
                 self.number(v, where)
+        elif key == "disturbance_seed":
+            for v in values:
+                if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                    raise self.fail(where, f"{_short(v)} is not a seed (a non-negative integer)")
+        elif key == "disturbance":
+            for v in values:
+                if v not in DISTURBANCE_MODES:
+                    raise self.fail(where, f"{_short(v)} is not a disturbance mode (choose from "
+                                           f"{', '.join(DISTURBANCE_MODES)})")
         else:
             from ..control.plants import PLANTS
 

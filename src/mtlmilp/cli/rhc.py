@@ -43,7 +43,8 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="push the plant with the scenario's [disturbance]: w_k drawn uniformly in the box every step "
                         "(seeded by --disturbance-seed), or 'worst', the robust policy's worst disturbance sequence "
                         "(the adversary's, from a robust solve of the scenario); the controller re-plans from the "
-                        "measured state (nominal plans) and the JSON lists the disturbances applied")
+                        "measured state (robustly when the scenario has [spec] robust = true, else nominally) and "
+                        "the JSON lists the disturbances applied")
     p.add_argument("--disturbance-seed", type=int, default=None, metavar="S",
                    help="seed of the uniform disturbance draws (implies --disturbance uniform)")
     p.add_argument("--json", metavar="PATH|-", default=None, help="write the run as JSON (to stdout with '-')")
@@ -86,13 +87,6 @@ def run(args: argparse.Namespace) -> int:
     if problem:
         error(problem)
         return EXIT_BAD_INPUT
-    if scenario.problem.robust:
-        from dataclasses import replace as _replace
-
-        # each step plans nominally from the measured state; robust re-planning per step is not built
-        scenario = _replace(scenario, problem=_replace(scenario.problem, robust=False))
-        print("mtlmilp: note: rhc re-plans nominal plans from each measured state ([spec] robust is not used per "
-              "step); --disturbance pushes the plant", file=sys.stderr)
     progress = _progress_bar(sys.stderr) if sys.stderr.isatty() else None
     import warnings
 

@@ -121,6 +121,13 @@ class StepRecord:
     solver_status : str
         The method's own status.
     message : str
+    cpu_s : float or None
+        CPU seconds of the controller's process spent deciding (``time.process_time``; the in-process
+        solvers run there): unlike ``solve_s``, not inflated by other load on the machine.
+    worst_robustness : float or None
+        A robust re-plan's certificate (:attr:`Problem.robust`): the least robustness of the measured past
+        and the policy ahead over every disturbance of the box still to come (the adversary's proven
+        minimum, ``>= rho_d``); ``None`` for a nominal plan and for every fallback.
     past_robustness : float or None
         When the measured past alone keeps the robustness below ``rho_d`` (measurement error, a
         disturbance): the best robustness any continuation can reach, at which the past was judged
@@ -141,6 +148,8 @@ class StepRecord:
     solver_status: str = ""
     message: str = ""
     past_robustness: float | None = None
+    worst_robustness: float | None = None
+    cpu_s: float | None = None
 
     @property
     def u(self) -> np.ndarray:
@@ -153,7 +162,8 @@ class StepRecord:
             "over_budget": self.over_budget, "robustness": _num(self.robustness),
             "regions_changed": list(self.regions_changed), "status": str(self.status), "fallback": self.fallback,
             "solver_status": self.solver_status, "message": self.message,
-            "past_robustness": _num(self.past_robustness),
+            "past_robustness": _num(self.past_robustness), "worst_robustness": _num(self.worst_robustness),
+            "cpu_s": _num(self.cpu_s),
             "applied": np.asarray(self.applied).tolist(), "plan": np.asarray(self.plan).tolist(),
         }
 
@@ -223,8 +233,13 @@ class RecedingHorizonResult:
     def latency(self) -> dict[str, float]:
         """Per-step decision time: median, p95, max (seconds)."""
         a = np.array([s.solve_s for s in self.steps]) if self.steps else np.zeros(1)
-        return {"median_s": float(np.median(a)), "p95_s": float(np.percentile(a, 95)), "max_s": float(a.max()),
-                "total_s": float(a.sum())}
+        out = {"median_s": float(np.median(a)), "p95_s": float(np.percentile(a, 95)), "max_s": float(a.max()),
+               "total_s": float(a.sum())}
+        cpu = np.array([s.cpu_s for s in self.steps if s.cpu_s is not None])
+        if len(cpu):  # CPU seconds beside the wall seconds (a loaded machine inflates only the latter)
+            out.update(cpu_median_s=float(np.median(cpu)), cpu_p95_s=float(np.percentile(cpu, 95)),
+                       cpu_max_s=float(cpu.max()))
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         counts: dict[str, int] = {}

@@ -372,7 +372,9 @@ class RecedingHorizonController:
             if np.abs(self._w[i - 1]).max() > MATCH_TOLERANCE:
                 self._mismatch = True
         changed = self.world.advance(i, live)
+        cpu0 = time.process_time()
         rec, full_u, optimal = self._decide(i, i * P.dt, changed)
+        rec = replace(rec, cpu_s=time.process_time() - cpu0)
         self.records.append(rec)
         self._prev_u, self._prev_optimal = full_u, optimal
         self._u[i] = rec.applied
@@ -487,7 +489,9 @@ class RecedingHorizonController:
             except MtlMilpError:
                 candidate = None
         landed = i == 0 or np.abs(w_past[i - 1]).max() <= max(MATCH_TOLERANCE, self.replan_tolerance)
-        if (self.reuse and candidate is not None and not changed and landed and prev_optimal
+        # a robust problem re-plans at every step: the previous plan is one trajectory of a policy, and
+        # replaying it open loop would drop the feedback its certificate relies on
+        if (self.reuse and not Pi.robust and candidate is not None and not changed and landed and prev_optimal
                 and cand_rob >= rho_d - P.robustness_tolerance):
             rec = StepRecord(i, t_i, time.perf_counter() - t0, 0, False, cand_rob, changed, StepStatus.KEPT, None,
                              candidate[0][i:], cand_u[i].copy(), "reused",
@@ -521,15 +525,21 @@ class RecedingHorizonController:
             assert res.robustness is not None  # a verified result carries its robustness
             u_full = np.asarray(res.u)[:, :m]
             over = budget is not None and elapsed > budget
+            # robust: u_i = v_i, the policy's first input (it has no future disturbance to feed back yet)
+            worst = res.robust.worst_robustness if Pi.robust and res.robust is not None else None
             rec = StepRecord(i, t_i, elapsed, iters, over, float(res.robustness), changed, StepStatus.PLANNED, None,
-                             np.asarray(res.x)[i:], u_full[i].copy(), res.status.value, res.message)
+                             np.asarray(res.x)[i:], u_full[i].copy(), res.status.value, res.message,
+                             worst_robustness=worst)
             return rec, u_full, res.status is Status.OPTIMAL
         status = StepStatus.INFEASIBLE if res.status is Status.INFEASIBLE else StepStatus.FALLBACK
         msg = res.message or res.status.value
         if status is StepStatus.INFEASIBLE:  # say from where: the solver's diagnosis reads the whole fixed past
             y_i = Pi.outputs(self._x[i:i + 1])[0]
-            msg = (f"from the output measured at t = {t_i:g} s, "
-                   f"({', '.join(f'{v:.4g}' for v in y_i)}), no continuation meets rho_d = {rho_d:g}: {msg}")
+            what = (f"no {Pi.policy} policy meets rho_d = {rho_d:g} for every disturbance ahead" if Pi.robust
+                    else f"no continuation meets rho_d = {rho_d:g}")
+            msg = f"from the output measured at t = {t_i:g} s, ({', '.join(f'{v:.4g}' for v in y_i)}), {what}: {msg}"
+        elif Pi.robust:
+            msg = f"no certified robust re-plan ({res.status.value}): {msg}"
         if late and res.ok:
             msg = f"a verified plan arrived after {elapsed:.3g} s > budget {budget:g} s"
         iterate = None
@@ -560,6 +570,9 @@ class RecedingHorizonController:
         if Pi is None:
             chosen = self.fallbacks.brake(self._x[i], prev_u, msg)
         else:
+            if Pi.robust:  # the fallbacks are nominal plans and candidates (the record says it is a fallback)
+                Pi = replace(Pi, robust=False)
+                msg = f"{msg}; robust re-plan failed, nominal fallback"
             past_cap = None if self._past is None else self._past.cap
 
             def solve_within(Pq: Problem, method: str | None) -> SynthesisResult | None:

@@ -24,6 +24,10 @@ finite input bounds bound ``K``, hence ``P`` and every margin, hence finite big-
 
 Open loop (``K = 0``) makes every ``P`` a constant, every margin a number: the rows are only tightened.
 
+A receding-horizon re-plan at step ``i`` (``problem.fixed_inputs`` with ``i`` rows) has a measured past:
+its disturbances ``w_0 .. w_{i-1}`` already acted, so the sums above run over ``j >= i`` only
+(:func:`history_steps`) and the past's rows are the nominal ones, on fixed values.
+
 Under a disjunction the robust row is guarded as the nominal one (:mod:`mtlmilp.encoding.predicates`),
 so a choice of face or step is made once for all disturbances: sound, and conservative.
 """
@@ -41,7 +45,16 @@ from ..systems.linear import LinearSystem, interval_image
 from .model import MilpBuilder
 from .predicates import _FEAS_TOL, AtomEncoder
 
-__all__ = ["PolicyColumns", "RobustAtomEncoder", "encode_policy", "robust_state_bounds"]
+__all__ = ["PolicyColumns", "RobustAtomEncoder", "encode_policy", "history_steps", "robust_state_bounds"]
+
+
+def history_steps(problem: Problem) -> int:
+    """``i``, the steps a receding-horizon re-plan has already taken (``problem.fixed_inputs``'s rows).
+
+    Their inputs are applied and their disturbances measured: only ``w_i .. w_{N-1}`` range over the box,
+    the nominal trajectory has ``E c`` from step ``i`` on only, and the policy feeds back ``w_j``, ``j >= i``.
+    """
+    return 0 if problem.fixed_inputs is None else int(problem.fixed_inputs.shape[0])
 
 
 @dataclass
@@ -65,6 +78,8 @@ class PolicyColumns:
     P_lo: np.ndarray
     P_hi: np.ndarray
     radius: np.ndarray
+    #: The first step whose disturbance ranges over the box (:func:`history_steps`); earlier ones are measured.
+    first: int = 0
     _margins: dict = field(default_factory=dict)
     _t_rows: list = field(default_factory=list)
     #: State coordinates whose robust bounds a margin's column bound relies on (they must get their rows).
@@ -106,7 +121,7 @@ class PolicyColumns:
         s_vals: list[float] = []
         total = 0.0
         t_terms: list[tuple[int, int, float, float]] = []  # (j, q, bound, r_q)
-        for j in range(k):
+        for j in range(self.first, k):
             for q in range(len(r)):
                 if r[q] == 0:
                     continue
@@ -176,6 +191,7 @@ def encode_policy(builder: MilpBuilder, problem: Problem, traj, affine: bool) ->
     q = E.shape[1]
     N = problem.horizon_steps
     r = dist.radius
+    first = history_steps(problem)
     ulo, uhi = np.asarray(sysm.input_lower, float), np.asarray(sysm.input_upper, float)
     Kp = -np.ones((N, N, m, q), dtype=np.int64)
     Km = -np.ones((N, N, m, q), dtype=np.int64)
@@ -189,8 +205,8 @@ def encode_policy(builder: MilpBuilder, problem: Problem, traj, affine: bool) ->
                                 "hence the big-M values): give input_lower/input_upper, or use policy open-loop")
         with np.errstate(divide="ignore", invalid="ignore"):
             kmax = np.where(active[None, :], span[:, None] / (2.0 * np.where(active, r, 1.0))[None, :], 0.0)
-        for k in range(1, N):
-            for j in range(k):
+        for k in range(first + 1, N):
+            for j in range(first, k):
                 Kp[k, j] = builder.add_vars(m * q, 0.0, kmax.reshape(-1), name="gain").reshape(m, q)
                 Km[k, j] = builder.add_vars(m * q, 0.0, kmax.reshape(-1), name="gain").reshape(m, q)
                 K_lo[k, j], K_hi[k, j] = -kmax, kmax
@@ -200,7 +216,7 @@ def encode_policy(builder: MilpBuilder, problem: Problem, traj, affine: bool) ->
     P_lo = np.zeros((N + 1, N, n, q))
     P_hi = np.zeros((N + 1, N, n, q))
     rows: list[tuple[list[int], list[float], float]] = []
-    for j in range(N):
+    for j in range(first, N):  # the measured past's disturbances are no longer uncertain: no response
         P_const[j + 1, j] = E
         P_lo[j + 1, j] = P_hi[j + 1, j] = E
         for k in range(j + 1, N):
@@ -237,7 +253,7 @@ def encode_policy(builder: MilpBuilder, problem: Problem, traj, affine: bool) ->
         builder.add_rows(np.repeat(np.arange(len(rows)), sizes), np.concatenate([cs for cs, _, _ in rows]),
                          np.concatenate([vs for _, vs, _ in rows]), np.array([x[2] for x in rows]),
                          np.array([x[2] for x in rows]), name="responses", n_rows=len(rows))
-    pc = PolicyColumns(problem, builder, affine, Kp, Km, K_hi, Pp, Pm, P_const, P_lo, P_hi, r)
+    pc = PolicyColumns(problem, builder, affine, Kp, Km, K_hi, Pp, Pm, P_const, P_lo, P_hi, r, first=first)
     _robust_input_bounds(pc, traj)
     return pc
 
@@ -301,7 +317,7 @@ def _robust_input_bounds(pc: PolicyColumns, traj) -> None:
             for i in range(sysm.n_inputs):
                 # S^u = sum r_q (K+ + K-)[i, q] >= sum r_q |K[i, q]|
                 terms = [(int(pc.Kp[k, j, i, q]), int(pc.Km[k, j, i, q]), float(r[q]))
-                         for j in range(k) for q in range(len(r)) if r[q] > 0 and pc.Kp[k, j, i, q] >= 0]
+                         for j in range(pc.first, k) for q in range(len(r)) if r[q] > 0 and pc.Kp[k, j, i, q] >= 0]
                 if not terms:
                     continue
                 u = int(traj.u[k, i])

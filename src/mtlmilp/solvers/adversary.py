@@ -25,6 +25,7 @@ from typing import cast
 
 import numpy as np
 
+from ..encoding.counterpart import history_steps
 from ..encoding.model import MilpBuilder
 from ..encoding.robust import RobustnessEncoder
 from ..problem import Problem
@@ -90,7 +91,7 @@ def responses(problem: Problem, policy: DisturbancePolicy) -> tuple[np.ndarray, 
     q = E.shape[1]
     K = np.zeros((N, N, m, q)) if policy.gains is None else np.asarray(policy.gains, float)
     P = np.zeros((N + 1, N, n, q))
-    for j in range(N):
+    for j in range(history_steps(problem), N):  # a re-plan's measured past is not uncertain: no response
         P[j + 1, j] = E
         for k in range(j + 1, N):
             P[k + 1, j] = A @ P[k, j] + B @ K[k, j]
@@ -111,7 +112,7 @@ def policy_robustness(problem: Problem, policy: DisturbancePolicy, w: np.ndarray
     return float(problem.monitor().evaluate(problem.outputs(x), witness=False).value)
 
 
-def _bounds_worst(problem: Problem, xbar, ubar, P, K, r, c) -> tuple[float, np.ndarray | None, str]:
+def _bounds_worst(problem: Problem, xbar, ubar, P, K, r, w_nominal) -> tuple[float, np.ndarray | None, str]:
     """The least slack of the finite state and input bounds over the box, a vertex attaining it, and which."""
     sysm = problem.system
     best = (math.inf, None, "")
@@ -132,7 +133,7 @@ def _bounds_worst(problem: Problem, xbar, ubar, P, K, r, c) -> tuple[float, np.n
                         if len(R):
                             d[: len(R)] = sign * np.sign(R[:, i, :]) * r[None, :]
                         rel = "<=" if sign > 0 else ">="
-                        best = (float(slack), c[None, :] + d, f"{what}[{i}] {rel} {bound:g} at step {k}")
+                        best = (float(slack), w_nominal + d, f"{what}[{i}] {rel} {bound:g} at step {k}")
     return best
 
 
@@ -148,18 +149,22 @@ def worst_case(problem: Problem, policy: DisturbancePolicy, *, solver: str = "hi
     c, r = dist.midpoint, dist.radius
     q = dist.n_components
     P, K = responses(problem, policy)
-    xbar, ubar = policy_trajectory(problem, policy, np.repeat(c[None, :], N, axis=0))
+    first = history_steps(problem)
+    nominal = dist.nominal_sequence(N, first)  # c ahead; 0 on a re-plan's measured past (in its fixed inputs)
+    xbar, ubar = policy_trajectory(problem, policy, nominal)
     C = np.asarray(problem.system.C, float)
     ybar = xbar @ C.T
     p = C.shape[0]
-    margin, vertex, what = _bounds_worst(problem, xbar, ubar, P, K, r, c)
+    margin, vertex, what = _bounds_worst(problem, xbar, ubar, P, K, r, nominal)
     if bounds_only:
-        w = np.repeat(c[None, :], N, axis=0)
+        w = nominal
         return AdversaryResult(-math.inf, w, math.nan, False, margin, vertex, what, 0.0)
 
     t0 = time.perf_counter()
     builder = MilpBuilder()
-    d = builder.add_vars(N * q, np.tile(-r, N), np.tile(r, N), name="disturbance").reshape(N, q)
+    radius = np.repeat(r[None, :], N, axis=0)
+    radius[:first] = 0.0
+    d = builder.add_vars(N * q, -radius.reshape(-1), radius.reshape(-1), name="disturbance").reshape(N, q)
     CP = np.einsum("pn,kjnq->kjpq", C, P)  # (N+1, N, p, q)
     spread = np.zeros((N + 1, p))
     for k in range(1, N + 1):
@@ -187,7 +192,7 @@ def worst_case(problem: Problem, policy: DisturbancePolicy, *, solver: str = "hi
     enc.sink.flush(builder, "formula")
     if not root.cols:  # the formula's robustness does not depend on the outputs
         value = float(root.const)
-        w = np.repeat(c[None, :], N, axis=0)
+        w = nominal
         return AdversaryResult(value, w, policy_robustness(problem, policy, w), True, margin, vertex, what,
                                time.perf_counter() - t0)
     builder.set_cost(np.asarray(root.cols), np.asarray(root.vals))
@@ -197,10 +202,10 @@ def worst_case(problem: Problem, policy: DisturbancePolicy, *, solver: str = "hi
         res = backend.solve()
     solve_s = time.perf_counter() - t0
     if not res.status.has_solution or res.x is None:
-        w = np.repeat(c[None, :], N, axis=0)
+        w = nominal
         return AdversaryResult(-math.inf, w, policy_robustness(problem, policy, w), False, margin, vertex, what,
                                solve_s)
-    w = c[None, :] + np.clip(np.asarray(res.x)[d], -r, r)
+    w = nominal + np.clip(np.asarray(res.x)[d], -radius, radius)
     sampled = policy_robustness(problem, policy, w)
     proven = res.status is Status.OPTIMAL
     if proven:

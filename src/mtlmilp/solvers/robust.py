@@ -32,7 +32,7 @@ from typing import Any, cast
 import numpy as np
 
 from ..encoding.boolean import BooleanEncoder
-from ..encoding.counterpart import RobustAtomEncoder, encode_policy, robust_state_bounds
+from ..encoding.counterpart import RobustAtomEncoder, encode_policy, history_steps, robust_state_bounds
 from ..encoding.dynamics import TrajectoryVars, encode_dynamics
 from ..encoding.model import MilpBuilder, MilpModel
 from ..encoding.predicates import AtomEncoder
@@ -52,9 +52,26 @@ MAX_COUNTEREXAMPLES = 25
 
 
 def _nominal(builder: MilpBuilder, problem: Problem, drift, cost: str | None) -> TrajectoryVars:
-    return encode_dynamics(builder, problem.system, problem.x0, problem.horizon_steps,
+    traj = encode_dynamics(builder, problem.system, problem.x0, problem.horizon_steps,
                            input_weights=problem.input_weights, state_weights=problem.state_weights,
                            x_ref=problem.x_ref, cost=cost, drift=drift)
+    if problem.fixed_inputs is not None:  # a re-plan's applied inputs are history (as in encoding.base)
+        builder.fix_columns(traj.u[: problem.fixed_inputs.shape[0]].reshape(-1), problem.fixed_inputs.reshape(-1))
+    return traj
+
+
+def _in_future(problem: Problem, w: np.ndarray) -> np.ndarray:
+    """``w`` (N, q) with the measured past's rows zeroed: those disturbances are in the fixed inputs."""
+    w = np.array(w, dtype=float)
+    w[: history_steps(problem)] = 0.0
+    return w
+
+
+def _midpoint_drift(problem: Problem) -> np.ndarray:
+    """``E c`` at every step from the first uncertain one on (N, n)."""
+    dist = problem.disturbance
+    assert dist is not None
+    return dist.nominal_sequence(problem.horizon_steps, history_steps(problem)) @ _E(problem).T
 
 
 def _E(problem: Problem) -> np.ndarray:
@@ -71,7 +88,7 @@ def build_robust_model(problem: Problem, all_state_bounds: bool = True):
     dist = problem.disturbance
     assert dist is not None
     builder = MilpBuilder()
-    traj = _nominal(builder, problem, _E(problem) @ dist.midpoint, problem.objective.cost_kind)
+    traj = _nominal(builder, problem, _midpoint_drift(problem), problem.objective.cost_kind)
     pc = encode_policy(builder, problem, traj, affine=problem.policy == "affine")
     atoms = RobustAtomEncoder(builder, traj.y, traj.y_lower, traj.y_upper, problem.region_schedule,
                               problem.signal_names, problem.rho_d, policy=pc, C=np.asarray(problem.system.C, float))
@@ -93,19 +110,21 @@ def build_scenario_model(problem: Problem, scenarios: list[np.ndarray]):
     c, r = dist.midpoint, dist.radius
     affine = problem.policy == "affine"
     builder = MilpBuilder()
-    traj = _nominal(builder, problem, _E(problem) @ c, problem.objective.cost_kind)
+    traj = _nominal(builder, problem, _midpoint_drift(problem), problem.objective.cost_kind)
+    first = history_steps(problem)
     K = -np.ones((N, N, m, q), dtype=np.int64)
     if affine:
         span = np.asarray(problem.system.input_upper, float) - np.asarray(problem.system.input_lower, float)
         with np.errstate(divide="ignore", invalid="ignore"):
             # implied by the robust input bounds (2 sum r_q |K| <= hi - lo): valid in the relaxation
             kmax = np.where(r[None, :] > 0, span[:, None] / (2.0 * np.where(r > 0, r, 1.0))[None, :], 0.0)
-        for k in range(1, N):
-            for j in range(k):
+        for k in range(first + 1, N):
+            for j in range(first, k):
                 K[k, j] = builder.add_vars(m * q, (-kmax).reshape(-1), kmax.reshape(-1), name="gain").reshape(m, q)
     trajs = [traj]
     for w in scenarios:
-        trajs.append(_nominal(builder, problem, np.asarray(w, float) @ _E(problem).T, None))
+        w = _in_future(problem, w)
+        trajs.append(_nominal(builder, problem, w @ _E(problem).T, None))
         # u^(i)_k - ubar_k - sum_j K_kj (w_j - c) = 0
         rows, cols, vals = [], [], []
         row = 0
@@ -189,7 +208,7 @@ def _counterexample(cert: AdversaryResult, rho_d: float, tol: float) -> np.ndarr
 def _no_input_sequence(problem: Problem, w: np.ndarray, solver: str, deadline: float | None) -> bool:
     """Whether no input sequence at all (not even one that knows ``w`` in advance) meets the problem under ``w``."""
     builder = MilpBuilder()
-    traj = _nominal(builder, problem, np.asarray(w, float) @ _E(problem).T, None)
+    traj = _nominal(builder, problem, _in_future(problem, w) @ _E(problem).T, None)
     atoms = AtomEncoder(builder, traj.y, traj.y_lower, traj.y_upper, problem.region_schedule, problem.signal_names,
                         problem.rho_d)
     BooleanEncoder(builder, atoms, problem.dt, problem.horizon_steps).encode(problem.normal_form)
@@ -256,7 +275,7 @@ def solve_robust(problem: Problem, *, encoding: str | None = None, solver: str =
         N = problem.horizon_steps
         for corner in range(2 ** min(q, 3)):
             wc = np.array([hi[i] if (corner >> i) & 1 else lo[i] for i in range(q)])
-            counterexamples.append(np.repeat(wc[None, :], N, axis=0))
+            counterexamples.append(_in_future(problem, np.repeat(wc[None, :], N, axis=0)))
         note = f"no {problem.policy} policy with disjunction choices fixed for every disturbance"
     else:
         return _finish(problem, Status.NOT_FOUND if res.status is not Status.TIME_LIMIT else res.status, None,
@@ -324,7 +343,7 @@ def _finish(problem: Problem, status: Status, policy: DisturbancePolicy | None, 
         N = problem.horizon_steps
         sysm = cast(LinearSystem, problem.system)
         x, u = policy.simulate(np.asarray(sysm.A, float), np.asarray(sysm.B, float), dist.matrix, problem.x0,
-                               np.repeat(dist.midpoint[None, :], N, axis=0))
+                               dist.nominal_sequence(N, history_steps(problem)))
     report = None
     if cert is not None:
         report = RobustReport(

@@ -119,6 +119,14 @@ class Disturbance:
         """``steps`` disturbances drawn uniformly in the box, shape ``(steps, q)``."""
         return rng.uniform(self.lower, self.upper, size=(steps, self.n_components))
 
+    def nominal_sequence(self, steps: int, history: int = 0) -> np.ndarray:
+        """The sequence of the synthesis's nominal trajectory, shape ``(steps, q)``: the midpoint ``c`` from
+        step ``history`` on, 0 before it (a receding-horizon re-plan's measured past, whose disturbances
+        already acted and are carried by its fixed inputs)."""
+        w = np.repeat(self.midpoint[None, :], steps, axis=0)
+        w[: max(0, min(int(history), steps))] = 0.0
+        return w
+
     def scaled(self, factor: float) -> "Disturbance":
         """The box scaled about its midpoint by ``factor``."""
         c, r = self.midpoint, self.radius * float(factor)
