@@ -113,12 +113,16 @@ def policy_robustness(problem: Problem, policy: DisturbancePolicy, w: np.ndarray
 
 
 def _bounds_worst(problem: Problem, xbar, ubar, P, K, r, w_nominal) -> tuple[float, np.ndarray | None, str]:
-    """The least slack of the finite state and input bounds over the box, a vertex attaining it, and which."""
+    """The least slack of the finite state and input bounds over the box, a vertex attaining it, and which.
+
+    A re-plan's past (:func:`history_steps`) is not judged: its inputs are applied and its states measured
+    (the controller's fixed disturbance inputs lie outside their bounds ``[0, 0]`` by design)."""
     sysm = problem.system
     best = (math.inf, None, "")
     N = problem.horizon_steps
-    for what, nominal, resp, lo, hi, k0 in (("x", xbar, P, sysm.state_lower, sysm.state_upper, 1),
-                                           ("u", ubar, K, sysm.input_lower, sysm.input_upper, 0)):
+    first = history_steps(problem)
+    for what, nominal, resp, lo, hi, k0 in (("x", xbar, P, sysm.state_lower, sysm.state_upper, first + 1),
+                                           ("u", ubar, K, sysm.input_lower, sysm.input_upper, first)):
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
         for k in range(k0, len(nominal)):
             R = resp[k, :min(k, N)]  # (k, dim, q)
