@@ -51,13 +51,14 @@ def _run(problem, plant):
     return controller, controller.run()
 
 
-def _recheck(problem, result, plant: DisturbedPlant) -> float:
+def _recheck(problem, result, plant: DisturbedPlant, in_box: bool = True) -> float:
     """The executed path rebuilt from the applied inputs and disturbances, judged by the monitor."""
     A, B = np.asarray(problem.system.A), np.asarray(problem.system.B)
     E = problem.disturbance.matrix
     w = np.asarray(plant.applied)
     assert w.shape == (problem.horizon_steps, E.shape[1])
-    assert np.all(w >= problem.disturbance.lower - 1e-12) and np.all(w <= problem.disturbance.upper + 1e-12)
+    if in_box:
+        assert np.all(w >= problem.disturbance.lower - 1e-12) and np.all(w <= problem.disturbance.upper + 1e-12)
     x = [np.asarray(problem.x0, float)]
     for k in range(problem.horizon_steps):
         x.append(A @ x[-1] + B @ result.u[k] + E @ w[k])
@@ -174,13 +175,17 @@ def test_pushed_outside_the_box_robust_replan_infeasible_falls_back():
     falls back on a nominal plan, and the record tells the truth."""
     problem = _problem()
     seq = np.zeros((problem.horizon_steps, 2))
-    seq[0] = [0.0, -0.9]  # 18 times the box, towards wall_low
+    seq[3] = [0.0, -1.2]  # 24 times the box, in the corridor, towards wall_low
     plant = DisturbedPlant(ModelPlant(problem.system), problem.disturbance, sequence=seq)
     _, result = _run(problem, plant)
     fell = [s for s in result.steps if s.status is not StepStatus.PLANNED]
     assert fell, [s.message for s in result.steps]
+    assert all(s.status is StepStatus.PLANNED for s in result.steps[:4])  # before the push: certified
     for s in fell:
         assert s.worst_robustness is None
         assert s.fallback is not None
-        assert "robust re-plan failed, nominal fallback" in s.message
-    _recheck(problem, result, plant)
+        if s.status in (StepStatus.FALLBACK, StepStatus.INFEASIBLE):
+            assert "robust re-plan failed, nominal fallback" in s.message
+    assert any(s.status is StepStatus.INFEASIBLE and "no affine policy meets rho_d" in s.message for s in fell)
+    rob = _recheck(problem, result, plant, in_box=False)
+    assert abs(rob - result.robustness) < 1e-9
