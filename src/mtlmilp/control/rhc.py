@@ -93,6 +93,7 @@ import math
 import os
 import time
 from dataclasses import replace
+from time import process_time  # CPU seconds of a step (tests replace `time`'s wall clock)
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
@@ -372,9 +373,9 @@ class RecedingHorizonController:
             if np.abs(self._w[i - 1]).max() > MATCH_TOLERANCE:
                 self._mismatch = True
         changed = self.world.advance(i, live)
-        cpu0 = time.process_time()
+        cpu0 = process_time()
         rec, full_u, optimal = self._decide(i, i * P.dt, changed)
-        rec = replace(rec, cpu_s=time.process_time() - cpu0)
+        rec = replace(rec, cpu_s=process_time() - cpu0)
         self.records.append(rec)
         self._prev_u, self._prev_optimal = full_u, optimal
         self._u[i] = rec.applied
