@@ -59,10 +59,10 @@ def _recheck(problem, result, plant: DisturbedPlant, in_box: bool = True) -> flo
     assert w.shape == (problem.horizon_steps, E.shape[1])
     if in_box:
         assert np.all(w >= problem.disturbance.lower - 1e-12) and np.all(w <= problem.disturbance.upper + 1e-12)
-    x = [np.asarray(problem.x0, float)]
+    rows = [np.asarray(problem.x0, float)]
     for k in range(problem.horizon_steps):
-        x.append(A @ x[-1] + B @ result.u[k] + E @ w[k])
-    x = np.array(x)
+        rows.append(A @ rows[-1] + B @ result.u[k] + E @ w[k])
+    x = np.array(rows)
     np.testing.assert_allclose(result.x, x, atol=1e-9)  # the controller's record is the plant's path
     return float(problem.monitor().evaluate(problem.outputs(x), witness=False).value)
 
