@@ -182,13 +182,14 @@ from ...problem import Problem
 from ...status import Status
 from ..backends import SolverOptions
 from ...result import Counts, SynthesisResult, Timings, WarmStart, verified_result
+from .branching import BRANCHINGS
 from .heuristic import latest_step_dive
 from .relax import RELAXATIONS
 from .search import NODE_SELECTIONS, Search
 from .teams import decomposes, solve_team
 from .warmstart import describe_state, external_incumbent, hint_node
 
-__all__ = ["solve_bnb", "NODE_SELECTIONS", "RELAXATIONS"]
+__all__ = ["solve_bnb", "BRANCHINGS", "NODE_SELECTIONS", "RELAXATIONS"]
 
 #: With a time limit, the share of it a team's independence detection gets before one search over the stack.
 TEAM_SHARE = 0.5
@@ -209,6 +210,7 @@ def solve_bnb(
     warm_start: WarmStart | None = None,
     decompose: bool = True,
     relaxation: str = "auto",
+    branching: str = "auto",
 ) -> SynthesisResult:
     """Critical-point branch-and-bound over LPs (see the module docstring for the search).
 
@@ -262,6 +264,11 @@ def solve_bnb(
         constrain their own step (``G (p1 | ... | pm)``); ``hull``: also ``F``, ``U`` and ``|``
         across steps; ``hull-all``: also ``!p``; ``off``: none.  ``auto`` (default): ``step`` for
         ``max_robustness`` (there it bounds the robustness column), ``off`` otherwise.
+    branching : {"auto", "robust", "pseudocost"}
+        Which violated undecided instance a node branches on (:mod:`.branching`): ``robust`` the
+        least robust at the LP point; ``pseudocost`` the one whose formula node's branchings raised
+        the bound most on average, once measured (the least robust unmeasured one before);
+        ``auto`` (default) is ``robust``.  Any rule is exact.
     decompose : bool
         A team (:attr:`Problem.team`, cost a sum over the agents): solve groups of agents
         separately and merge two groups only when the plans of both violate a separation
@@ -281,13 +288,15 @@ def solve_bnb(
     options = options or SolverOptions()
     if not isinstance(relaxation, str) or relaxation not in RELAXATIONS:
         raise SolverOptionsError(f"`relaxation` must be one of {', '.join(RELAXATIONS)}, got {relaxation!r}")
+    if not isinstance(branching, str) or branching not in BRANCHINGS:
+        raise SolverOptionsError(f"`branching` must be one of {', '.join(BRANCHINGS)}, got {branching!r}")
     if node_selection not in NODE_SELECTIONS:
         raise SolverOptionsError(f"`node_selection` must be one of {', '.join(NODE_SELECTIONS)}, got {node_selection!r}")
     if decompose and decomposes(problem):
         def group(sub, opts, hint):
             return solve_bnb(sub, solver=solver, options=opts, node_selection=node_selection, plunge=plunge,
                              reachability=reachability, implied_bounds=implied_bounds, learning=learning,
-                             warm_start=hint, decompose=False, relaxation=relaxation)
+                             warm_start=hint, decompose=False, relaxation=relaxation, branching=branching)
 
         if options.time_limit is None:
             return solve_team(problem, options, group, warm_start)
@@ -306,11 +315,12 @@ def solve_bnb(
         out = solve_bnb(problem, solver=solver, options=replace(options, time_limit=rest),
                         node_selection=node_selection, plunge=plunge, reachability=reachability,
                         implied_bounds=implied_bounds, learning=learning, warm_start=hint, decompose=False,
-                        relaxation=relaxation)
+                        relaxation=relaxation, branching=branching)
         return _after_detection(first, out, t0, TEAM_SHARE * options.time_limit)
     t_start = time.perf_counter()
     deadline = math.inf if options.time_limit is None else t_start + options.time_limit
-    search = Search(problem, options, node_selection, plunge, reachability, implied_bounds, learning, relaxation)
+    search = Search(problem, options, node_selection, plunge, reachability, implied_bounds, learning, relaxation,
+                    branching)
     search.lp.deadline = deadline  # every node QP gets the time that is left (bank.LiveLP)
     warm_start = warm_start or WarmStart()
     ext_incumbent = None

@@ -17,7 +17,6 @@ integer ``g * (N + 1) + k``.
 
 from __future__ import annotations
 
-import heapq
 import itertools
 import math
 import time
@@ -37,14 +36,14 @@ from ..progress import Ticker
 from ...encoding.base import base_model, robustness_column
 from .bank import LiveLP, NodeStopped, build_bank
 from .bounds import implied_output_box, output_box
+from .branching import make_branching
 from .conflict import Branch, NogoodStore
 from .kinds import K_AND, K_ATOM, K_CONST, K_F, K_G, K_NOT, K_OR, K_R, K_U
+from .nodequeue import NODE_SELECTIONS, NodeQueue
 from .propagate import StepBoxes
 from .relax import DisjunctiveHull, resolve_relaxation
 
 __all__ = ["NODE_SELECTIONS", "Node", "Search", "Walk"]
-
-NODE_SELECTIONS = ("hybrid", "best", "depth")
 
 # A signal value below rho_d - _VIOLATION_TOL counts as violated (the LP's own
 # primal tolerance is 1e-7; the verifier accepts rho_d - 1e-6).
@@ -60,6 +59,9 @@ class _Undecided:
 
 _UNDECIDED = _Undecided()
 _NO_REASON: frozenset = frozenset()
+# what a processed node keeps of its rows and decisions (its children have their own)
+_DROPPED_ROWS: frozenset = frozenset()
+_DROPPED_D: dict = {}
 
 
 @dataclass(order=True)
@@ -101,6 +103,8 @@ class Walk:
         self.bank = bank
         self._possible_fn = possible_fn
         self._possible: dict = {}
+        self.want_candidates = False  # collect every branching candidate (for a rule that compares them)
+        self.candidates: list = []
         self._compile(problem.dt, f, monitor)
         faces = max((a.shape[1] for a in bank.A.values()), default=0)
         self.lit_width = max(self.N + 2, faces + 2)  # codes of a choice: 0 (None), 1 + step / face / arm
@@ -205,6 +209,8 @@ class Walk:
         commits: dict = {}   # side -> its reason (the literals on the walk's path, see .conflict)
         nots: list[tuple] = []  # the violated undecided !p instances met: (g, k, reason)
         self.nots = nots
+        cands: list | None = [] if self.want_candidates else None  # every violated undecided instance met
+        self.candidates = cands if cands is not None else []
         best_v, best_g, best_k, best_r = math.inf, None, 0, _NO_REASON
         seen: set = set()
         stack = [(self.root, 0, _NO_REASON)]
@@ -244,6 +250,8 @@ class Walk:
                 v = sig[g][k]
                 if v < best_v:
                     best_v, best_g, best_k, best_r = v, g, k, why
+                if cands is not None:
+                    cands.append((v, g, k, why))
                 if kd == _K_NOT:
                     nots.append((g, k, why))
                 continue
@@ -352,7 +360,7 @@ class Search:
 
     def __init__(self, problem: Problem, options: SolverOptions, node_selection: str, plunge: bool,
                  reachability: bool, implied_bounds: bool = True, learning: bool = True,
-                 relaxation: str = "auto"):
+                 relaxation: str = "auto", branching: str = "auto"):
         self.problem = problem
         self.node_selection = node_selection
         self.plunge = plunge
@@ -383,6 +391,10 @@ class Search:
         self.lp = LiveLP(model, self.bank, traj.y, self.monitor, options, implied_steps, y_lo, y_hi, self.rho_col,
                          lazy_cols=traj.input_slack.reshape(-1) if lazy else None)
         self.walk = Walk(problem, f, self.monitor, self.bank, possible_fn)
+        # the plugins: the branching rule (.branching) and the open nodes (.nodequeue)
+        self.branching = make_branching(branching, len(self.walk.formulas), self.N + 1)
+        self.walk.want_candidates = self.branching.wants_candidates
+        self.queue = NodeQueue()
         # the disjunctive hull of the globally required disjunctions (.relax), added lazily
         self.hull = None
         relaxation = resolve_relaxation(relaxation, goal.maximises_robustness)
@@ -395,17 +407,14 @@ class Search:
         self.nodes = 0
         self.heuristic_nodes = 0       # nodes processed by the primal heuristics (heuristic.py)
         self.ticker = Ticker(options.progress, "bnb")
-        self._active_bound = None      # bound of the node being processed (for progress reports)
+        self._active_bound: float | None = None  # bound of the node being processed (for progress reports)
         self._exact = False            # the exact search (run) has started: its open nodes bound the rest
         # the incumbent
         self.best_cost = math.inf
         self.best_x = None
         self.best_state = None
         self.have_external = False     # an incumbent given by the caller set best_cost
-        # the proof state
-        self._counter = itertools.count()
-        self.stack: list = []          # depth-first part
-        self.heap: list = []           # best-bound part
+        # the proof state (the open nodes are self.queue)
         self.root_bound = None
         self.timed_out = False
         self.failure = ""
@@ -443,8 +452,10 @@ class Search:
         kids, obj = self._process(node)
         if is_root and obj is not None:  # whoever processes the root (a dive too): a bound on everything
             self.root_bound = obj if self.root_bound is None else max(self.root_bound, obj)
+        if node.made_by:  # what the branching that made this node did to the bound
+            self.branching.observe(node.made_by[0] // (self.N + 1), node.bound, obj)
         if node.learn:
-            node.rows = node.D = None  # kept only as a link of the tree (parent, lit, delta, branch)
+            node.rows, node.D = _DROPPED_ROWS, _DROPPED_D  # kept only as a link of the tree (parent, lit, delta, branch)
         return kids, obj
 
     def _process(self, node: Node):
@@ -501,6 +512,8 @@ class Search:
                 if root >= target - 1e-6:
                     self._close(obj, x, (rows, D), root)
                 return [], obj
+            if self.walk.want_candidates:
+                cand = self.branching.select(walk.candidates, cand)
             _, g, k, why = cand
             dead_faces = {}
             if learn and self.boxes is not None and walk.nots:
@@ -510,14 +523,14 @@ class Search:
                 g, k, why, dead_faces = pick
             kids = []
             key = g * (self.N + 1) + k
-            counter = self._counter
+            queue = self.queue
             alts = walk.alternatives(g, k, sig, x, self.traj.y)
             if not learn:
                 for val, choice, extra in alts:
                     D2 = dict(D)
                     D2[key] = choice
                     r2 = rows | {extra} if extra is not None else rows
-                    kids.append(Node((obj, -(node.depth + 1), next(counter)), r2, D2, obj, node.depth + 1,
+                    kids.append(Node(queue.key(obj, node.depth + 1), r2, D2, obj, node.depth + 1,
                                      made_by=(key, choice, val)))
                 return kids, obj
             node.branch = branch = Branch(why, len(alts))
@@ -548,7 +561,7 @@ class Search:
                 if extra is not None:
                     r2 = rows | {extra}
                     delta[extra] = frozenset((lit,))
-                kids.append(Node((obj, -(node.depth + 1), next(counter)), r2, D2, obj, node.depth + 1,
+                kids.append(Node(queue.key(obj, node.depth + 1), r2, D2, obj, node.depth + 1,
                                  parent=node, lit=lit, delta=delta, learn=True,
                                  made_by=(key, choice, val)))
             if not alts:  # no alternative can hold: the instance's reason is a nogood
@@ -644,10 +657,12 @@ class Search:
         self.nogoods.add(nogood)
         while not self.nogoods.empty and node.parent is not None:
             parent, lit = node.parent, node.lit
+            assert lit is not None  # a node with a parent was made by a decision
             node = parent
             if not self._refute_child(parent, lit, nogood):
                 return
             if lit in nogood:  # the branching is resolved: its resolvent refutes the parent
+                assert parent.branch is not None  # _refute_child is true only for a branched parent
                 nogood = frozenset(parent.branch.acc)
                 self.nogoods.add(nogood)
                 self.resolvents += 1
@@ -703,7 +718,7 @@ class Search:
             return None
         if not self._exact:  # a dive before the exact search: its open nodes are not tracked, the root bounds all
             return min(self.root_bound, self.best_cost)
-        bounds = [n.bound for n in itertools.chain(self.stack, self.heap)]
+        bounds = list(self.queue.bounds())
         if self._active_bound is not None:  # the node being processed is in neither list
             bounds.append(self._active_bound)
         low = min(bounds, default=self.best_cost)
@@ -718,12 +733,11 @@ class Search:
 
     def root_node(self, learn: bool = False) -> Node:
         """The root: nothing committed, nothing decided (``learn``: with conflict learning, see :class:`Node`)."""
-        return Node((-math.inf, 0, next(self._counter)), frozenset(), {}, -math.inf, 0, learn=learn)
+        return Node(self.queue.key(-math.inf, 0), frozenset(), {}, -math.inf, 0, learn=learn)
 
     def run(self, deadline: float) -> None:
         """The exact search from the root until it is exhausted, proven optimal or the deadline."""
-        self.stack = [self.root_node(learn=True)]
-        self.heap = []
+        self.queue.start(self.root_node(learn=True))
         self._exact = True
         try:
             self._select(deadline)
@@ -731,27 +745,22 @@ class Search:
             self.failure = str(exc)
 
     def _select(self, deadline: float) -> None:
-        heap = self.heap
-        while self.stack or heap:
+        queue = self.queue
+        while len(queue):
             if self.nogoods.empty:  # the empty nogood: no trajectory satisfies the formula
-                self.stack, heap[:] = [], []
+                queue.clear()
                 break
             if time.perf_counter() >= deadline or interrupt.requested():
                 self.timed_out = True  # Ctrl-C stops the search like the time limit (solve() says which)
                 break
             if self.ticker.due():
                 self.ticker.emit("tick", self.nodes, self.best_cost, self.lower_bound())
-            if not self.depth_mode() and self.stack:
-                for n in self.stack:
-                    heapq.heappush(heap, n)
-                self.stack = []
-            if self.stack:
-                node = self.stack.pop()
-            else:
-                node = heapq.heappop(heap)
-                if node.bound >= self.prune_level():
-                    heap.clear()
-                    break
+            from_heap = not queue.stack or not self.depth_mode()
+            node: Node | None = queue.pop(self.depth_mode())
+            assert node is not None
+            if from_heap and node.bound >= self.prune_level():
+                queue.clear()  # the least open bound cannot beat the incumbent: neither can the rest
+                break
             # plunge: follow the best child while in best-bound mode
             while node is not None:
                 if node.bound >= self.prune_level():
@@ -761,27 +770,27 @@ class Search:
                     kids, obj = self.process(node)
                 except NodeStopped:  # the deadline or Ctrl-C inside its QP: the node stays open
                     self._active_bound = None
-                    heapq.heappush(heap, node)
+                    queue.push(node)
                     self.timed_out = True
                     return
                 self._active_bound = None
                 if not kids:
                     break
                 if self.depth_mode():
-                    self.stack.extend(reversed(kids))
+                    queue.push_children(kids)
                     break
                 for n in kids[1:]:
-                    heapq.heappush(heap, n)
+                    queue.push(n)
                 if self.plunge:
                     node = kids[0]
                     if time.perf_counter() >= deadline or interrupt.requested():
-                        heapq.heappush(heap, node)
+                        queue.push(node)
                         break
                 else:
-                    heapq.heappush(heap, kids[0])
+                    queue.push(kids[0])
                     break
 
     def open_bounds(self) -> list:
         """The bounds of the open nodes that could still beat the incumbent."""
         level = self.prune_level()
-        return [n.bound for n in itertools.chain(self.stack, self.heap) if n.bound < level]
+        return [b for b in self.queue.bounds() if b < level]
