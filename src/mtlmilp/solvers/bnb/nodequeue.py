@@ -7,16 +7,16 @@ questions -- which node next (:meth:`NodeQueue.pop`), where do a node's children
 (:meth:`NodeQueue.push_children`), and what do the open nodes still bound
 (:meth:`NodeQueue.bounds`).
 
-**The order.**  A node's key is ``(bound, -depth, -serial)``: least bound first, deeper first on
-ties, and among nodes of equal bound and depth the one created *last* (LIFO).  The last tie-break
-matters for ``max_robustness``: there every node's bound is the robustness cap until the
-committed rows squeeze the trajectory, so the heap is one long tie, and first-in-first-out made
-best-bound search a breadth-first sweep of equal nodes.  Last-in-first-out resumes where the last
-plunge ended, at its last sibling: for the alternatives of a time window (ordered by robustness
-at the LP point, where many tie) that is the window's latest step, the one a plan from rest reaches
-most easily (the observation of :mod:`.heuristic`).  Measured (docs/benchmarks/bnb_search.md):
-door puzzle 3,162 -> 13 nodes, multitarget 4,397 -> ~320, narrow passage 624 -> 96; L1 node
-counts within 1 %.
+**The order.**  A node's key is ``(bound, -estimate, -depth, -serial)``: least bound first; among
+equal bounds the highest *estimate* (the robustness of the parent's LP trajectory, which the
+child starts from: how near the parent came to satisfying the formula), then the deepest, then
+the one created *last* (LIFO).  The tie-breaks matter for ``max_robustness``: there every node's
+bound is the robustness cap until the committed rows squeeze the trajectory, so the heap is one
+long tie, and the old ``(bound, -depth, +serial)`` (oldest first) made best-bound search a
+breadth-first sweep of equal nodes.  Measured on door puzzle, multitarget and narrow passage with
+``max_robustness``, over 3 HiGHS seeds and 2 other ``rho_d`` each (15 solves,
+docs/benchmarks/bnb_search.md): 80 s of CPU -> 16 s; the L1 node counts of the stlpy cases
+moved by under 3 %.
 
 The node selection rules are :data:`NODE_SELECTIONS`: ``hybrid`` (depth-first until the first
 incumbent, then best-bound with plunging), ``best`` and ``depth``.
@@ -41,9 +41,9 @@ class NodeQueue:
         self.heap: list = []
         self._serial = itertools.count()
 
-    def key(self, bound: float, depth: int) -> tuple:
-        """The heap key of a new node: least bound, then deepest, then newest (see the module docstring)."""
-        return (bound, -depth, -next(self._serial))
+    def key(self, bound: float, depth: int, estimate: float = 0.0) -> tuple:
+        """The heap key of a new node: least bound, then highest estimate, deepest, newest (module docstring)."""
+        return (bound, -estimate, -depth, -next(self._serial))
 
     def __len__(self) -> int:
         return len(self.stack) + len(self.heap)

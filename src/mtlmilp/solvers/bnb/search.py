@@ -530,7 +530,7 @@ class Search:
                     D2 = dict(D)
                     D2[key] = choice
                     r2 = rows | {extra} if extra is not None else rows
-                    kids.append(Node(queue.key(obj, node.depth + 1), r2, D2, obj, node.depth + 1,
+                    kids.append(Node(queue.key(obj, node.depth + 1, root), r2, D2, obj, node.depth + 1,
                                      made_by=(key, choice, val)))
                 return kids, obj
             node.branch = branch = Branch(why, len(alts))
@@ -561,7 +561,7 @@ class Search:
                 if extra is not None:
                     r2 = rows | {extra}
                     delta[extra] = frozenset((lit,))
-                kids.append(Node(queue.key(obj, node.depth + 1), r2, D2, obj, node.depth + 1,
+                kids.append(Node(queue.key(obj, node.depth + 1, root), r2, D2, obj, node.depth + 1,
                                  parent=node, lit=lit, delta=delta, learn=True,
                                  made_by=(key, choice, val)))
             if not alts:  # no alternative can hold: the instance's reason is a nogood
