@@ -470,7 +470,7 @@ def close(a, b):
     return abs(a - b) <= max(REL * max(abs(a), abs(b)), ABS)
 
 
-#: bnb's options for every instance (``--bnb-relaxation``).
+#: bnb's options for every instance (``--bnb-relaxation``, ``--bnb-branching``, ``--bnb-node-selection``).
 BNB_OPTIONS: dict = {}
 
 
@@ -624,9 +624,15 @@ def main(argv=None):
     ap.add_argument("--json", default=None, help="write discrepancies here")
     ap.add_argument("--continuous-time", action="store_true", help="require rho_d over dense time (see above)")
     ap.add_argument("--bnb-relaxation", default=None, help="bnb's relaxation= (default: bnb's own)")
+    ap.add_argument("--bnb-branching", default=None, help="bnb's branching= (default: bnb's own)")
+    ap.add_argument("--bnb-node-selection", default=None, help="bnb's node_selection= (default: bnb's own)")
     args = ap.parse_args(argv)
     if args.bnb_relaxation is not None:
         BNB_OPTIONS["relaxation"] = args.bnb_relaxation
+    if args.bnb_branching is not None:
+        BNB_OPTIONS["branching"] = args.bnb_branching
+    if args.bnb_node_selection is not None:
+        BNB_OPTIONS["node_selection"] = args.bnb_node_selection
     t0 = time.perf_counter()
     cats = Counter()
     detail = Counter()

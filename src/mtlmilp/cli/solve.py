@@ -46,6 +46,12 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--solver", choices=BACKENDS, default=None,
                    help="MILP backend (default: the scenario's, else highs)")
     add_objective_option(p)
+    p.add_argument("--bnb-relaxation", choices=_BnbChoices("RELAXATIONS"), default=None, metavar="RELAXATION",
+                   help="method bnb: the relaxation of undecided disjunctions in the node LPs, one of "
+                        "%(choices)s (default auto: step for max_robustness, off otherwise)")
+    p.add_argument("--bnb-branching", choices=_BnbChoices("BRANCHINGS"), default=None, metavar="RULE",
+                   help="method bnb: the branching rule, one of %(choices)s (default auto: robust, the least "
+                        "robust instance)")
     p.add_argument("--continuous-time", action="store_true",
                    help="require rho_d between samples too, on the true path (default: the scenario's "
                         "[spec] continuous_time)")
@@ -68,6 +74,31 @@ def register(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+class _BnbChoices:
+    """The values of a ``bnb`` option, read from :mod:`mtlmilp.solvers.bnb` only when argparse needs them
+    (checking a given value, or printing help): registering the command must not import the search."""
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def _values(self) -> tuple:
+        from ..solvers import bnb
+
+        return getattr(bnb, self.name)
+
+    def __contains__(self, value) -> bool:
+        return value in self._values()
+
+    def __iter__(self):
+        return iter(self._values())
+
+
+def _bnb_options(args: argparse.Namespace) -> dict:
+    """The ``bnb`` method options given on the command line."""
+    opts = {"relaxation": args.bnb_relaxation, "branching": args.bnb_branching}
+    return {k: v for k, v in opts.items() if v is not None}
+
+
 def run(args: argparse.Namespace) -> int:
     from ..scenarios import load_scenario
     from ..solvers.api import solve
@@ -88,6 +119,11 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     defaults = scenario.solver
     method = args.method or defaults.method
+    bnb_options = _bnb_options(args)
+    if bnb_options and method != "bnb":
+        given = " and ".join(f"--bnb-{k}" for k in bnb_options)
+        error(f"{given} {'needs' if len(bnb_options) == 1 else 'need'} --method bnb (the method is {method})")
+        return EXIT_BAD_INPUT
     encoding = args.encoding or defaults.encoding
     backend = args.solver or defaults.solver
     time_limit = args.time_limit if args.time_limit is not None else defaults.time_limit
@@ -105,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         result = solve(problem, method, encoding=encoding, solver=backend, time_limit=time_limit,
                        threads=args.threads, mip_gap=args.mip_gap, solver_log=args.solver_log,
-                       progress=printer if (live or args.verbose) else None)
+                       progress=printer if (live or args.verbose) else None, **bnb_options)
     except ImportError as exc:  # a method or backend whose module is missing
         error(f"method {method!r} with solver {backend!r} is not available: {exc}")
         return EXIT_SOLVER_ERROR
