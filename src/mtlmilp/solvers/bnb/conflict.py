@@ -59,7 +59,11 @@ and of the formula's own semantics, so the search stays exact.
 
 from __future__ import annotations
 
-__all__ = ["Branch", "NogoodStore"]
+from typing import cast
+
+import numpy as np
+
+__all__ = ["Branch", "ConflictHandler", "NogoodStore"]
 
 
 class Branch:
@@ -105,3 +109,87 @@ class NogoodStore:
                 if ng <= lits:
                     return ng
         return None
+
+
+class ConflictHandler:
+    """The search's conflict analysis (SCIP's ``type_conflict.h``): LP conflicts into nogoods, and resolution.
+
+    The driver calls :meth:`lp_conflict` on an infeasible node LP, :meth:`refute` when a nogood
+    refutes a node, and :meth:`refute_child` when a child is refuted before it exists.  A search
+    node is anything with ``parent``, ``lit`` (the literal of the decision that made it),
+    ``delta`` (its own sides' reasons) and ``branch`` (its :class:`Branch`, once it branched).
+    """
+
+    def __init__(self, lp) -> None:
+        self.lp = lp                       # the live LP (.bank.LiveLP): rays, Farkas checks, re-solves
+        self.nogoods = NogoodStore()
+        self.conflicts = 0                 # infeasible node LPs analysed
+        self.resolvents = 0                # nogoods learned by resolution
+        self.ray_rejected = 0              # dual-ray subsets whose LP was feasible after all (the node's rows kept)
+        self.ray_resolved = 0              # dual-ray subsets proven by their LP (no Farkas certificate checked here)
+        self.log: list | None = None       # a list to record (infeasible sides, nogood, ray) in (tests)
+
+    def reason(self, node, side: int) -> frozenset:
+        """The reason of row side ``side`` at ``node``: kept by the node that committed it."""
+        n = node
+        while n is not None:
+            r = n.delta.get(side)
+            if r is not None:
+                return r
+            n = n.parent
+        raise AssertionError(f"row side {side} has no reason")  # pragma: no cover - every side is committed with one
+
+    def lp_conflict(self, node, rows: frozenset) -> frozenset:
+        """The nogood of an infeasible node LP: the reasons of a verified infeasible subset of its sides."""
+        lp = self.lp
+        sides = lp.conflict_sides(rows)
+        # the ray is a hint: its rows are kept once their infeasibility is proven, by the ray's own Farkas
+        # certificate checked here or else by their LP
+        # conflict_sides keeps the ray it read whenever it returns sides
+        if sides is not None and sides != rows and not lp.farkas_certifies(cast(np.ndarray, lp.last_ray), sides):
+            obj, _, _ = lp.solve(sides)
+            if obj is not None:
+                self.ray_rejected += 1
+                sides = None
+            else:
+                self.ray_resolved += 1
+        if sides is None:
+            sides = rows
+        out: set = set()
+        for s in sides:
+            out |= self.reason(node, s)
+        self.conflicts += 1
+        if self.log is not None:
+            self.log.append((sides, frozenset(out), lp.last_ray))
+        return frozenset(out)
+
+    def refute(self, node, nogood: frozenset) -> None:
+        """``nogood`` (a subset of ``node``'s literals) refutes ``node``: store it and resolve upwards."""
+        self.nogoods.add(nogood)
+        while not self.nogoods.empty and node.parent is not None:
+            parent, lit = node.parent, node.lit
+            assert lit is not None  # a node with a parent was made by a decision
+            node = parent
+            if not self.refute_child(parent, lit, nogood):
+                return
+            if lit in nogood:  # the branching is resolved: its resolvent refutes the parent
+                assert parent.branch is not None  # refute_child is true only for a branched parent
+                nogood = frozenset(parent.branch.acc)
+                self.nogoods.add(nogood)
+                self.resolvents += 1
+
+    def refute_child(self, parent, lit: int, nogood: frozenset) -> bool:
+        """Count the child ``lit`` of ``parent`` as refuted; true when that refutes ``parent`` too."""
+        branch = parent.branch
+        if branch is None or branch.done:
+            return False
+        if lit not in nogood:  # the nogood holds in the parent already
+            branch.done = True
+            return True
+        branch.acc.update(nogood)
+        branch.acc.discard(lit)
+        branch.open -= 1
+        if branch.open:
+            return False
+        branch.done = True
+        return True

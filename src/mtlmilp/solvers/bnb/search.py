@@ -37,7 +37,7 @@ from ...encoding.base import base_model, robustness_column
 from .bank import LiveLP, NodeStopped, build_bank
 from .bounds import implied_output_box, output_box
 from .branching import make_branching
-from .conflict import Branch, NogoodStore
+from .conflict import Branch, ConflictHandler, NogoodStore
 from .kinds import K_AND, K_ATOM, K_CONST, K_F, K_G, K_NOT, K_OR, K_R, K_U
 from .nodequeue import NODE_SELECTIONS, NodeQueue
 from .propagate import StepBoxes
@@ -420,13 +420,8 @@ class Search:
         self.failure = ""
         # conflict learning (see .conflict)
         self.learning = learning
-        self.nogoods = NogoodStore()
-        self.conflicts = 0             # infeasible node LPs analysed
-        self.resolvents = 0            # nogoods learned by resolution
+        self.conflict = ConflictHandler(self.lp)  # nogoods, LP conflicts, resolution up the tree
         self.pruned_by_nogood = 0      # nodes closed by a stored nogood, without an LP
-        self.ray_rejected = 0          # dual-ray subsets whose LP was feasible after all (the node's rows kept)
-        self.ray_resolved = 0          # dual-ray subsets proven by their LP (no Farkas certificate checked here)
-        self.conflict_log: list | None = None  # a list to record (infeasible sides, nogood) pairs in (tests)
         self.pruned_by_box = 0         # faces (or nodes) ruled out by the node's own boxes (.propagate)
         self.boxes = StepBoxes(self.bank, y_lo, y_hi, problem.rho_d, self.rho_col is not None) if learning else None
 
@@ -619,69 +614,39 @@ class Search:
             return None
         return g, k, why, reasons
 
-    def _reason(self, node: Node, side: int) -> frozenset:
-        n: Node | None = node
-        while n is not None:
-            r = n.delta.get(side)
-            if r is not None:
-                return r
-            n = n.parent
-        raise AssertionError(f"row side {side} has no reason")  # pragma: no cover - every side is committed with one
-
-    def _lp_conflict(self, node: Node, rows: frozenset) -> frozenset:
-        """The nogood of an infeasible node LP: the reasons of a verified infeasible subset of its sides."""
-        lp = self.lp
-        sides = lp.conflict_sides(rows)
-        # the ray is a hint: its rows are kept once their infeasibility is proven, by the ray's own Farkas
-        # certificate checked here or else by their LP
-        # conflict_sides keeps the ray it read whenever it returns sides
-        if sides is not None and sides != rows and not lp.farkas_certifies(cast(np.ndarray, lp.last_ray), sides):
-            obj, _, _ = lp.solve(sides)
-            if obj is not None:
-                self.ray_rejected += 1
-                sides = None
-            else:
-                self.ray_resolved += 1
-        if sides is None:
-            sides = rows
-        out: set = set()
-        for s in sides:
-            out |= self._reason(node, s)
-        self.conflicts += 1
-        if self.conflict_log is not None:
-            self.conflict_log.append((sides, frozenset(out), lp.last_ray))
-        return frozenset(out)
-
+    # -- the conflict handler's entry points (.conflict.ConflictHandler) -------------------------------
     def refute(self, node: Node, nogood: frozenset) -> None:
         """``nogood`` (a subset of ``node``'s literals) refutes ``node``: store it and resolve upwards."""
-        self.nogoods.add(nogood)
-        while not self.nogoods.empty and node.parent is not None:
-            parent, lit = node.parent, node.lit
-            assert lit is not None  # a node with a parent was made by a decision
-            node = parent
-            if not self._refute_child(parent, lit, nogood):
-                return
-            if lit in nogood:  # the branching is resolved: its resolvent refutes the parent
-                assert parent.branch is not None  # _refute_child is true only for a branched parent
-                nogood = frozenset(parent.branch.acc)
-                self.nogoods.add(nogood)
-                self.resolvents += 1
+        self.conflict.refute(node, nogood)
 
     def _refute_child(self, parent: Node, lit: int, nogood: frozenset) -> bool:
-        """Count the child ``lit`` of ``parent`` as refuted; true when that refutes ``parent`` too."""
-        branch = parent.branch
-        if branch is None or branch.done:
-            return False
-        if lit not in nogood:  # the nogood holds in the parent already
-            branch.done = True
-            return True
-        branch.acc.update(nogood)
-        branch.acc.discard(lit)
-        branch.open -= 1
-        if branch.open:
-            return False
-        branch.done = True
-        return True
+        return self.conflict.refute_child(parent, lit, nogood)
+
+    def _reason(self, node: Node, side: int) -> frozenset:
+        return self.conflict.reason(node, side)
+
+    def _lp_conflict(self, node: Node, rows: frozenset) -> frozenset:
+        return self.conflict.lp_conflict(node, rows)
+
+    @property
+    def nogoods(self) -> NogoodStore:
+        return self.conflict.nogoods
+
+    @property
+    def conflicts(self) -> int:
+        return self.conflict.conflicts
+
+    @property
+    def resolvents(self) -> int:
+        return self.conflict.resolvents
+
+    @property
+    def conflict_log(self) -> list | None:
+        return self.conflict.log
+
+    @conflict_log.setter
+    def conflict_log(self, log: list | None) -> None:
+        self.conflict.log = log
 
     def _target(self, r_lp: float) -> float:
         """``max_robustness``: the robustness a trajectory of this node must reach to matter.
