@@ -83,8 +83,9 @@ trajectory with robustness :math:`\\ge \\rho_d` is offered as an incumbent at it
 true objective :math:`-\\min(\\rho(y), \\bar\\rho) + P`.
 
 **Node selection.** ``"hybrid"`` (default): depth-first dives until the
-first incumbent, then best-bound (a heap keyed by the parent's LP bound,
-deeper first on ties) with *plunging*: after a node branches its best child
+first incumbent, then best-bound (a heap keyed by the parent's LP bound; on
+ties the child of the parent whose LP trajectory was most robust, then the
+deeper, then the newer: :mod:`.nodequeue`) with *plunging*: after a node branches its best child
 is processed next and the siblings go to the heap.  ``"best"``: best-bound
 from the start (with plunging); ``"depth"``: depth-first throughout.  The
 search stops with ``OPTIMAL`` when no open node has a bound below
@@ -162,9 +163,12 @@ would multiply their trees.
 
 **Where the parts live.**  :mod:`.bounds` (the reachable and implied output
 boxes), :mod:`.bank` (the virtual row bank and the live LP with its cache),
-:mod:`.search` (the integer formula tables, the walk and the driver),
-:mod:`.conflict` (literals, nogoods, resolution), :mod:`.propagate` (per-node
-boxes, dead faces), :mod:`.relax` (the disjunctive hull of undecided disjunctions),
+:mod:`.search` (the integer formula tables, the walk and the driver that calls the plugins below),
+:mod:`.nodequeue` (the open nodes and their order), :mod:`.branching` (which instance a node
+branches on: ``branching=``), :mod:`.conflict` (literals, nogoods, the conflict handler:
+LP conflicts and resolution), :mod:`.propagate` (per-node
+boxes, dead faces), :mod:`.relax` (the disjunctive hull of undecided disjunctions), :mod:`.heuristic`
+(primal dives, through the search's API only),
 :mod:`.kinds` (the node kinds of the formula tables), :mod:`.warmstart` (incumbents and earlier commitments as
 warm starts), :mod:`.teams` (independence detection for teams); this module
 validates the call and builds the result.

@@ -10,7 +10,8 @@ questions -- which node next (:meth:`NodeQueue.pop`), where do a node's children
 **The order.**  A node's key is ``(bound, -estimate, -depth, -serial)``: least bound first; among
 equal bounds the highest *estimate* (the robustness of the parent's LP trajectory, which the
 child starts from: how near the parent came to satisfying the formula), then the deepest, then
-the one created *last* (LIFO).  The tie-breaks matter for ``max_robustness``: there every node's
+the one created *last* (LIFO) -- HiGHS's best-bound pop likewise breaks ties of the lower bound
+by the node's estimate.  The tie-breaks matter for ``max_robustness``: there every node's
 bound is the robustness cap until the committed rows squeeze the trajectory, so the heap is one
 long tie, and the old ``(bound, -depth, +serial)`` (oldest first) made best-bound search a
 breadth-first sweep of equal nodes.  Measured on door puzzle, multitarget and narrow passage with
