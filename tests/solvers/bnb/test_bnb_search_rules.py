@@ -128,3 +128,18 @@ def test_pseudocost_against_the_brute_force(seed, monkeypatch):
     monkeypatch.setitem(stress.BNB_OPTIONS, "branching", "pseudocost")
     cat, problems, info = stress.check_instance(stress.random_instance(seed, tiny=True), time_limit=10.0, brute=True)
     assert cat in ("ok", "invalid"), problems
+
+
+def test_queue_without_tie_break_is_the_old_order():
+    """L1 and quadratic objectives: least bound, deepest, oldest (estimates ignored)."""
+    q = NodeQueue(tie_break=False)
+    made = []
+    rnd = random.Random(1)
+    for i in range(40):
+        b, e, d = rnd.choice([1.0, 2.0]), rnd.choice([-1.0, 0.5]), rnd.choice([1, 2])
+        n = _node(q.key(b, d, e))
+        n.spec = (b, e, d, i)
+        made.append(n)
+        q.push(n)
+    got = [q.pop(depth_mode=False).spec for _ in made]
+    assert got == sorted((n.spec for n in made), key=lambda s: (s[0], -s[2], s[3]))

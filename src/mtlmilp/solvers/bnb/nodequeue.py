@@ -16,8 +16,10 @@ bound is the robustness cap until the committed rows squeeze the trajectory, so 
 long tie, and the old ``(bound, -depth, +serial)`` (oldest first) made best-bound search a
 breadth-first sweep of equal nodes.  Measured on door puzzle, multitarget and narrow passage with
 ``max_robustness``, over 3 HiGHS seeds and 2 other ``rho_d`` each (15 solves,
-docs/benchmarks/bnb_search.md): 80 s of CPU -> 16 s; the L1 node counts of the stlpy cases
-moved by under 3 %.
+docs/benchmarks/bnb_search.md): 80 s of CPU -> 16 s.  With the L1 and quadratic objectives
+bounds rarely tie; there the search keeps the old order, ``(bound, -depth, +serial)``
+(``tie_break=False``): the new one moved their node counts by a few per cent either way (stlpy
+-3 % to -17 %, phi1 +6 %, phi2 +6 %), within noise, and the paper's cases must not get slower.
 
 The node selection rules are :data:`NODE_SELECTIONS`: ``hybrid`` (depth-first until the first
 incumbent, then best-bound with plunging), ``best`` and ``depth``.
@@ -37,13 +39,16 @@ NODE_SELECTIONS = ("hybrid", "best", "depth")
 class NodeQueue:
     """The open nodes: ``stack`` (depth-first part, last = next) and ``heap`` (best-bound part, by key)."""
 
-    def __init__(self) -> None:
+    def __init__(self, tie_break: bool = True) -> None:
         self.stack: list = []
         self.heap: list = []
         self._serial = itertools.count()
+        self._sign = -1 if tie_break else 1  # without the tie-break: estimate ignored, oldest first
 
     def key(self, bound: float, depth: int, estimate: float = 0.0) -> tuple:
         """The heap key of a new node: least bound, then highest estimate, deepest, newest (module docstring)."""
+        if self._sign > 0:
+            return (bound, 0.0, -depth, next(self._serial))
         return (bound, -estimate, -depth, -next(self._serial))
 
     def __len__(self) -> int:

@@ -394,7 +394,7 @@ class Search:
         # the plugins: the branching rule (.branching) and the open nodes (.nodequeue)
         self.branching = make_branching(branching, len(self.walk.formulas), self.N + 1)
         self.walk.want_candidates = self.branching.wants_candidates
-        self.queue = NodeQueue()
+        self.queue = NodeQueue(tie_break=goal.maximises_robustness)  # see .nodequeue: where bounds tie
         # the disjunctive hull of the globally required disjunctions (.relax), added lazily
         self.hull = None
         relaxation = resolve_relaxation(relaxation, goal.maximises_robustness)
