@@ -83,8 +83,9 @@ trajectory with robustness :math:`\\ge \\rho_d` is offered as an incumbent at it
 true objective :math:`-\\min(\\rho(y), \\bar\\rho) + P`.
 
 **Node selection.** ``"hybrid"`` (default): depth-first dives until the
-first incumbent, then best-bound (a heap keyed by the parent's LP bound,
-deeper first on ties) with *plunging*: after a node branches its best child
+first incumbent, then best-bound (a heap keyed by the parent's LP bound; on
+ties the child of the parent whose LP trajectory was most robust, then the
+deeper, then the newer: :mod:`.nodequeue`) with *plunging*: after a node branches its best child
 is processed next and the siblings go to the heap.  ``"best"``: best-bound
 from the start (with plunging); ``"depth"``: depth-first throughout.  The
 search stops with ``OPTIMAL`` when no open node has a bound below
@@ -162,9 +163,12 @@ would multiply their trees.
 
 **Where the parts live.**  :mod:`.bounds` (the reachable and implied output
 boxes), :mod:`.bank` (the virtual row bank and the live LP with its cache),
-:mod:`.search` (the integer formula tables, the walk and the driver),
-:mod:`.conflict` (literals, nogoods, resolution), :mod:`.propagate` (per-node
-boxes, dead faces), :mod:`.relax` (the disjunctive hull of undecided disjunctions),
+:mod:`.search` (the integer formula tables, the walk and the driver that calls the plugins below),
+:mod:`.nodequeue` (the open nodes and their order), :mod:`.branching` (which instance a node
+branches on: ``branching=``), :mod:`.conflict` (literals, nogoods, the conflict handler:
+LP conflicts and resolution), :mod:`.propagate` (per-node
+boxes, dead faces), :mod:`.relax` (the disjunctive hull of undecided disjunctions), :mod:`.heuristic`
+(primal dives, through the search's API only),
 :mod:`.kinds` (the node kinds of the formula tables), :mod:`.warmstart` (incumbents and earlier commitments as
 warm starts), :mod:`.teams` (independence detection for teams); this module
 validates the call and builds the result.
@@ -182,6 +186,7 @@ from ...problem import Problem
 from ...status import Status
 from ..backends import SolverOptions
 from ...result import Counts, SynthesisResult, Timings, WarmStart, verified_result
+from .branching import BRANCHINGS
 from .heuristic import latest_step_dive
 from .relax import RELAXATIONS
 from .search import NODE_SELECTIONS, Search
@@ -189,7 +194,7 @@ from .cbs import cbs_applies, solve_cbs
 from .teams import decomposes, solve_team
 from .warmstart import describe_state, external_incumbent, hint_node
 
-__all__ = ["solve_bnb", "NODE_SELECTIONS", "RELAXATIONS", "TEAM_SEARCHES"]
+__all__ = ["solve_bnb", "BRANCHINGS", "NODE_SELECTIONS", "RELAXATIONS", "TEAM_SEARCHES"]
 
 #: How a team is searched: ``cbs`` (:mod:`.cbs`, where it applies), ``detection`` (:mod:`.teams`), ``auto``.
 TEAM_SEARCHES = ("auto", "cbs", "detection")
@@ -217,6 +222,7 @@ def solve_bnb(
     decompose: bool = True,
     relaxation: str = "auto",
     team_search: str = "auto",
+    branching: str = "auto",
 ) -> SynthesisResult:
     """Critical-point branch-and-bound over LPs (see the module docstring for the search).
 
@@ -275,6 +281,11 @@ def solve_bnb(
         plans violate a separation between them, then one search over the stack), ``cbs`` (:mod:`.cbs`:
         conflict-based search over keep-outs, bnb per group; sample mode); ``auto`` (default):
         ``detection``, measured ahead of ``cbs`` on the multi-agent families (docs/benchmarks).
+    branching : {"auto", "robust", "pseudocost"}
+        Which violated undecided instance a node branches on (:mod:`.branching`): ``robust`` the
+        least robust at the LP point; ``pseudocost`` the one whose formula node's branchings raised
+        the bound most on average, once measured (the least robust unmeasured one before);
+        ``auto`` (default) is ``robust``.  Any rule is exact.
     decompose : bool
         A team (:attr:`Problem.team`, cost a sum over the agents): solve groups of agents
         separately and merge two groups only when the plans of both violate a separation
@@ -295,6 +306,8 @@ def solve_bnb(
     options = options or SolverOptions()
     if not isinstance(relaxation, str) or relaxation not in RELAXATIONS:
         raise SolverOptionsError(f"`relaxation` must be one of {', '.join(RELAXATIONS)}, got {relaxation!r}")
+    if not isinstance(branching, str) or branching not in BRANCHINGS:
+        raise SolverOptionsError(f"`branching` must be one of {', '.join(BRANCHINGS)}, got {branching!r}")
     if node_selection not in NODE_SELECTIONS:
         raise SolverOptionsError(f"`node_selection` must be one of {', '.join(NODE_SELECTIONS)}, got {node_selection!r}")
     if team_search not in TEAM_SEARCHES:
@@ -303,7 +316,7 @@ def solve_bnb(
         def group(sub, opts, hint):
             return solve_bnb(sub, solver=solver, options=opts, node_selection=node_selection, plunge=plunge,
                              reachability=reachability, implied_bounds=implied_bounds, learning=learning,
-                             warm_start=hint, decompose=False, relaxation=relaxation)
+                             warm_start=hint, decompose=False, relaxation=relaxation, branching=branching)
 
         if team_search == "cbs":  # auto is independence detection: measured ahead on every family (cbs.py)
             why = cbs_applies(problem)
@@ -328,11 +341,12 @@ def solve_bnb(
         out = solve_bnb(problem, solver=solver, options=replace(options, time_limit=rest),
                         node_selection=node_selection, plunge=plunge, reachability=reachability,
                         implied_bounds=implied_bounds, learning=learning, warm_start=hint, decompose=False,
-                        relaxation=relaxation)
+                        relaxation=relaxation, branching=branching)
         return _after_detection(first, out, t0, TEAM_SHARE * options.time_limit)
     t_start = time.perf_counter()
     deadline = math.inf if options.time_limit is None else t_start + options.time_limit
-    search = Search(problem, options, node_selection, plunge, reachability, implied_bounds, learning, relaxation)
+    search = Search(problem, options, node_selection, plunge, reachability, implied_bounds, learning, relaxation,
+                    branching)
     search.lp.deadline = deadline  # every node QP gets the time that is left (bank.LiveLP)
     warm_start = warm_start or WarmStart()
     ext_incumbent = None
