@@ -5,12 +5,22 @@ from __future__ import annotations
 import copy
 import json
 import math
-import tomllib
 
 import numpy as np
 import pytest
+import tomllib
+from user_scenarios import random_team, random_team_parts
 
-from mtlmilp import Polytope, Problem, SpecError, Status, SystemModelError, double_integrator, parse, solve
+from mtlmilp import (
+    Polytope,
+    Problem,
+    SpecError,
+    Status,
+    SystemModelError,
+    double_integrator,
+    parse,
+    solve,
+)
 from mtlmilp.cli import main
 from mtlmilp.scenarios import load_scenario, parse_scenario, scenario_text
 from mtlmilp.solvers.backends import SolverOptions
@@ -317,32 +327,6 @@ def test_a_merged_group_that_cannot_keep_apart_is_not_blamed_on_its_agents_alone
     assert "cannot meet their part of the formula together (kept apart)" in r.message and "on its own" not in r.message
 
 
-def random_team(seed: int) -> Problem:
-    """2-3 robots with random goals (reach within a deadline, or visit and stay), a random obstacle, separation."""
-    agents, regions, separation, rho_d = random_team_parts(seed)
-    return Problem.multi_agent(agents, regions, separation=separation, system=ROBOT_6, horizon=4.0, rho_d=rho_d)
-
-
-ROBOT_6 = double_integrator(2, dt=0.5, position_bounds=(0, 6), velocity_bounds=2.0, input_bounds=1.0)
-
-
-def random_team_parts(seed: int):
-    """The agents, regions, separation and rho_d of :func:`random_team` (the same draws)."""
-    rng = np.random.default_rng(seed)
-    n = int(rng.integers(2, 4))
-    lo = rng.uniform(1.5, 3.5, 2)
-    regions = {"rock": Polytope.box(lo, lo + rng.uniform(0.5, 1.5, 2))}
-    agents = []
-    for i in range(n):
-        g = rng.uniform(0.5, 4.5, 2)
-        regions[f"g{i}"] = Polytope.box(g, g + 1.0)
-        start = rng.uniform(0.5, 5.5, 2)
-        while regions["rock"].contains(start):
-            start = rng.uniform(0.5, 5.5, 2)
-        goal = f"F[0,3] g{i}" if rng.random() < 0.5 else f"F[0,2.5] G[0,1] g{i}"
-        agents.append(Agent(f"r{i}", [*start, 0, 0], formula=f"{goal} & G !rock"))
-    separation = float(rng.uniform(0.5, 1.5))
-    return agents, regions, separation, float(rng.choice([0.0, 0.1]))
 
 
 @pytest.mark.slow

@@ -3,10 +3,10 @@ independence detection, the search over the stack and the full MILP."""
 
 from __future__ import annotations
 
-import tomllib
-
 import numpy as np
 import pytest
+import tomllib
+from user_scenarios import random_team
 
 from mtlmilp import Polytope, Problem, Status, double_integrator, solve
 from mtlmilp.errors import SolverOptionsError
@@ -26,23 +26,6 @@ def least_distance(problem: Problem, y) -> float:
                for i in range(len(parts)) for j in range(i + 1, len(parts)))
 
 
-def random_team(seed: int) -> Problem:
-    """2-3 robots with random goals, a random obstacle, a random separation and rho_d."""
-    rng = np.random.default_rng(seed)
-    n = int(rng.integers(2, 4))
-    lo = rng.uniform(1.5, 3.5, 2)
-    regions = {"rock": Polytope.box(lo, lo + rng.uniform(0.5, 1.5, 2))}
-    agents = []
-    for i in range(n):
-        g = rng.uniform(0.5, 4.5, 2)
-        regions[f"g{i}"] = Polytope.box(g, g + 1.0)
-        start = rng.uniform(0.5, 5.5, 2)
-        while regions["rock"].contains(start):
-            start = rng.uniform(0.5, 5.5, 2)
-        goal = f"F[0,3] g{i}" if rng.random() < 0.5 else f"F[0,2.5] G[0,1] g{i}"
-        agents.append(Agent(f"r{i}", [*start, 0, 0], formula=f"{goal} & G !rock"))
-    return Problem.multi_agent(agents, regions, separation=float(rng.uniform(0.5, 1.5)), system=ROBOT, horizon=4.0,
-                               rho_d=float(rng.choice([0.0, 0.1])))
 
 
 def test_keep_out_boxes_cover_every_separated_pair_and_exclude_the_conflict():
