@@ -47,7 +47,9 @@ def _problem():
 
 
 def _run(problem, plant):
-    controller = RecedingHorizonController(problem, plant=plant, method="full")
+    # reuse=False: these tests check the certified re-plan of every step (keeping the policy without a
+    # solve is tests/control/test_robust_rhc_keep.py's)
+    controller = RecedingHorizonController(problem, plant=plant, method="full", reuse=False)
     return controller, controller.run()
 
 

@@ -38,7 +38,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("solvers",),
     ("control.records", "control.plants", "control.brake"),   # the controller's parts, bottom first:
     ("control.world",),                                         # the changing world,
-    ("control.past",),                                          # the fixed past of a step,
+    ("control.past", "control.policy"),                        # the fixed past of a step, a kept policy,
     ("control.fallbacks",),                                     # what a step applies without a plan,
     ("control", "scenarios"),                                   # and the loop (control/rhc.py)
     ("serve", "campaign"),

@@ -110,6 +110,7 @@ from .brake import brake_input
 from .fallbacks import Fallbacks
 from .past import Past, PastJudge, evaluate, linear_model
 from .plants import make_plant, saturation_warning
+from .policy import KeptPolicy, recover_disturbance
 from .records import MarginShortfall, RecedingHorizonResult, RunVerdict, StepRecord, StepStatus, _atom_text
 from .world import Event, World, absent_region
 
@@ -316,6 +317,7 @@ class RecedingHorizonController:
         self._warm_start: WarmStart | None = None  # what the next solve starts from (_harvest)
         self._fallback_sequence: np.ndarray | None = None
         self._past: Past | None = None
+        self._policy: KeptPolicy | None = None  # a robust re-plan's certified policy, while it is followed
         self._judge = PastJudge(self.problem, self._safe, self._unsafe)  # its moved regions last one run
         self.records: list[StepRecord] = []
 
@@ -401,6 +403,7 @@ class RecedingHorizonController:
             self._prev_u = self._prev_u.copy()
             self._prev_u[i] = self._u[i]
         self._prev_optimal = False  # the plan it belonged to is not being followed
+        self._policy = None
 
     def brake_input(self, x) -> np.ndarray:
         """The input that leaves the model at rest from state ``x`` as far as the input bounds allow
@@ -492,6 +495,11 @@ class RecedingHorizonController:
         landed = i == 0 or np.abs(w_past[i - 1]).max() <= max(MATCH_TOLERANCE, self.replan_tolerance)
         # a robust problem re-plans at every step: the previous plan is one trajectory of a policy, and
         # replaying it open loop would drop the feedback its certificate relies on
+        if Pi.robust:
+            kept = self._keep_policy(i, t_i, changed, Pi, t0)
+            if kept is not None:
+                return kept
+            self._policy = None  # re-planned below, or a fallback that leaves the policy
         if (self.reuse and not Pi.robust and candidate is not None and not changed and landed and prev_optimal
                 and cand_rob >= rho_d - P.robustness_tolerance):
             rec = StepRecord(i, t_i, time.perf_counter() - t0, 0, False, cand_rob, changed, StepStatus.KEPT, None,
@@ -528,6 +536,8 @@ class RecedingHorizonController:
             over = budget is not None and elapsed > budget
             # robust: u_i = v_i, the policy's first input (it has no future disturbance to feed back yet)
             worst = res.robust.worst_robustness if Pi.robust and res.robust is not None else None
+            if worst is not None and res.policy is not None and self._past is None and P.disturbance is not None:
+                self._policy = KeptPolicy.of(res.policy, i, m, P.disturbance.n_components, worst)
             rec = StepRecord(i, t_i, elapsed, iters, over, float(res.robustness), changed, StepStatus.PLANNED, None,
                              np.asarray(res.x)[i:], u_full[i].copy(), res.status.value, res.message,
                              worst_robustness=worst)
@@ -556,6 +566,52 @@ class RecedingHorizonController:
             nxt = nxt.copy()
             nxt[i] = rec.applied
         return rec, nxt, False
+
+    def _keep_policy(self, i: int, t_i: float, changed: tuple[str, ...], Pi: Problem,
+                     t0: float) -> tuple[StepRecord, np.ndarray, bool] | None:
+        """Step ``i`` of a robust run without solving: the previous step's certified policy, if it still holds.
+
+        It holds when step ``i - 1`` applied it, nothing in the world changed, the past is judged as it is,
+        and the measured ``x_i`` is the model's ``A x_{i-1} + B u_{i-1} + E w_{i-1}`` for a ``w_{i-1}`` of the
+        box (:func:`~mtlmilp.control.policy.recover_disturbance`): the realised prefix is then one of the
+        sequences the certificate covers, so the record carries the policy's ``worst_robustness``.  The
+        record's plan and robustness are the policy's continuation at the box's midpoint.
+        """
+        kp, P = self._policy, self.problem
+        dist = P.disturbance
+        if (not self.reuse or kp is None or dist is None or changed or self._past is not None
+                or i == 0 or i - 1 < kp.start or not np.allclose(self._u[i - 1], kp.input_at(i - 1), atol=1e-9)):
+            return None
+        w = recover_disturbance(dist, self._w[i - 1])
+        if w is None:
+            return None
+        kp.realised[i - 1] = w
+        sysm = self.model
+        m = sysm.n_inputs
+        N = P.horizon_steps
+        lo, hi = np.asarray(sysm.input_lower, float), np.asarray(sysm.input_upper, float)
+        ahead = np.clip(kp.midpoint_inputs(i, dist.midpoint), lo, hi)
+        Ec = dist.matrix @ dist.midpoint
+        x = np.array(self._x)
+        for k in range(i, N):
+            x[k + 1] = sysm.A @ x[k] + sysm.B @ ahead[k - i] + Ec
+        U = np.zeros((N, Pi.system.n_inputs))
+        if Pi.fixed_inputs is not None:
+            U[: Pi.fixed_inputs.shape[0]] = Pi.fixed_inputs
+        U[i:, :m] = ahead
+        if U.shape[1] > m:  # the augmented model's disturbance inputs carry E c ahead
+            U[i:, m:] = Ec
+        try:
+            rob = float(Pi.monitor().evaluate(Pi.signal(Pi.outputs(x), U), witness=False).value)
+        except MtlMilpError:
+            return None
+        full_u = np.vstack([self._u[:i], ahead])
+        rec = StepRecord(i, t_i, time.perf_counter() - t0, 0, False, rob, changed, StepStatus.KEPT, None,
+                         x[i:], ahead[0].copy(), "policy_kept",
+                         f"the certified policy of step {kp.start} kept: x_{i} = A x + B u + E w with "
+                         f"w = ({', '.join(f'{v:.4g}' for v in w)}) in the box; u = v + K w, no solve",
+                         worst_robustness=kp.worst_robustness)
+        return rec, full_u, False
 
     # --- when there is no plan ----------------------------------------------------
     def _fallback_record(self, i: int, t_i: float, changed: tuple[str, ...], t0: float, prev_u: np.ndarray | None,
