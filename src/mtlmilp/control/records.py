@@ -22,7 +22,8 @@ __all__ = [
 class StepStatus(StrEnum):
     """What one step of Algorithm 2 did (a ``str`` enum; the JSON carries the value).
 
-    ``PLANNED``: a verified plan within the budget; ``KEPT``: the previous plan re-checked, no solve
+    ``PLANNED``: a verified plan within the budget; ``KEPT``: the previous plan re-checked, no solve, or on a
+    robust problem the previous certified policy followed (``solver_status="policy_kept"``)
     (both with the measured past judged at what it allows, :attr:`StepRecord.past_robustness`);
     ``FALLBACK``: no verified plan within the budget (see :attr:`StepRecord.fallback`); ``INFEASIBLE``:
     the remainder was proven infeasible with ``rho_d`` (the fallback may still be a verified plan: the

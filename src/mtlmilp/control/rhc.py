@@ -51,6 +51,10 @@ re-checked with the monitor and kept without solving (``status="kept"``).
 A plant that lands within ``replan_tolerance`` of the prediction also keeps
 the plan, re-simulated from the measured state, if it still has robustness
 ``>= rho_d`` (it is then near-optimal, not re-proven optimal).
+A robust problem keeps the previous step's certified *policy* instead
+(:mod:`mtlmilp.control.policy`): while each measured state is ``A x + B u + E w`` for a ``w`` of the box
+and nothing changed, it applies ``u = v + K w`` without solving (``status="kept"``,
+``solver_status="policy_kept"``, the policy's ``worst_robustness``), and re-plans robustly otherwise.
 Otherwise the method gets a :class:`~mtlmilp.result.WarmStart`
 (``warm_start=``, which every method takes) built from the previous step's
 result: ``critical`` uses its active set, ``bnb`` the previous plan as
@@ -493,8 +497,8 @@ class RecedingHorizonController:
             except MtlMilpError:
                 candidate = None
         landed = i == 0 or np.abs(w_past[i - 1]).max() <= max(MATCH_TOLERANCE, self.replan_tolerance)
-        # a robust problem re-plans at every step: the previous plan is one trajectory of a policy, and
-        # replaying it open loop would drop the feedback its certificate relies on
+        # a robust problem never replays the previous plan open loop (one trajectory of a policy: that drops
+        # the feedback its certificate relies on); it keeps the certified policy itself, or re-plans
         if Pi.robust:
             kept = self._keep_policy(i, t_i, changed, Pi, t0)
             if kept is not None:
