@@ -76,6 +76,7 @@ def test_robust_json_carries_policy_and_certificate(tmp_path, capsys):
     assert plot.stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_scenario_robust_and_open_loop_policy(tmp_path, capsys):
     out = tmp_path / "o.json"
     path = _write(tmp_path, spec_extra='robust = true\npolicy = "open-loop"')

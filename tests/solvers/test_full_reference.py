@@ -269,7 +269,8 @@ def test_bundled_encodings_agree(name):
     assert a.cost == pytest.approx(b.cost, rel=COST_RTOL)
 
 
-@pytest.mark.parametrize("encoding", ENCODINGS)
+# BluSTL's encoding takes 1-3.5 s a scenario here: the slow lane runs it
+@pytest.mark.parametrize("encoding", ["boolean", pytest.param("robustness", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("name", BUNDLED)
 def test_bundled_trajectory_is_verified(name, encoding):
     problem = load_scenario(name).problem

@@ -110,6 +110,7 @@ def test_a_case_solves_certified_and_the_json_has_the_policy():
     assert res.robustness >= problem.rho_d - TOL
 
 
+@pytest.mark.slow
 def test_affine_feedback_is_never_dearer_than_open_loop():
     a = solve(_random_case(1, "affine"), "full")
     o = solve(_random_case(1, "open-loop"), "full")

@@ -47,6 +47,7 @@ def _quadratic(name: str, weights) -> object:
 
 
 # -- 1. a bound whenever the search stops ------------------------------------------------------------
+@pytest.mark.slow
 def test_the_dive_that_processes_the_root_records_its_bound():
     """Before: only the exact search's own first node set ``root_bound``; a search whose time ran out
     after the heuristic dive (which solves the root first) had none and answered ``bound None``."""
