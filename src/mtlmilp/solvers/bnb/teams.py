@@ -253,27 +253,46 @@ def too_close_at_start(problem: Problem, t_start: float) -> SynthesisResult | No
                 f"norm), closer than the separation {need:g}")
 
 
-def coupled_groups(n: int, conjuncts, owners: _Owners) -> list[tuple[int, ...]]:
-    """The agents named together by a conjunct other than a separation, as groups (union-find), in order."""
-    parent = list(range(n))
+class _AgentSets:
+    """Disjoint sets of the agents ``0..n-1`` (union-find with path halving), each rooted at its smallest member."""
 
-    def find(i):
+    def __init__(self, n: int):
+        self.parent = list(range(n))
+
+    def find(self, i: int) -> int:
+        parent = self.parent
         while parent[i] != i:
             parent[i] = parent[parent[i]]
             i = parent[i]
         return i
 
+    def union(self, a: int, b: int) -> None:
+        ra, rb = self.find(a), self.find(b)
+        if ra != rb:
+            self.parent[max(ra, rb)] = min(ra, rb)
+
+    def groups(self) -> list[tuple[int, ...]]:
+        """The sets, each in order, ordered by their smallest member."""
+        out: dict[int, list[int]] = {}
+        for i in range(len(self.parent)):
+            out.setdefault(self.find(i), []).append(i)
+        return [tuple(v) for v in out.values()]
+
+
+def _coupling(n: int, conjuncts, owners: _Owners) -> _AgentSets:
+    """The agents named together by a conjunct other than a separation, in one set each."""
+    sets = _AgentSets(n)
     for c in conjuncts:
         if not _is_separation(c):
             who = sorted(owners.of(c))
             for j in who[1:]:
-                ra, rb = find(who[0]), find(j)
-                if ra != rb:
-                    parent[max(ra, rb)] = min(ra, rb)
-    out: dict[int, list[int]] = {}
-    for i in range(n):
-        out.setdefault(find(i), []).append(i)
-    return [tuple(v) for v in out.values()]
+                sets.union(who[0], j)
+    return sets
+
+
+def coupled_groups(n: int, conjuncts, owners: _Owners) -> list[tuple[int, ...]]:
+    """The agents named together by a conjunct other than a separation, as groups (union-find), in order."""
+    return _coupling(n, conjuncts, owners).groups()
 
 
 def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start: WarmStart | None = None):
@@ -289,25 +308,8 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
     owners = _Owners(problem)
     conjuncts = _conjuncts(problem.formula)
     lazy = [c for c in conjuncts if _is_separation(c) and len(owners.of(c)) > 1]
-    # union-find: agents named together by a conjunct other than a separation start in one group
-    parent = list(range(n))
-
-    def find(i):
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    def union(a, b):
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            parent[max(ra, rb)] = min(ra, rb)
-
-    for c in conjuncts:
-        if not _is_separation(c):
-            who = sorted(owners.of(c))
-            for j in who[1:]:
-                union(who[0], j)
+    # agents named together by a conjunct other than a separation start in one group
+    sets = _coupling(n, conjuncts, owners)
     lazy_owners = [tuple(sorted(owners.of(c))) for c in lazy]
     monitors = {}
 
@@ -339,11 +341,7 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
     encode_s = 0.0
     warm = warm_start or WarmStart()
 
-    def groups():
-        out: dict[int, list[int]] = {}
-        for i in range(n):
-            out.setdefault(find(i), []).append(i)
-        return [tuple(v) for v in out.values()]
+    groups = sets.groups
 
     def hint(members, merged_from=()):
         """The warm start of a group: the caller's incumbent and commitments, and those of the groups merged."""
@@ -405,7 +403,7 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
             break
         joined = sorted({group_of[a] for a in lazy_owners[worst[1]]})
         for g in joined[1:]:
-            union(joined[0][0], g[0])
+            sets.union(joined[0][0], g[0])
         stats["merges"] += 1
         new = next(g for g in groups() if joined[0][0] in g)
         merged_from[new] = tuple(joined)
@@ -458,8 +456,8 @@ def solve_team(problem: Problem, options: SolverOptions, solve_group, warm_start
                 else:
                     x = u = None
             # the groups of the current partition relax the team problem: the sum of their bounds bounds it
-            parts = [group_bound(g) for g in current]
-            bound = sum(parts) if parts and all(b is not None for b in parts) else None
+            group_bounds = [group_bound(g) for g in current]
+            bound = sum(group_bounds) if group_bounds and all(b is not None for b in group_bounds) else None
     gap = None
     if bound is not None and x is not None:
         cost = sum(_value(solved[g].cost) for g in current)  # the cost is a sum over the agents (decomposes)
