@@ -220,19 +220,24 @@ class Polytope:
 
     def _distance_by_face_sets(self, Y, best, tol, single):
         """:meth:`distance` one face set at a time (a polytope too large to keep every projection)."""
-        for size in range(1, min(self.dim, self.n_faces) + 1):
-            for rows in itertools.combinations(range(self.n_faces), size):
-                As = self.A[list(rows)]
-                gram = As @ As.T
-                if np.linalg.matrix_rank(gram) < size:
-                    continue
-                resid = Y @ As.T - self.b[list(rows)]          # (T, size)
-                step = np.linalg.solve(gram, resid.T).T @ As   # (T, d)
-                Z = Y - step
-                feasible = (Z @ self.A.T - self.b[None, :]).max(axis=1) <= tol
-                dist = np.linalg.norm(step, axis=1)
-                best = np.where(feasible & (dist < best), dist, best)
+        for rows, As, gram in self._independent_face_sets():
+            resid = Y @ As.T - self.b[rows]                # (T, size)
+            step = np.linalg.solve(gram, resid.T).T @ As   # (T, d)
+            Z = Y - step
+            feasible = (Z @ self.A.T - self.b[None, :]).max(axis=1) <= tol
+            dist = np.linalg.norm(step, axis=1)
+            best = np.where(feasible & (dist < best), dist, best)
         return best[0] if single else best
+
+    def _independent_face_sets(self):
+        """Every set ``S`` of at most ``dim`` faces with independent rows, as ``(S, A_S, A_S A_S^T)``."""
+        for size in range(1, min(self.dim, self.n_faces) + 1):
+            for combo in itertools.combinations(range(self.n_faces), size):
+                rows = list(combo)
+                As = self.A[rows]
+                gram = As @ As.T
+                if np.linalg.matrix_rank(gram) == size:
+                    yield rows, As, gram
 
     def _projections(self) -> tuple[np.ndarray, np.ndarray]:
         """For every set ``S`` of at most ``dim`` faces with independent rows, the projection onto
@@ -241,15 +246,10 @@ class Polytope:
         cached = self.__dict__.get("_projection_cache")
         if cached is None:
             Ps, qs = [], []
-            for size in range(1, min(self.dim, self.n_faces) + 1):
-                for rows in itertools.combinations(range(self.n_faces), size):
-                    As = self.A[list(rows)]
-                    gram = As @ As.T
-                    if np.linalg.matrix_rank(gram) < size:
-                        continue
-                    inv = np.linalg.inv(gram)
-                    Ps.append(As.T @ inv @ As)
-                    qs.append(self.b[list(rows)] @ inv @ As)
+            for rows, As, gram in self._independent_face_sets():
+                inv = np.linalg.inv(gram)
+                Ps.append(As.T @ inv @ As)
+                qs.append(self.b[rows] @ inv @ As)
             d = self.dim
             cached = (np.array(Ps).reshape(-1, d, d), np.array(qs).reshape(-1, d))
             object.__setattr__(self, "_projection_cache", cached)
