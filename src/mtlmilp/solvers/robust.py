@@ -185,26 +185,27 @@ def _solve_model(model: MilpModel, solver: str, options: SolverOptions, start: n
     return res
 
 
-def _midpoint_infeasible(problem: Problem, solver: str, deadline: float | None) -> bool:
-    """Whether the problem at the box's midpoint (the robust model with a box of radius 0) is proven infeasible:
-    ``w_k = c`` is a disturbance of the box, so then no policy can meet the robust problem."""
+def _solve_midpoint(problem: Problem, solver: str, deadline: float | None):
+    """The problem at the box's midpoint, ``w_k = c`` (the robust model with a box of radius 0), solved.
+
+    ``w = c`` is a disturbance of the box: a policy that meets the formula for every disturbance meets it there,
+    at the cost it is charged.  So this problem's infeasibility proves the robust problem's, and its optimum is a
+    lower bound on the cost of every policy of the class."""
     dist = problem.disturbance
     assert dist is not None
     midpoint = replace(problem, disturbance=dist.scaled(0.0), policy="open-loop")
     model, _, _ = build_robust_model(midpoint)
-    return _solve_model(model, solver, SolverOptions(time_limit=_left(deadline))).status is Status.INFEASIBLE
+    return _solve_model(model, solver, SolverOptions(time_limit=_left(deadline)))
+
+
+def _midpoint_infeasible(problem: Problem, solver: str, deadline: float | None) -> bool:
+    """Whether the problem at the box's midpoint is proven infeasible (:func:`_solve_midpoint`)."""
+    return _solve_midpoint(problem, solver, deadline).status is Status.INFEASIBLE
 
 
 def _midpoint_optimum(problem: Problem, solver: str, deadline: float | None) -> float | None:
-    """The optimum of the problem at the box's midpoint (``w_k = c``), or ``None`` if it is not proven.
-
-    A policy that meets the formula for every disturbance of the box meets it at ``w = c``, and the cost is
-    the one at ``c``: this optimum is a lower bound on the cost of every policy of the class."""
-    dist = problem.disturbance
-    assert dist is not None
-    midpoint = replace(problem, disturbance=dist.scaled(0.0), policy="open-loop")
-    model, _, _ = build_robust_model(midpoint)
-    res = _solve_model(model, solver, SolverOptions(time_limit=_left(deadline)))
+    """The optimum of the problem at the box's midpoint (:func:`_solve_midpoint`), or ``None`` if not proven."""
+    res = _solve_midpoint(problem, solver, deadline)
     return float(res.objective) if res.status is Status.OPTIMAL and res.objective is not None else None
 
 
